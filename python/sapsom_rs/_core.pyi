@@ -1,0 +1,325 @@
+"""Type stubs and user documentation of the Rust core, ``sapsom_rs._core``.
+
+Everything numeric lives in Rust; this module is the thin binding. Arrays are
+accepted as numpy arrays of any real dtype, lists, or other sequences; states
+are stored and returned as float32 (the codebook precision), CartPole states
+as float64 (gymnasium's precision).
+"""
+
+from os import PathLike
+from typing import Literal, final
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "MAX_HORIZON",
+    "CartPole",
+    "ControlResult",
+    "EpisodeStats",
+    "Goal",
+    "ModelFileError",
+    "Plan",
+    "SapSom",
+    "SapSomError",
+    "__version__",
+    "exponential_schedule",
+]
+
+__version__: str
+
+#: Largest planning horizon ``act``/``plan`` accept.
+MAX_HORIZON: int
+
+class SapSomError(ValueError):
+    """A value handed to sapsom_rs is invalid (shape, range, NaN, ...)."""
+
+class ModelFileError(OSError):
+    """A model file (or byte string) is not a valid sapsom_rs model."""
+
+@final
+class EpisodeStats:
+    """What one training episode did, as users watch it.
+
+    ``states`` states were presented to the SOM and ``transitions``
+    transitions seen (``transitions == states - 1`` for a full episode); each
+    was learned from unless ``learn_transitions=False``.
+    ``quantization_error`` is the mean distance of each presented state to its
+    winner's codebook vector (before that step's learning), ``sigma`` the mean
+    neighbourhood width used, ``transition_error`` the mean
+    ``||p_next - T_a p||`` over the transitions, ``next_unit_accuracy`` the
+    fraction of transitions whose mode prediction ``next_a(s*(u_t))`` named
+    the winner of ``u_{t+1}``. Means over zero items are NaN.
+    """
+
+    @property
+    def states(self) -> int: ...
+    @property
+    def transitions(self) -> int: ...
+    @property
+    def quantization_error(self) -> float: ...
+    @property
+    def sigma(self) -> float: ...
+    @property
+    def transition_error(self) -> float: ...
+    @property
+    def next_unit_accuracy(self) -> float: ...
+    def as_dict(self) -> dict[str, float]: ...
+
+@final
+class Goal:
+    """A goal: a target state ``u_g`` and a precision vector ``pi_g``.
+
+    Planning minimises ``d(u, u_g) = sum_i pi_i (u_i - u_g,i)^2``. With
+    ``imprint=True`` (the paper's default) the target is replaced, when a model
+    plans for it, by the codebook vector of its winning unit ``w_{s*(u_g)}``;
+    with ``imprint=False`` the raw target is used.
+    """
+
+    def __new__(
+        cls,
+        target: npt.ArrayLike,
+        precision: npt.ArrayLike,
+        *,
+        imprint: bool = True,
+    ) -> Goal: ...
+    @staticmethod
+    def from_demonstration(
+        states: npt.ArrayLike,
+        *,
+        imprint: bool = True,
+        max_precision: float = 1.0,
+        min_precision: float = 0.1,
+    ) -> Goal:
+        """One-shot goal from one demonstration ``states`` of shape (T, dim).
+
+        ``u_g`` is the mean state, ``pi_g`` the inverse variance capped at
+        ``max_precision``; precisions below ``min_precision`` are set to 0.
+        """
+
+    @property
+    def target(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def precision(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def imprint(self) -> bool: ...
+    @property
+    def dim(self) -> int: ...
+    def distance(self, state: npt.ArrayLike) -> float:
+        """``sum_i pi_i (u_i - u_g,i)^2`` against the raw target."""
+
+    def __getnewargs_ex__(
+        self,
+    ) -> tuple[tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]], dict[str, bool]]: ...
+
+@final
+class Plan:
+    """The best action sequence of a tau-step search and what it predicts."""
+
+    @property
+    def actions(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def units(self) -> npt.NDArray[np.int64]:
+        """Predicted map unit after each action."""
+
+    @property
+    def states(self) -> npt.NDArray[np.float32]:
+        """Predicted states (codebook vectors of ``units``), shape (horizon, dim)."""
+
+    @property
+    def start_unit(self) -> int: ...
+    @property
+    def cost(self) -> float:
+        """Distance of the final predicted state to the (imprinted) goal."""
+
+    @property
+    def target(self) -> npt.NDArray[np.float32]:
+        """The target actually planned for (imprinted or raw)."""
+
+@final
+class ControlResult:
+    """Greedy-control episodes run natively on the Rust CartPole.
+
+    Episode ``i`` lasted ``steps[i]`` steps; ``states[i, :steps[i] + 1]`` are
+    its float64 states (the rest NaN) and ``actions[i, :steps[i]]`` its
+    actions (the rest -1). ``terminated[i]`` is False when the step cap ended
+    the episode.
+    """
+
+    @property
+    def steps(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def terminated(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def states(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def actions(self) -> npt.NDArray[np.int64]: ...
+    def __len__(self) -> int: ...
+
+@final
+class SapSom:
+    """A state-action-prediction self-organizing map (Stetter & Lang).
+
+    A ``rows x cols`` Kohonen map with a codebook ``w_j`` of dimension
+    ``dim`` represents states; one transition matrix ``T_a`` (N x N, indexed
+    [next, current]) per action learns ``p(s' | s, do(a))``.
+    """
+
+    def __new__(
+        cls,
+        *,
+        rows: int = 16,
+        cols: int = 16,
+        dim: int = 4,
+        n_actions: int = 2,
+        seed: int = 0,
+        sigma0: float | None = None,
+        sigma_min: float = 1.0,
+        som_learning_rate: float = 0.05,
+        transition_learning_rate: float = 0.05,
+        support_threshold: float = 1e-9,
+    ) -> SapSom: ...
+
+    # -- hyperparameters and counters ------------------------------------
+    @property
+    def rows(self) -> int: ...
+    @property
+    def cols(self) -> int: ...
+    @property
+    def dim(self) -> int: ...
+    @property
+    def n_actions(self) -> int: ...
+    @property
+    def n_units(self) -> int: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def sigma0(self) -> float: ...
+    @property
+    def sigma_min(self) -> float: ...
+    @property
+    def som_learning_rate(self) -> float: ...
+    @property
+    def transition_learning_rate(self) -> float: ...
+    @property
+    def support_threshold(self) -> float: ...
+    @property
+    def episodes_pretrained(self) -> int: ...
+    @property
+    def episodes_trained(self) -> int: ...
+    @property
+    def steps_trained(self) -> int:
+        """SOM presentations so far (pretraining and training)."""
+
+    @property
+    def transitions_trained(self) -> int: ...
+
+    # -- state --------------------------------------------------------------
+    @property
+    def codebook(self) -> npt.NDArray[np.float32]:
+        """A copy of the codebook, shape (n_units, dim)."""
+
+    @codebook.setter
+    def codebook(self, value: npt.ArrayLike) -> None: ...
+    @property
+    def transitions(self) -> npt.NDArray[np.float32]:
+        """A copy of the transition matrices, shape (n_actions, N, N), [a, next, current]."""
+
+    @transitions.setter
+    def transitions(self, value: npt.ArrayLike) -> None: ...
+
+    # -- learning -----------------------------------------------------------
+    def pretrain_episode(self, states: npt.ArrayLike, *, sigma: float, eta: float) -> EpisodeStats:
+        """SOM steps with a fixed neighbourhood width ``sigma`` and rate ``eta``."""
+
+    def train_episode(
+        self,
+        states: npt.ArrayLike,
+        actions: npt.ArrayLike,
+        *,
+        learn_transitions: bool = True,
+    ) -> EpisodeStats:
+        """One episode of joint learning: ``states`` (T+1, dim), ``actions`` (T,)."""
+
+    def begin_episode(self, state: npt.ArrayLike, *, learn_transitions: bool = True) -> None:
+        """Streaming form of ``train_episode``: present the first state."""
+
+    def observe(self, action: int, next_state: npt.ArrayLike) -> None:
+        """Streaming form: action ``a_t`` was taken and ``u_{t+1}`` observed."""
+
+    def end_episode(self) -> EpisodeStats:
+        """Close the streamed episode and return its statistics."""
+
+    @property
+    def episode_open(self) -> bool: ...
+
+    # -- inspection ---------------------------------------------------------
+    def winner(self, state: npt.ArrayLike) -> int: ...
+    def winners(self, states: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
+    def recognition_density(self, state: npt.ArrayLike) -> npt.NDArray[np.float32]:
+        """``p(s | u)`` with the adaptive sigma (paper eq. 4), shape (n_units,)."""
+
+    def quantization_error(self, states: npt.ArrayLike) -> float: ...
+    def topographic_error(self, states: npt.ArrayLike) -> float: ...
+    def distance_map(self) -> npt.NDArray[np.float32]:
+        """U-matrix: mean codebook distance of each unit to its grid neighbours, (rows, cols)."""
+
+    def next_units(self) -> npt.NDArray[np.int64]:
+        """The next-unit table ``next_a(s)``, shape (n_actions, n_units); -1 where untrained."""
+
+    # -- prediction (never learns) -----------------------------------------
+    def predict(
+        self,
+        state: npt.ArrayLike,
+        actions: npt.ArrayLike,
+        *,
+        readout: Literal["mode", "expectation"] = "mode",
+    ) -> npt.NDArray[np.float32]:
+        """Predicted states after each action, shape (len(actions), dim)."""
+
+    def predict_units(
+        self, state: npt.ArrayLike, actions: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+        """Mode rollout as units, and whether each step's prediction was known."""
+
+    # -- planning -----------------------------------------------------------
+    def act(self, state: npt.ArrayLike, goal: Goal, *, horizon: int = 1) -> int: ...
+    def act_batch(
+        self, states: npt.ArrayLike, goal: Goal, *, horizon: int = 1
+    ) -> npt.NDArray[np.int64]: ...
+    def plan(self, state: npt.ArrayLike, goal: Goal, *, horizon: int = 1) -> Plan: ...
+    def control_cartpole(
+        self,
+        goal: Goal,
+        seeds: npt.ArrayLike,
+        *,
+        horizon: int = 1,
+        max_steps: int = 200,
+        initial_states: npt.ArrayLike | None = None,
+    ) -> ControlResult: ...
+
+    # -- files --------------------------------------------------------------
+    def save(self, path: str | PathLike[str]) -> None: ...
+    @staticmethod
+    def load(path: str | PathLike[str]) -> SapSom: ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> SapSom: ...
+    def __reduce__(self) -> tuple[object, tuple[bytes]]: ...
+
+@final
+class CartPole:
+    """Gymnasium-exact CartPole (``CartPole-v1`` dynamics, no time limit)."""
+
+    def __new__(cls, *, seed: int = 0) -> CartPole: ...
+    def reset(self, seed: int | None = None) -> npt.NDArray[np.float32]: ...
+    def step(self, action: int) -> tuple[npt.NDArray[np.float32], bool]: ...
+    @property
+    def state(self) -> npt.NDArray[np.float64]: ...
+    @state.setter
+    def state(self, value: npt.ArrayLike) -> None: ...
+    @property
+    def observation(self) -> npt.NDArray[np.float32]: ...
+
+def exponential_schedule(start: float, end: float, episodes: int) -> npt.NDArray[np.float64]:
+    """``start * (end / start) ** (k / episodes)`` for k = 0 .. episodes - 1."""

@@ -1,0 +1,269 @@
+//! Model files: safetensors with metadata, written atomically.
+//!
+//! Two f32 tensors, `codebook` (N, D) and `transitions` (K, N, N) indexed
+//! `[a, next, current]` (row-major, as the Python properties show them), and
+//! string metadata: `format = "sapsom_rs"`, `format_version`, the grid, the
+//! dimensions, every hyperparameter and the training counters. Loading checks
+//! all of it (sizes against the metadata before any tensor is decoded, values
+//! finite, parameters valid) and refuses files larger than any valid model.
+
+use std::collections::HashMap;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use nalgebra::DMatrix;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::model::{Counters, SapSom};
+use crate::params::{MAX_TRANSITION_BYTES, Params};
+use crate::som::Som;
+use crate::transitions::Transitions;
+
+/// The `format` metadata value of every sapsom_rs model file.
+pub const FORMAT: &str = "sapsom_rs";
+/// The file format version this library writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+/// No valid model file is larger: the largest transition matrices plus 1 GiB
+/// for the codebook (at most 32768 units x `MAX_DIM` f32 = 512 MiB) and the
+/// header (safetensors caps it at 100 MB).
+const MAX_FILE_BYTES: u64 = MAX_TRANSITION_BYTES as u64 + (1 << 30);
+
+fn format_error(message: impl Into<String>) -> Error {
+    Error::Format(message.into())
+}
+
+fn f32_bytes(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+fn f32_values(view: &TensorView<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+    if view.dtype() != Dtype::F32 {
+        return Err(format_error(format!(
+            "tensor {name} must be F32, got {:?}",
+            view.dtype()
+        )));
+    }
+    if view.shape() != shape {
+        return Err(format_error(format!(
+            "tensor {name} must have shape {shape:?}, got {:?}",
+            view.shape()
+        )));
+    }
+    let values: Vec<f32> = view
+        .data()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(format_error(format!(
+            "tensor {name} holds a non-finite value at {i}"
+        )));
+    }
+    Ok(values)
+}
+
+fn field<T: FromStr>(meta: &HashMap<String, String>, key: &str) -> Result<T> {
+    let text = meta
+        .get(key)
+        .ok_or_else(|| format_error(format!("metadata lacks {key:?}")))?;
+    text.parse()
+        .map_err(|_| format_error(format!("metadata {key:?} = {text:?} is not valid")))
+}
+
+impl SapSom {
+    /// The model as the bytes of a safetensors file.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let p = self.params();
+        let c = self.counters();
+        let (n, d, k) = (p.n_units(), p.dim(), p.n_actions());
+        let mut codebook = Vec::with_capacity(n * d);
+        let mut row = vec![0.0; d];
+        for j in 0..n {
+            self.som().unit_into(j, &mut row);
+            codebook.extend_from_slice(&row);
+        }
+        let transitions = f32_bytes(&self.transitions().to_row_major());
+        let codebook = f32_bytes(&codebook);
+        let tensors = [
+            (
+                "codebook",
+                TensorView::new(Dtype::F32, vec![n, d], &codebook),
+            ),
+            (
+                "transitions",
+                TensorView::new(Dtype::F32, vec![k, n, n], &transitions),
+            ),
+        ]
+        .map(|(name, view)| {
+            (
+                name,
+                view.expect("sizes follow from the checked parameters"),
+            )
+        });
+        let meta: HashMap<String, String> = [
+            ("format", FORMAT.to_string()),
+            ("format_version", FORMAT_VERSION.to_string()),
+            ("library_version", env!("CARGO_PKG_VERSION").to_string()),
+            ("rows", p.rows().to_string()),
+            ("cols", p.cols().to_string()),
+            ("dim", d.to_string()),
+            ("n_actions", k.to_string()),
+            ("seed", p.seed().to_string()),
+            ("sigma0", p.sigma0().to_string()),
+            ("sigma_min", p.sigma_min().to_string()),
+            ("som_learning_rate", p.som_learning_rate().to_string()),
+            (
+                "transition_learning_rate",
+                p.transition_learning_rate().to_string(),
+            ),
+            ("support_threshold", p.support_threshold().to_string()),
+            ("episodes_pretrained", c.episodes_pretrained.to_string()),
+            ("episodes_trained", c.episodes_trained.to_string()),
+            ("steps_trained", c.steps_trained.to_string()),
+            ("transitions_trained", c.transitions_trained.to_string()),
+        ]
+        .into_iter()
+        .map(|(key, value)| (key.to_string(), value))
+        .collect();
+        safetensors::serialize(tensors, Some(meta)).expect("a checked model always serializes")
+    }
+
+    /// A model from the bytes of a model file, checked throughout.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        let (_, header) = SafeTensors::read_metadata(bytes)
+            .map_err(|e| format_error(format!("not a safetensors file ({e})")))?;
+        let meta = header
+            .metadata()
+            .as_ref()
+            .ok_or_else(|| format_error("the safetensors header has no metadata"))?;
+        if meta.get("format").map(String::as_str) != Some(FORMAT) {
+            return Err(format_error(format!(
+                "metadata \"format\" is not {FORMAT:?}"
+            )));
+        }
+        let version: u32 = field(meta, "format_version")?;
+        if version != FORMAT_VERSION {
+            return Err(format_error(format!(
+                "format version {version}, but this library reads version {FORMAT_VERSION}"
+            )));
+        }
+        let params = Params {
+            rows: field(meta, "rows")?,
+            cols: field(meta, "cols")?,
+            dim: field(meta, "dim")?,
+            n_actions: field(meta, "n_actions")?,
+            seed: field(meta, "seed")?,
+            sigma0: Some(field(meta, "sigma0")?),
+            sigma_min: field(meta, "sigma_min")?,
+            som_learning_rate: field(meta, "som_learning_rate")?,
+            transition_learning_rate: field(meta, "transition_learning_rate")?,
+            support_threshold: field(meta, "support_threshold")?,
+        }
+        .check()
+        .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
+        let counters = Counters {
+            episodes_pretrained: field(meta, "episodes_pretrained")?,
+            episodes_trained: field(meta, "episodes_trained")?,
+            steps_trained: field(meta, "steps_trained")?,
+            transitions_trained: field(meta, "transitions_trained")?,
+        };
+        let tensors = SafeTensors::deserialize(bytes)
+            .map_err(|e| format_error(format!("not a safetensors file ({e})")))?;
+        let mut names = tensors.names();
+        names.sort_unstable();
+        if names != ["codebook", "transitions"] {
+            return Err(format_error(format!(
+                "expected the tensors codebook and transitions, got {names:?}"
+            )));
+        }
+        let (n, d, k) = (params.n_units(), params.dim(), params.n_actions());
+        let tensor = |name: &str| {
+            tensors
+                .tensor(name)
+                .map_err(|e| format_error(format!("tensor {name}: {e}")))
+        };
+        let codebook = f32_values(&tensor("codebook")?, "codebook", &[n, d])?;
+        let transitions = f32_values(&tensor("transitions")?, "transitions", &[k, n, n])?;
+        let grid = Grid::new(params.rows(), params.cols());
+        let som = Som::from_codebook(grid, DMatrix::from_row_slice(n, d, &codebook))
+            .map_err(|e| format_error(e.to_string()))?;
+        let transitions = Transitions::from_row_major(&transitions, k, n)
+            .map_err(|e| format_error(e.to_string()))?;
+        Ok(SapSom::from_parts(params, som, transitions, counters))
+    }
+
+    /// Writes the model to `path` atomically: the bytes go to a temporary
+    /// file beside it, are flushed to disk, and replace `path` by a rename, so
+    /// an interrupted save leaves any previous file intact.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        let path = path.as_ref();
+        let io = |source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let temporary = temporary_path(path).map_err(io)?;
+        let written = (|| {
+            let mut file = fs::File::create_new(&temporary)?;
+            file.write_all(&self.to_bytes())?;
+            file.sync_all()?;
+            fs::rename(&temporary, path)
+        })();
+        if let Err(e) = written {
+            let _ = fs::remove_file(&temporary);
+            return Err(io(e));
+        }
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            // Persist the rename itself; not every platform can open a directory.
+            if let Ok(dir) = fs::File::open(dir) {
+                let _ = dir.sync_all();
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads a model written by [`Self::save`] (or any valid model file).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let io = |source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let size = fs::metadata(path).map_err(io)?.len();
+        if size > MAX_FILE_BYTES {
+            return Err(format_error(format!(
+                "{}: {size} bytes is larger than any valid model ({MAX_FILE_BYTES})",
+                path.display()
+            )));
+        }
+        let bytes = fs::read(path).map_err(io)?;
+        Self::from_bytes(&bytes)
+            .map_err(|e| format_error(format!("{}: {}", path.display(), strip_prefix(&e))))
+    }
+}
+
+fn strip_prefix(e: &Error) -> String {
+    match e {
+        Error::Format(message) => message.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// `.<name>.tmp-<pid>-<counter>` in the directory of `path`.
+fn temporary_path(path: &Path) -> std::io::Result<PathBuf> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let name = path.file_name().ok_or_else(|| {
+        std::io::Error::new(std::io::ErrorKind::InvalidInput, "the path names no file")
+    })?;
+    let unique = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let temporary = format!(
+        ".{}.tmp-{}-{unique}",
+        name.to_string_lossy(),
+        std::process::id()
+    );
+    Ok(path.with_file_name(temporary))
+}

@@ -1,0 +1,538 @@
+//! The SapSom aggregate: one map, one transition matrix per action, and the
+//! training, prediction and planning verbs on them.
+//!
+//! Training follows the paper's order (SPEC 1.2): every state of an episode
+//! is presented to the map exactly once; when `u_t` is presented its density
+//! `p_t` is computed with the codebook as it was before that presentation's
+//! learning step and kept; after action `a_t`, `u_{t+1}` is presented and then
+//! `T_{a_t}` learns from `(p_t, p_{t+1})`. The first state of an episode gets a
+//! map step but no transition update. Queries take `&self` and never learn.
+
+use std::sync::OnceLock;
+
+use nalgebra::DMatrix;
+
+use crate::error::{Result, check_rows, check_vector, value_error};
+use crate::grid::Grid;
+use crate::params::{CheckedParams, positive, unit_interval};
+use crate::planner::{Goal, Plan, Planner};
+use crate::som::{Recognition, Som, Width};
+use crate::transitions::{NextUnits, Transitions};
+
+/// How a prediction turns the transition matrices into a state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Readout {
+    /// `w_{next_a(s)}`: the most likely next unit other than the current one.
+    Mode,
+    /// `sum_j (T_a p)_j w_j`, with `p` the recognition density of the state.
+    Expectation,
+}
+
+/// Training counters, saved with the model.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Episodes given to [`SapSom::pretrain_episode`].
+    pub episodes_pretrained: u64,
+    /// Episodes trained jointly (episode call or streaming form).
+    pub episodes_trained: u64,
+    /// States presented to the map, pretraining included.
+    pub steps_trained: u64,
+    /// Transition updates made.
+    pub transitions_trained: u64,
+}
+
+/// What one training episode did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeStats {
+    /// States presented.
+    pub states: usize,
+    /// Transitions seen (`states - 1` for a whole episode).
+    pub transitions: usize,
+    /// Mean `||u - w_{s*(u)}||` before each step's learning.
+    pub quantization_error: f64,
+    /// Mean neighbourhood width.
+    pub sigma: f64,
+    /// Mean `||p_{t+1} - T_{a_t} p_t||` (before the update); NaN without transitions.
+    pub transition_error: f64,
+    /// Fraction of transitions whose mode prediction `next_a(s*(u_t))` was the
+    /// winner of `u_{t+1}`; NaN without transitions.
+    pub next_unit_accuracy: f64,
+}
+
+/// Running sums behind [`EpisodeStats`].
+#[derive(Clone, Copy, Debug, Default)]
+struct Tally {
+    states: usize,
+    transitions: usize,
+    quantization_error: f64,
+    sigma: f64,
+    transition_error: f64,
+    hits: usize,
+}
+
+impl Tally {
+    fn presented(&mut self, rec: &Recognition) {
+        self.states += 1;
+        self.quantization_error += rec.quantization_error;
+        self.sigma += rec.sigma;
+    }
+
+    fn finish(&self) -> EpisodeStats {
+        let per = |sum: f64, count: usize| {
+            if count == 0 {
+                f64::NAN
+            } else {
+                sum / count as f64
+            }
+        };
+        EpisodeStats {
+            states: self.states,
+            transitions: self.transitions,
+            quantization_error: per(self.quantization_error, self.states),
+            sigma: per(self.sigma, self.states),
+            transition_error: per(self.transition_error, self.transitions),
+            next_unit_accuracy: per(self.hits as f64, self.transitions),
+        }
+    }
+}
+
+/// An episode being streamed: `p_t` of its last state sits in `Workspace::prev`.
+#[derive(Clone, Debug)]
+struct OpenEpisode {
+    learn_transitions: bool,
+    tally: Tally,
+}
+
+/// Buffers reused by every training step, so the loop allocates nothing.
+#[derive(Clone, Debug)]
+struct Workspace {
+    prev: Recognition,
+    next: Recognition,
+    error: Vec<f32>,
+}
+
+impl Workspace {
+    fn new(grid: Grid) -> Self {
+        Self {
+            prev: Recognition::new(grid),
+            next: Recognition::new(grid),
+            error: vec![0.0; grid.len()],
+        }
+    }
+}
+
+/// A state-action-prediction self-organizing map.
+///
+/// ```
+/// use sapsom_rs::{Goal, Params, SapSom};
+/// let mut model = SapSom::new(&Params { rows: 4, cols: 4, ..Default::default() }.check()?);
+/// let states = [0.0, 0.0, 0.01, 0.0, 0.0, -0.2, 0.01, 0.3];
+/// let stats = model.train_episode(&states, &[0], true)?;
+/// assert_eq!((stats.states, stats.transitions), (2, 1));
+/// let goal = Goal::new(vec![0.0; 4], vec![0.0, 0.0, 1.0, 1.0], true)?;
+/// let action = model.act(&states[..4], &goal, 1)?;
+/// assert!(action < 2);
+/// # Ok::<(), sapsom_rs::Error>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct SapSom {
+    params: CheckedParams,
+    som: Som,
+    transitions: Transitions,
+    counters: Counters,
+    /// `next_a(s)`, compiled on first use after the transitions last changed.
+    next_units: OnceLock<NextUnits>,
+    episode: Option<OpenEpisode>,
+    work: Workspace,
+}
+
+impl SapSom {
+    /// A fresh model: codebook `N(0, 0.1^2)` from the seed, uniform transitions.
+    pub fn new(params: &CheckedParams) -> Self {
+        let grid = Grid::new(params.rows(), params.cols());
+        let som = Som::new(grid, params.dim(), params.seed());
+        let transitions = Transitions::uniform(params.n_actions(), params.n_units());
+        Self::from_parts(params.clone(), som, transitions, Counters::default())
+    }
+
+    /// A model from checked parts (the loader's constructor).
+    pub(crate) fn from_parts(
+        params: CheckedParams,
+        som: Som,
+        transitions: Transitions,
+        counters: Counters,
+    ) -> Self {
+        let work = Workspace::new(som.grid());
+        Self {
+            params,
+            som,
+            transitions,
+            counters,
+            next_units: OnceLock::new(),
+            episode: None,
+            work,
+        }
+    }
+
+    /// The hyperparameters.
+    pub fn params(&self) -> &CheckedParams {
+        &self.params
+    }
+
+    /// The map.
+    pub fn som(&self) -> &Som {
+        &self.som
+    }
+
+    /// The transition matrices.
+    pub fn transitions(&self) -> &Transitions {
+        &self.transitions
+    }
+
+    /// The training counters.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Whether a streamed episode is open.
+    pub fn episode_open(&self) -> bool {
+        self.episode.is_some()
+    }
+
+    fn refuse_open_episode(&self, what: &str) -> Result<()> {
+        if self.episode.is_some() {
+            Err(value_error!(
+                "cannot {what} while a streamed episode is open; call end_episode first"
+            ))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Replaces the codebook (N x D, row j = `w_j`).
+    pub fn set_codebook(&mut self, codebook: DMatrix<f32>) -> Result<()> {
+        self.refuse_open_episode("replace the codebook")?;
+        if codebook.ncols() != self.params.dim() {
+            return Err(value_error!(
+                "the codebook must have {} columns (dim), got {}",
+                self.params.dim(),
+                codebook.ncols()
+            ));
+        }
+        self.som = Som::from_codebook(self.som.grid(), codebook)?;
+        Ok(())
+    }
+
+    /// Replaces the transition matrices.
+    pub fn set_transitions(&mut self, transitions: Transitions) -> Result<()> {
+        self.refuse_open_episode("replace the transitions")?;
+        if transitions.n_actions() != self.params.n_actions()
+            || transitions.n_units() != self.params.n_units()
+        {
+            return Err(value_error!(
+                "the transitions must be {} matrices of {n} x {n}",
+                self.params.n_actions(),
+                n = self.params.n_units()
+            ));
+        }
+        self.transitions = transitions;
+        self.next_units = OnceLock::new();
+        Ok(())
+    }
+
+    fn adaptive_width(&self) -> Width {
+        Width::Adaptive {
+            sigma0: f64::from(self.params.sigma0()),
+            sigma_min: f64::from(self.params.sigma_min()),
+        }
+    }
+
+    fn support_threshold(&self) -> f64 {
+        f64::from(self.params.support_threshold())
+    }
+
+    fn check_state(&self, name: &str, u: &[f32]) -> Result<()> {
+        check_vector(name, u, self.params.dim())
+    }
+
+    fn check_action(&self, action: usize) -> Result<()> {
+        if action < self.params.n_actions() {
+            Ok(())
+        } else {
+            Err(value_error!(
+                "actions must be in 0..{}, got {action}",
+                self.params.n_actions()
+            ))
+        }
+    }
+
+    fn check_actions(&self, actions: &[usize]) -> Result<()> {
+        actions.iter().try_for_each(|&a| self.check_action(a))
+    }
+
+    // -- learning ---------------------------------------------------------
+
+    /// SOM steps with a fixed width `sigma` and rate `eta` for each state
+    /// (rows of D), no transition learning: the paper's pretraining episode.
+    pub fn pretrain_episode(
+        &mut self,
+        states: &[f32],
+        sigma: f64,
+        eta: f64,
+    ) -> Result<EpisodeStats> {
+        self.refuse_open_episode("pretrain")?;
+        positive("sigma", sigma as f32)?;
+        unit_interval("eta", eta as f32)?;
+        let rows = check_rows("states", states, self.params.dim())?;
+        let mut tally = Tally::default();
+        let rec = &mut self.work.next;
+        for u in rows {
+            self.som.recognise(u, Width::Fixed(sigma), 0.0, rec);
+            self.som.learn(u, rec, eta);
+            tally.presented(rec);
+        }
+        self.counters.episodes_pretrained += 1;
+        self.counters.steps_trained += tally.states as u64;
+        Ok(tally.finish())
+    }
+
+    /// One episode of joint learning: `states` holds T+1 rows of D, `actions`
+    /// T entries. Everything is checked before anything is learned. Identical,
+    /// bit for bit, to [`Self::begin_episode`], T x [`Self::observe`] and
+    /// [`Self::end_episode`], which it calls.
+    pub fn train_episode(
+        &mut self,
+        states: &[f32],
+        actions: &[usize],
+        learn_transitions: bool,
+    ) -> Result<EpisodeStats> {
+        self.refuse_open_episode("train an episode")?;
+        let d = self.params.dim();
+        let rows = check_rows("states", states, self.params.dim())?;
+        if rows.len() != actions.len() + 1 {
+            return Err(value_error!(
+                "an episode of {} actions needs {} states, got {}",
+                actions.len(),
+                actions.len() + 1,
+                rows.len()
+            ));
+        }
+        self.check_actions(actions)?;
+        self.begin_unchecked(&states[..d], learn_transitions);
+        for (&a, u) in actions.iter().zip(states[d..].chunks_exact(d)) {
+            self.observe_unchecked(a, u);
+        }
+        self.end_episode()
+    }
+
+    /// Streaming form: opens an episode with its first state `u_0` (one map
+    /// step, no transition update).
+    pub fn begin_episode(&mut self, u0: &[f32], learn_transitions: bool) -> Result<()> {
+        self.refuse_open_episode("begin an episode")?;
+        self.check_state("state", u0)?;
+        self.begin_unchecked(u0, learn_transitions);
+        Ok(())
+    }
+
+    /// Streaming form: action `a_t` was taken and `u_{t+1}` observed.
+    pub fn observe(&mut self, action: usize, u_next: &[f32]) -> Result<()> {
+        if self.episode.is_none() {
+            return Err(value_error!("no episode is open; call begin_episode first"));
+        }
+        self.check_action(action)?;
+        self.check_state("next_state", u_next)?;
+        self.observe_unchecked(action, u_next);
+        Ok(())
+    }
+
+    /// Streaming form: closes the episode and returns its statistics.
+    pub fn end_episode(&mut self) -> Result<EpisodeStats> {
+        let episode = self
+            .episode
+            .take()
+            .ok_or_else(|| value_error!("no episode is open; call begin_episode first"))?;
+        self.counters.episodes_trained += 1;
+        Ok(episode.tally.finish())
+    }
+
+    fn begin_unchecked(&mut self, u0: &[f32], learn_transitions: bool) {
+        let mut tally = Tally::default();
+        self.present(u0, &mut tally);
+        std::mem::swap(&mut self.work.prev, &mut self.work.next);
+        self.episode = Some(OpenEpisode {
+            learn_transitions,
+            tally,
+        });
+    }
+
+    /// Presents `u` into `work.next`: recognition, then the map's learning step.
+    fn present(&mut self, u: &[f32], tally: &mut Tally) {
+        let width = self.adaptive_width();
+        let threshold = self.support_threshold();
+        let eta = f64::from(self.params.som_learning_rate());
+        self.som.recognise(u, width, threshold, &mut self.work.next);
+        self.som.learn(u, &self.work.next, eta);
+        tally.presented(&self.work.next);
+        self.counters.steps_trained += 1;
+    }
+
+    fn observe_unchecked(&mut self, action: usize, u_next: &[f32]) {
+        let Some(mut episode) = self.episode.take() else {
+            return;
+        };
+        self.present(u_next, &mut episode.tally);
+        let Workspace { prev, next, error } = &mut self.work;
+        let predicted = self.transitions.next_unit(action, prev.winner);
+        episode.tally.hits += usize::from(predicted == Some(next.winner));
+        episode.tally.transitions += 1;
+        if episode.learn_transitions {
+            let gamma = self.params.transition_learning_rate();
+            episode.tally.transition_error +=
+                self.transitions.learn(action, prev, next, gamma, error);
+            self.counters.transitions_trained += 1;
+            self.next_units.take();
+        } else {
+            self.transitions.predict_density(action, prev, error);
+            let sq: f64 = error
+                .iter()
+                .zip(next.density())
+                .map(|(&e, &q)| f64::from(q - e).powi(2))
+                .sum();
+            episode.tally.transition_error += sq.sqrt();
+        }
+        std::mem::swap(&mut self.work.prev, &mut self.work.next);
+        self.episode = Some(episode);
+    }
+
+    // -- inspection -------------------------------------------------------
+
+    /// `s*(u)`.
+    pub fn winner(&self, u: &[f32]) -> Result<usize> {
+        self.check_state("state", u)?;
+        Ok(self.som.winner(u, &mut vec![0.0; self.params.n_units()]))
+    }
+
+    /// `s*(u)` of each row of `states`.
+    pub fn winners(&self, states: &[f32]) -> Result<Vec<usize>> {
+        let mut scratch = vec![0.0; self.params.n_units()];
+        Ok(check_rows("states", states, self.params.dim())?
+            .map(|u| self.som.winner(u, &mut scratch))
+            .collect())
+    }
+
+    /// Recognises `u` with the adaptive width, without learning.
+    pub fn recognise(&self, u: &[f32]) -> Result<Recognition> {
+        self.check_state("state", u)?;
+        let mut rec = Recognition::new(self.som.grid());
+        self.som
+            .recognise(u, self.adaptive_width(), self.support_threshold(), &mut rec);
+        Ok(rec)
+    }
+
+    /// The next-unit table `next_a(s)` (compiled once per change of `T`).
+    pub fn next_units(&self) -> &NextUnits {
+        self.next_units
+            .get_or_init(|| self.transitions.next_units())
+    }
+
+    // -- prediction -------------------------------------------------------
+
+    /// Mode rollout from `u`: the unit after each action and whether that
+    /// step's column was trained (an untrained one stays at its unit).
+    pub fn predict_units(&self, u: &[f32], actions: &[usize]) -> Result<(Vec<usize>, Vec<bool>)> {
+        self.check_actions(actions)?;
+        let table = self.next_units();
+        let mut s = self.winner(u)?;
+        let mut units = Vec::with_capacity(actions.len());
+        let mut known = Vec::with_capacity(actions.len());
+        for &a in actions {
+            known.push(table.known(a, s));
+            s = table.next(a, s);
+            units.push(s);
+        }
+        Ok((units, known))
+    }
+
+    /// Predicted states after each action (rows of D, flat), by `readout`.
+    /// A sequence applies the one-step prediction to each predicted state.
+    pub fn predict(&self, u: &[f32], actions: &[usize], readout: Readout) -> Result<Vec<f32>> {
+        let d = self.params.dim();
+        let mut out = vec![0.0; actions.len() * d];
+        match readout {
+            Readout::Mode => {
+                let (units, _) = self.predict_units(u, actions)?;
+                for (row, &s) in out.chunks_exact_mut(d).zip(&units) {
+                    self.som.unit_into(s, row);
+                }
+            }
+            Readout::Expectation => {
+                self.check_actions(actions)?;
+                let mut rec = self.recognise(u)?;
+                let mut q = vec![0.0; self.params.n_units()];
+                let codebook = self.som.codebook();
+                for (k, &a) in actions.iter().enumerate() {
+                    self.transitions.predict_density(a, &rec, &mut q);
+                    let row = &mut out[k * d..(k + 1) * d];
+                    for (i, value) in row.iter_mut().enumerate() {
+                        let column = codebook.column(i);
+                        *value = q
+                            .iter()
+                            .zip(column.iter())
+                            .map(|(&qj, &w)| f64::from(qj) * f64::from(w))
+                            .sum::<f64>() as f32;
+                    }
+                    self.check_state("predicted state", row)?;
+                    self.som.recognise(
+                        row,
+                        self.adaptive_width(),
+                        self.support_threshold(),
+                        &mut rec,
+                    );
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    // -- planning ---------------------------------------------------------
+
+    /// `goal` compiled for `horizon` steps on this model.
+    pub fn planner(&self, goal: &Goal, horizon: usize) -> Result<Planner<'_>> {
+        Planner::new(&self.som, self.next_units(), goal, horizon)
+    }
+
+    /// The first action of the best sequence of `horizon` actions from `u`.
+    pub fn act(&self, u: &[f32], goal: &Goal, horizon: usize) -> Result<usize> {
+        let planner = self.planner(goal, horizon)?;
+        Ok(planner.act_from_unit(self.winner(u)?))
+    }
+
+    /// [`Self::act`] for each row of `states`, compiling the goal once.
+    pub fn act_batch(&self, states: &[f32], goal: &Goal, horizon: usize) -> Result<Vec<usize>> {
+        let planner = self.planner(goal, horizon)?;
+        Ok(self
+            .winners(states)?
+            .into_iter()
+            .map(|s| planner.act_from_unit(s))
+            .collect())
+    }
+
+    /// The best sequence from `u` and the target it was planned for.
+    pub fn plan(&self, u: &[f32], goal: &Goal, horizon: usize) -> Result<(Plan, Vec<f32>)> {
+        let planner = self.planner(goal, horizon)?;
+        Ok((
+            planner.plan_from_unit(self.winner(u)?),
+            planner.target().to_vec(),
+        ))
+    }
+}
+
+impl PartialEq for SapSom {
+    /// Equal learned state: parameters, codebook, transitions and counters.
+    fn eq(&self, other: &Self) -> bool {
+        self.params == other.params
+            && self.som == other.som
+            && self.transitions == other.transitions
+            && self.counters == other.counters
+    }
+}

@@ -1,0 +1,353 @@
+//! Hyperparameters: a builder ([`Params`]) checked once into [`CheckedParams`].
+//!
+//! Defaults are the paper's: a 16 x 16 map, `sigma0 = 0.25 * max(rows, cols)`,
+//! `eta = gamma = 0.05`, and the reference code's floor `sigma_min = 1`.
+
+use crate::error::{Result, value_error};
+
+/// Largest memory the transition matrices may take (`n_actions * N^2` f32),
+/// checked before anything is allocated.
+pub const MAX_TRANSITION_BYTES: usize = 4 << 30;
+/// Largest state dimension accepted.
+pub const MAX_DIM: usize = 4096;
+/// Largest number of discrete actions accepted.
+pub const MAX_ACTIONS: usize = 256;
+
+/// Hyperparameters of a [`SapSom`](crate::SapSom), as a user writes them.
+///
+/// ```
+/// let params = sapsom_rs::Params { rows: 8, cols: 8, ..Default::default() }.check()?;
+/// assert_eq!(params.sigma0(), 2.0);
+/// # Ok::<(), sapsom_rs::Error>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    /// Map rows.
+    pub rows: usize,
+    /// Map columns.
+    pub cols: usize,
+    /// State dimension D.
+    pub dim: usize,
+    /// Number of discrete actions K.
+    pub n_actions: usize,
+    /// Seed of the codebook initialisation.
+    pub seed: u64,
+    /// `sigma0` of the adaptive width (paper eq. 3); `None` is `0.25 * max(rows, cols)`.
+    pub sigma0: Option<f32>,
+    /// Floor of the adaptive width, `sigma = max(sigma, sigma_min)`.
+    pub sigma_min: f32,
+    /// SOM learning rate `eta`.
+    pub som_learning_rate: f32,
+    /// Transition learning rate `gamma` (paper eq. 5; not a discount factor).
+    pub transition_learning_rate: f32,
+    /// Activations below `support_threshold` times the winner's are left out
+    /// of transition learning and of `T_a p`; 0 is the exact dense update.
+    pub support_threshold: f32,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            rows: 16,
+            cols: 16,
+            dim: 4,
+            n_actions: 2,
+            seed: 0,
+            sigma0: None,
+            sigma_min: 1.0,
+            som_learning_rate: 0.05,
+            transition_learning_rate: 0.05,
+            support_threshold: 1e-9,
+        }
+    }
+}
+
+/// Hyperparameters that passed [`Params::check`]; the only way to build a model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckedParams {
+    params: Params,
+    sigma0: f32,
+}
+
+impl Params {
+    /// Validates every field, refusing maps too large to allocate before
+    /// anything is allocated.
+    pub fn check(&self) -> Result<CheckedParams> {
+        let p = self;
+        if p.rows == 0 || p.cols == 0 {
+            return Err(value_error!(
+                "the map must have at least one row and one column, got rows={} cols={}",
+                p.rows,
+                p.cols
+            ));
+        }
+        let units = p
+            .rows
+            .checked_mul(p.cols)
+            .filter(|&n| n >= 2)
+            .ok_or_else(|| {
+                value_error!(
+                    "the map needs at least 2 units (rows * cols), got rows={} cols={}",
+                    p.rows,
+                    p.cols
+                )
+            })?;
+        let bytes = units
+            .checked_mul(units)
+            .and_then(|n| n.checked_mul(p.n_actions.max(1)))
+            .and_then(|n| n.checked_mul(size_of::<f32>()));
+        match bytes {
+            Some(b) if b <= MAX_TRANSITION_BYTES => {}
+            _ => {
+                return Err(value_error!(
+                    "a {}x{} map with {} actions needs n_actions * (rows*cols)^2 * 4 bytes of \
+                     transition matrices, more than the limit of {} GiB",
+                    p.rows,
+                    p.cols,
+                    p.n_actions,
+                    MAX_TRANSITION_BYTES >> 30
+                ));
+            }
+        }
+        if p.dim == 0 || p.dim > MAX_DIM {
+            return Err(value_error!("dim must be in 1..={MAX_DIM}, got {}", p.dim));
+        }
+        if p.n_actions == 0 || p.n_actions > MAX_ACTIONS {
+            return Err(value_error!(
+                "n_actions must be in 1..={MAX_ACTIONS}, got {}",
+                p.n_actions
+            ));
+        }
+        let sigma0 = p.sigma0.unwrap_or(0.25 * p.rows.max(p.cols) as f32);
+        positive("sigma0", sigma0)?;
+        positive("sigma_min", p.sigma_min)?;
+        unit_interval("som_learning_rate", p.som_learning_rate)?;
+        unit_interval("transition_learning_rate", p.transition_learning_rate)?;
+        if !(0.0..1.0).contains(&p.support_threshold) {
+            return Err(value_error!(
+                "support_threshold must be in [0, 1), got {}",
+                p.support_threshold
+            ));
+        }
+        Ok(CheckedParams {
+            params: p.clone(),
+            sigma0,
+        })
+    }
+}
+
+/// Fails unless `value` is finite and > 0.
+pub(crate) fn positive(name: &str, value: f32) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(value_error!("{name} must be finite and > 0, got {value}"))
+    }
+}
+
+/// Fails unless `value` is in [0, 1].
+pub(crate) fn unit_interval(name: &str, value: f32) -> Result<()> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(value_error!("{name} must be in [0, 1], got {value}"))
+    }
+}
+
+impl CheckedParams {
+    /// Map rows.
+    pub fn rows(&self) -> usize {
+        self.params.rows
+    }
+    /// Map columns.
+    pub fn cols(&self) -> usize {
+        self.params.cols
+    }
+    /// Number of units N = rows * cols.
+    pub fn n_units(&self) -> usize {
+        self.params.rows * self.params.cols
+    }
+    /// State dimension D.
+    pub fn dim(&self) -> usize {
+        self.params.dim
+    }
+    /// Number of actions K.
+    pub fn n_actions(&self) -> usize {
+        self.params.n_actions
+    }
+    /// Seed of the codebook initialisation.
+    pub fn seed(&self) -> u64 {
+        self.params.seed
+    }
+    /// `sigma0`, resolved from the default where it was not given.
+    pub fn sigma0(&self) -> f32 {
+        self.sigma0
+    }
+    /// Floor of the adaptive width.
+    pub fn sigma_min(&self) -> f32 {
+        self.params.sigma_min
+    }
+    /// SOM learning rate `eta`.
+    pub fn som_learning_rate(&self) -> f32 {
+        self.params.som_learning_rate
+    }
+    /// Transition learning rate `gamma`.
+    pub fn transition_learning_rate(&self) -> f32 {
+        self.params.transition_learning_rate
+    }
+    /// Relative activation below which a unit is left out of transition learning.
+    pub fn support_threshold(&self) -> f32 {
+        self.params.support_threshold
+    }
+    /// The parameters as given (with `sigma0` resolved).
+    pub fn to_params(&self) -> Params {
+        Params {
+            sigma0: Some(self.sigma0),
+            ..self.params.clone()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rejects(p: Params, needle: &str) {
+        let err = p.check().unwrap_err().to_string();
+        assert!(err.contains(needle), "{err:?} should mention {needle:?}");
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let p = Params::default().check().unwrap();
+        assert_eq!((p.rows(), p.cols(), p.dim(), p.n_actions()), (16, 16, 4, 2));
+        assert_eq!(p.sigma0(), 4.0);
+        assert_eq!(p.sigma_min(), 1.0);
+        assert_eq!(p.som_learning_rate(), 0.05);
+        assert_eq!(p.transition_learning_rate(), 0.05);
+    }
+
+    #[test]
+    fn sigma0_follows_the_larger_side() {
+        let p = Params {
+            rows: 4,
+            cols: 10,
+            ..Default::default()
+        }
+        .check()
+        .unwrap();
+        assert_eq!(p.sigma0(), 2.5);
+    }
+
+    #[test]
+    fn one_test_per_rule() {
+        rejects(
+            Params {
+                rows: 0,
+                ..Default::default()
+            },
+            "rows=0",
+        );
+        rejects(
+            Params {
+                cols: 0,
+                ..Default::default()
+            },
+            "cols=0",
+        );
+        rejects(
+            Params {
+                rows: 1,
+                cols: 1,
+                ..Default::default()
+            },
+            "at least 2 units",
+        );
+        rejects(
+            Params {
+                rows: 1 << 16,
+                cols: 1 << 16,
+                ..Default::default()
+            },
+            "GiB",
+        );
+        rejects(
+            Params {
+                rows: usize::MAX,
+                cols: 3,
+                ..Default::default()
+            },
+            "at least 2 units",
+        );
+        rejects(
+            Params {
+                dim: 0,
+                ..Default::default()
+            },
+            "dim",
+        );
+        rejects(
+            Params {
+                n_actions: 0,
+                ..Default::default()
+            },
+            "n_actions",
+        );
+        rejects(
+            Params {
+                n_actions: 1000,
+                ..Default::default()
+            },
+            "n_actions",
+        );
+        rejects(
+            Params {
+                sigma0: Some(0.0),
+                ..Default::default()
+            },
+            "sigma0",
+        );
+        rejects(
+            Params {
+                sigma0: Some(f32::NAN),
+                ..Default::default()
+            },
+            "sigma0",
+        );
+        rejects(
+            Params {
+                sigma_min: -1.0,
+                ..Default::default()
+            },
+            "sigma_min",
+        );
+        rejects(
+            Params {
+                som_learning_rate: 1.5,
+                ..Default::default()
+            },
+            "som_learning_rate",
+        );
+        rejects(
+            Params {
+                transition_learning_rate: -0.1,
+                ..Default::default()
+            },
+            "transition_learning_rate",
+        );
+        rejects(
+            Params {
+                support_threshold: 1.0,
+                ..Default::default()
+            },
+            "support_threshold",
+        );
+        rejects(
+            Params {
+                support_threshold: f32::NAN,
+                ..Default::default()
+            },
+            "support_threshold",
+        );
+    }
+}

@@ -1,0 +1,969 @@
+//! The Python binding, `sapsom_rs._core`: names, numpy in and out, errors to
+//! exceptions, and the GIL released around every call that loops. No logic.
+
+use std::path::PathBuf;
+
+use nalgebra::DMatrix;
+use numpy::ndarray::{Array2, Array3};
+use numpy::prelude::*;
+use numpy::{
+    AllowTypeChange, PyArray1, PyArray2, PyArray3, PyArrayDyn, PyArrayLikeDyn, PyUntypedArray,
+};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+
+use crate::cartpole::CartPole;
+use crate::control::ControlRun;
+use crate::error::Error;
+use crate::model::{EpisodeStats, Readout, SapSom};
+use crate::params::Params;
+use crate::planner::{Goal, MAX_HORIZON, Plan};
+use crate::schedule::Schedule;
+use crate::transitions::Transitions;
+
+create_exception!(
+    _core,
+    SapSomError,
+    PyValueError,
+    "A value handed to sapsom_rs is invalid (shape, range, NaN, ...)."
+);
+create_exception!(
+    _core,
+    ModelFileError,
+    PyOSError,
+    "A model file (or byte string) is not a valid sapsom_rs model."
+);
+
+fn to_py(error: Error) -> PyErr {
+    match error {
+        Error::Value(message) => SapSomError::new_err(message),
+        Error::Format(message) => ModelFileError::new_err(message),
+        Error::Io { path, source } => match source.raw_os_error() {
+            // OSError(errno, strerror, filename) picks the matching subclass.
+            Some(errno) => PyOSError::new_err((errno, source.to_string(), path)),
+            None => PyOSError::new_err(format!("{}: {source}", path.display())),
+        },
+    }
+}
+
+fn value_err(message: String) -> PyErr {
+    SapSomError::new_err(message)
+}
+
+// -- numpy in -----------------------------------------------------------------
+
+/// Any real array-like as f64 values (C order) and its shape.
+fn reals(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    let array: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj
+        .extract()
+        .map_err(|e| value_err(format!("{name} must be an array of real numbers ({e})")))?;
+    let view = array.as_array();
+    Ok((view.iter().copied().collect(), view.shape().to_vec()))
+}
+
+/// Any real array-like as f32 values and its shape; float32 arrays are read
+/// without a conversion, other dtypes must fit the float32 range.
+fn floats(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f32>, Vec<usize>)> {
+    if let Ok(array) = obj.cast::<PyArrayDyn<f32>>() {
+        let array = array.readonly();
+        let view = array.as_array();
+        return Ok((view.iter().copied().collect(), view.shape().to_vec()));
+    }
+    let (values, shape) = reals(obj, name)?;
+    if let Some(i) = values
+        .iter()
+        .position(|v| v.is_finite() && v.abs() > f64::from(f32::MAX))
+    {
+        return Err(value_err(format!(
+            "{name} entry {i} = {} is beyond the float32 range the model stores",
+            values[i]
+        )));
+    }
+    Ok((values.into_iter().map(|v| v as f32).collect(), shape))
+}
+
+fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// A 1-d array of `dim` numbers.
+fn vector(obj: &Bound<'_, PyAny>, name: &str, dim: usize) -> PyResult<Vec<f32>> {
+    let (values, shape) = floats(obj, name)?;
+    if shape != [dim] {
+        return Err(value_err(format!(
+            "{name} must be a 1-d array of {dim} numbers, got shape {}",
+            shape_text(&shape)
+        )));
+    }
+    Ok(values)
+}
+
+/// A 2-d array of rows of `dim` numbers (at least one row).
+fn rows(obj: &Bound<'_, PyAny>, name: &str, dim: usize) -> PyResult<Vec<f32>> {
+    let (values, shape) = floats(obj, name)?;
+    match shape.as_slice() {
+        [n, d] if *n >= 1 && *d == dim => Ok(values),
+        _ => Err(value_err(format!(
+            "{name} must be a 2-d array of shape (n >= 1, {dim}), got shape {}",
+            shape_text(&shape)
+        ))),
+    }
+}
+
+/// A 1-d array of nonnegative integers (integer or bool dtype; an empty
+/// sequence of any dtype).
+fn indices(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<usize>> {
+    let py = obj.py();
+    let array = py
+        .import("numpy")?
+        .call_method1("asarray", (obj,))
+        .map_err(|e| value_err(format!("{name} must be an array of integers ({e})")))?;
+    let array = array.cast::<PyUntypedArray>()?;
+    if array.ndim() != 1 {
+        return Err(value_err(format!(
+            "{name} must be a 1-d array of integers, got shape {}",
+            shape_text(array.shape())
+        )));
+    }
+    if array.len() == 0 {
+        return Ok(Vec::new());
+    }
+    let dtype = array.dtype();
+    if !matches!(dtype.kind(), b'i' | b'u' | b'b') {
+        return Err(value_err(format!(
+            "{name} must be integers, got dtype {dtype}"
+        )));
+    }
+    let ints = array.call_method1("astype", ("int64",))?;
+    let ints = ints.cast::<PyArray1<i64>>()?.readonly();
+    ints.as_array()
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            usize::try_from(v)
+                .map_err(|_| value_err(format!("{name} must be >= 0, but entry {i} is {v}")))
+        })
+        .collect()
+}
+
+/// One nonnegative integer (a Python or numpy integer, not a float).
+fn index(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+    let value: i64 = obj
+        .extract()
+        .map_err(|_| value_err(format!("{name} must be an integer, got {obj}")))?;
+    usize::try_from(value).map_err(|_| value_err(format!("{name} must be >= 0, got {value}")))
+}
+
+fn readout(name: &str) -> PyResult<Readout> {
+    match name {
+        "mode" => Ok(Readout::Mode),
+        "expectation" => Ok(Readout::Expectation),
+        other => Err(value_err(format!(
+            "readout must be \"mode\" or \"expectation\", got {other:?}"
+        ))),
+    }
+}
+
+// -- numpy out ----------------------------------------------------------------
+
+fn matrix<'py>(py: Python<'py>, values: Vec<f32>, cols: usize) -> Bound<'py, PyArray2<f32>> {
+    let rows = values.len() / cols.max(1);
+    Array2::from_shape_vec((rows, cols), values)
+        .expect("rows * cols values")
+        .into_pyarray(py)
+}
+
+fn usizes<'py>(py: Python<'py>, values: &[usize]) -> Bound<'py, PyArray1<i64>> {
+    PyArray1::from_iter(py, values.iter().map(|&v| v as i64))
+}
+
+// -- classes ------------------------------------------------------------------
+
+/// Statistics of one training episode.
+#[pyclass(name = "EpisodeStats", module = "sapsom_rs._core", frozen)]
+struct PyEpisodeStats(EpisodeStats);
+
+#[pymethods]
+impl PyEpisodeStats {
+    #[getter]
+    fn states(&self) -> usize {
+        self.0.states
+    }
+    #[getter]
+    fn transitions(&self) -> usize {
+        self.0.transitions
+    }
+    #[getter]
+    fn quantization_error(&self) -> f64 {
+        self.0.quantization_error
+    }
+    #[getter]
+    fn sigma(&self) -> f64 {
+        self.0.sigma
+    }
+    #[getter]
+    fn transition_error(&self) -> f64 {
+        self.0.transition_error
+    }
+    #[getter]
+    fn next_unit_accuracy(&self) -> f64 {
+        self.0.next_unit_accuracy
+    }
+
+    fn as_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("states", self.0.states)?;
+        d.set_item("transitions", self.0.transitions)?;
+        d.set_item("quantization_error", self.0.quantization_error)?;
+        d.set_item("sigma", self.0.sigma)?;
+        d.set_item("transition_error", self.0.transition_error)?;
+        d.set_item("next_unit_accuracy", self.0.next_unit_accuracy)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let s = &self.0;
+        format!(
+            "EpisodeStats(states={}, transitions={}, quantization_error={:.4}, sigma={:.3}, \
+             transition_error={:.4}, next_unit_accuracy={:.3})",
+            s.states,
+            s.transitions,
+            s.quantization_error,
+            s.sigma,
+            s.transition_error,
+            s.next_unit_accuracy
+        )
+    }
+}
+
+/// A target state and a precision vector.
+#[pyclass(name = "Goal", module = "sapsom_rs._core", frozen)]
+struct PyGoal(Goal);
+
+#[pymethods]
+impl PyGoal {
+    #[new]
+    #[pyo3(signature = (target, precision, *, imprint = true))]
+    fn new(
+        target: &Bound<'_, PyAny>,
+        precision: &Bound<'_, PyAny>,
+        imprint: bool,
+    ) -> PyResult<Self> {
+        let (target, t_shape) = floats(target, "target")?;
+        let (precision, p_shape) = floats(precision, "precision")?;
+        if t_shape.len() != 1 || p_shape.len() != 1 {
+            return Err(value_err(format!(
+                "target and precision must be 1-d, got shapes {} and {}",
+                shape_text(&t_shape),
+                shape_text(&p_shape)
+            )));
+        }
+        Goal::new(target, precision, imprint)
+            .map(Self)
+            .map_err(to_py)
+    }
+
+    #[staticmethod]
+    #[pyo3(signature = (states, *, imprint = true, max_precision = 1.0, min_precision = 0.1))]
+    fn from_demonstration(
+        states: &Bound<'_, PyAny>,
+        imprint: bool,
+        max_precision: f32,
+        min_precision: f32,
+    ) -> PyResult<Self> {
+        let (values, shape) = floats(states, "states")?;
+        let [_, dim] = shape[..] else {
+            return Err(value_err(format!(
+                "a demonstration must be a 2-d array (T, dim), got shape {}",
+                shape_text(&shape)
+            )));
+        };
+        Goal::from_demonstration(&values, dim, imprint, max_precision, min_precision)
+            .map(Self)
+            .map_err(to_py)
+    }
+
+    #[getter]
+    fn target<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, self.0.target())
+    }
+    #[getter]
+    fn precision<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, self.0.precision())
+    }
+    #[getter]
+    fn imprint(&self) -> bool {
+        self.0.imprint()
+    }
+    #[getter]
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+
+    fn distance(&self, state: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let u = vector(state, "state", self.0.dim())?;
+        crate::error::check_finite("state", &u).map_err(to_py)?;
+        Ok(self.0.distance(&u))
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(
+        (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>),
+        Bound<'py, PyDict>,
+    )> {
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("imprint", self.0.imprint())?;
+        Ok(((self.target(py), self.precision(py)), kwargs))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Goal(target={:?}, precision={:?}, imprint={})",
+            self.0.target(),
+            self.0.precision(),
+            if self.0.imprint() { "True" } else { "False" }
+        )
+    }
+}
+
+/// The best action sequence of a search and what it predicts.
+#[pyclass(name = "Plan", module = "sapsom_rs._core", frozen)]
+struct PyPlan {
+    plan: Plan,
+    states: Vec<f32>,
+    target: Vec<f32>,
+}
+
+#[pymethods]
+impl PyPlan {
+    #[getter]
+    fn actions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        usizes(py, &self.plan.actions)
+    }
+    #[getter]
+    fn units<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        usizes(py, &self.plan.units)
+    }
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        matrix(py, self.states.clone(), self.target.len())
+    }
+    #[getter]
+    fn start_unit(&self) -> usize {
+        self.plan.start_unit
+    }
+    #[getter]
+    fn cost(&self) -> f64 {
+        self.plan.cost
+    }
+    #[getter]
+    fn target<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, &self.target)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Plan(actions={:?}, cost={:.6})",
+            self.plan.actions, self.plan.cost
+        )
+    }
+}
+
+/// Greedy-control episodes on the native CartPole.
+#[pyclass(name = "ControlResult", module = "sapsom_rs._core", frozen)]
+struct PyControlResult {
+    steps: Py<PyArray1<i64>>,
+    terminated: Py<PyArray1<bool>>,
+    states: Py<PyArray3<f64>>,
+    actions: Py<PyArray2<i64>>,
+    episodes: usize,
+}
+
+impl PyControlResult {
+    fn new(py: Python<'_>, run: ControlRun) -> Self {
+        let n = run.steps.len();
+        let m = run.max_steps;
+        let states = Array3::from_shape_vec((n, m + 1, 4), run.states).expect("n (m+1) 4 states");
+        let actions = Array2::from_shape_vec((n, m), run.actions).expect("n m actions");
+        Self {
+            steps: usizes(py, &run.steps).unbind(),
+            terminated: PyArray1::from_vec(py, run.terminated).unbind(),
+            states: states.into_pyarray(py).unbind(),
+            actions: actions.into_pyarray(py).unbind(),
+            episodes: n,
+        }
+    }
+}
+
+#[pymethods]
+impl PyControlResult {
+    #[getter]
+    fn steps(&self, py: Python<'_>) -> Py<PyArray1<i64>> {
+        self.steps.clone_ref(py)
+    }
+    #[getter]
+    fn terminated(&self, py: Python<'_>) -> Py<PyArray1<bool>> {
+        self.terminated.clone_ref(py)
+    }
+    #[getter]
+    fn states(&self, py: Python<'_>) -> Py<PyArray3<f64>> {
+        self.states.clone_ref(py)
+    }
+    #[getter]
+    fn actions(&self, py: Python<'_>) -> Py<PyArray2<i64>> {
+        self.actions.clone_ref(py)
+    }
+    fn __len__(&self) -> usize {
+        self.episodes
+    }
+    fn __repr__(&self) -> String {
+        format!("ControlResult(episodes={})", self.episodes)
+    }
+}
+
+/// A state-action-prediction self-organizing map.
+#[pyclass(name = "SapSom", module = "sapsom_rs._core")]
+struct PySapSom(SapSom);
+
+#[pymethods]
+impl PySapSom {
+    #[new]
+    #[pyo3(signature = (
+        *, rows = 16, cols = 16, dim = 4, n_actions = 2, seed = 0, sigma0 = None,
+        sigma_min = 1.0, som_learning_rate = 0.05, transition_learning_rate = 0.05,
+        support_threshold = 1e-9
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        rows: usize,
+        cols: usize,
+        dim: usize,
+        n_actions: usize,
+        seed: u64,
+        sigma0: Option<f32>,
+        sigma_min: f32,
+        som_learning_rate: f32,
+        transition_learning_rate: f32,
+        support_threshold: f32,
+    ) -> PyResult<Self> {
+        let params = Params {
+            rows,
+            cols,
+            dim,
+            n_actions,
+            seed,
+            sigma0,
+            sigma_min,
+            som_learning_rate,
+            transition_learning_rate,
+            support_threshold,
+        }
+        .check()
+        .map_err(to_py)?;
+        Ok(Self(SapSom::new(&params)))
+    }
+
+    #[getter]
+    fn rows(&self) -> usize {
+        self.0.params().rows()
+    }
+    #[getter]
+    fn cols(&self) -> usize {
+        self.0.params().cols()
+    }
+    #[getter]
+    fn dim(&self) -> usize {
+        self.0.params().dim()
+    }
+    #[getter]
+    fn n_actions(&self) -> usize {
+        self.0.params().n_actions()
+    }
+    #[getter]
+    fn n_units(&self) -> usize {
+        self.0.params().n_units()
+    }
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.0.params().seed()
+    }
+    #[getter]
+    fn sigma0(&self) -> f32 {
+        self.0.params().sigma0()
+    }
+    #[getter]
+    fn sigma_min(&self) -> f32 {
+        self.0.params().sigma_min()
+    }
+    #[getter]
+    fn som_learning_rate(&self) -> f32 {
+        self.0.params().som_learning_rate()
+    }
+    #[getter]
+    fn transition_learning_rate(&self) -> f32 {
+        self.0.params().transition_learning_rate()
+    }
+    #[getter]
+    fn support_threshold(&self) -> f32 {
+        self.0.params().support_threshold()
+    }
+    #[getter]
+    fn episodes_pretrained(&self) -> u64 {
+        self.0.counters().episodes_pretrained
+    }
+    #[getter]
+    fn episodes_trained(&self) -> u64 {
+        self.0.counters().episodes_trained
+    }
+    #[getter]
+    fn steps_trained(&self) -> u64 {
+        self.0.counters().steps_trained
+    }
+    #[getter]
+    fn transitions_trained(&self) -> u64 {
+        self.0.counters().transitions_trained
+    }
+    #[getter]
+    fn episode_open(&self) -> bool {
+        self.0.episode_open()
+    }
+
+    #[getter]
+    fn get_codebook<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        let d = self.0.params().dim();
+        let mut values = vec![0.0; self.0.params().n_units() * d];
+        for (j, row) in values.chunks_exact_mut(d).enumerate() {
+            self.0.som().unit_into(j, row);
+        }
+        matrix(py, values, d)
+    }
+
+    #[setter]
+    fn set_codebook(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (n, d) = (self.0.params().n_units(), self.0.params().dim());
+        let (values, shape) = floats(value, "codebook")?;
+        if shape != [n, d] {
+            return Err(value_err(format!(
+                "codebook must have shape ({n}, {d}), got {}",
+                shape_text(&shape)
+            )));
+        }
+        self.0
+            .set_codebook(DMatrix::from_row_slice(n, d, &values))
+            .map_err(to_py)
+    }
+
+    #[getter]
+    fn get_transitions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f32>> {
+        let (k, n) = (self.0.params().n_actions(), self.0.params().n_units());
+        Array3::from_shape_vec((k, n, n), self.0.transitions().to_row_major())
+            .expect("k n n values")
+            .into_pyarray(py)
+    }
+
+    #[setter]
+    fn set_transitions(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (k, n) = (self.0.params().n_actions(), self.0.params().n_units());
+        let (values, shape) = floats(value, "transitions")?;
+        if shape != [k, n, n] {
+            return Err(value_err(format!(
+                "transitions must have shape ({k}, {n}, {n}), got {}",
+                shape_text(&shape)
+            )));
+        }
+        let transitions = Transitions::from_row_major(&values, k, n).map_err(to_py)?;
+        self.0.set_transitions(transitions).map_err(to_py)
+    }
+
+    // -- learning -----------------------------------------------------------
+
+    #[pyo3(signature = (states, *, sigma, eta))]
+    fn pretrain_episode(
+        &mut self,
+        py: Python<'_>,
+        states: &Bound<'_, PyAny>,
+        sigma: f64,
+        eta: f64,
+    ) -> PyResult<PyEpisodeStats> {
+        let states = rows(states, "states", self.0.params().dim())?;
+        let model = &mut self.0;
+        py.detach(|| model.pretrain_episode(&states, sigma, eta))
+            .map(PyEpisodeStats)
+            .map_err(to_py)
+    }
+
+    #[pyo3(signature = (states, actions, *, learn_transitions = true))]
+    fn train_episode(
+        &mut self,
+        py: Python<'_>,
+        states: &Bound<'_, PyAny>,
+        actions: &Bound<'_, PyAny>,
+        learn_transitions: bool,
+    ) -> PyResult<PyEpisodeStats> {
+        let states = rows(states, "states", self.0.params().dim())?;
+        let actions = indices(actions, "actions")?;
+        let model = &mut self.0;
+        py.detach(|| model.train_episode(&states, &actions, learn_transitions))
+            .map(PyEpisodeStats)
+            .map_err(to_py)
+    }
+
+    #[pyo3(signature = (state, *, learn_transitions = true))]
+    fn begin_episode(&mut self, state: &Bound<'_, PyAny>, learn_transitions: bool) -> PyResult<()> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        self.0.begin_episode(&u, learn_transitions).map_err(to_py)
+    }
+
+    fn observe(
+        &mut self,
+        action: &Bound<'_, PyAny>,
+        next_state: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let action = index(action, "action")?;
+        let u = vector(next_state, "next_state", self.0.params().dim())?;
+        self.0.observe(action, &u).map_err(to_py)
+    }
+
+    fn end_episode(&mut self) -> PyResult<PyEpisodeStats> {
+        self.0.end_episode().map(PyEpisodeStats).map_err(to_py)
+    }
+
+    // -- inspection -----------------------------------------------------------
+
+    fn winner(&self, state: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        self.0.winner(&u).map_err(to_py)
+    }
+
+    fn winners<'py>(
+        &self,
+        py: Python<'py>,
+        states: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let states = rows(states, "states", self.0.params().dim())?;
+        let model = &self.0;
+        let units = py.detach(|| model.winners(&states)).map_err(to_py)?;
+        Ok(usizes(py, &units))
+    }
+
+    fn recognition_density<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        let rec = self.0.recognise(&u).map_err(to_py)?;
+        Ok(PyArray1::from_slice(py, rec.density()))
+    }
+
+    fn quantization_error(&self, py: Python<'_>, states: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let states = rows(states, "states", self.0.params().dim())?;
+        let som = self.0.som();
+        py.detach(|| som.quantization_error(&states)).map_err(to_py)
+    }
+
+    fn topographic_error(&self, py: Python<'_>, states: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let states = rows(states, "states", self.0.params().dim())?;
+        let som = self.0.som();
+        py.detach(|| som.topographic_error(&states)).map_err(to_py)
+    }
+
+    fn distance_map<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        matrix(py, self.0.som().distance_map(), self.0.params().cols())
+    }
+
+    fn next_units<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let (k, n) = (self.0.params().n_actions(), self.0.params().n_units());
+        let table = self.0.next_units();
+        let values: Vec<i64> = (0..k)
+            .flat_map(|a| (0..n).map(move |s| (a, s)))
+            .map(|(a, s)| {
+                if table.known(a, s) {
+                    table.next(a, s) as i64
+                } else {
+                    -1
+                }
+            })
+            .collect();
+        Array2::from_shape_vec((k, n), values)
+            .expect("k n entries")
+            .into_pyarray(py)
+    }
+
+    // -- prediction -------------------------------------------------------------
+
+    #[pyo3(signature = (state, actions, *, readout = "mode"))]
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        actions: &Bound<'py, PyAny>,
+        readout: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let readout = self::readout(readout)?;
+        let u = vector(state, "state", self.0.params().dim())?;
+        let actions = indices(actions, "actions")?;
+        let model = &self.0;
+        let states = py
+            .detach(|| model.predict(&u, &actions, readout))
+            .map_err(to_py)?;
+        Ok(matrix(py, states, self.0.params().dim()))
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn predict_units<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<bool>>)> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        let actions = indices(actions, "actions")?;
+        let (units, known) = self.0.predict_units(&u, &actions).map_err(to_py)?;
+        Ok((usizes(py, &units), PyArray1::from_vec(py, known)))
+    }
+
+    // -- planning -----------------------------------------------------------------
+
+    #[pyo3(signature = (state, goal, *, horizon = 1))]
+    fn act(
+        &self,
+        state: &Bound<'_, PyAny>,
+        goal: &Bound<'_, PyGoal>,
+        horizon: usize,
+    ) -> PyResult<usize> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        self.0.act(&u, &goal.get().0, horizon).map_err(to_py)
+    }
+
+    #[pyo3(signature = (states, goal, *, horizon = 1))]
+    fn act_batch<'py>(
+        &self,
+        py: Python<'py>,
+        states: &Bound<'py, PyAny>,
+        goal: &Bound<'py, PyGoal>,
+        horizon: usize,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let states = rows(states, "states", self.0.params().dim())?;
+        let (model, goal) = (&self.0, &goal.get().0);
+        let actions = py
+            .detach(|| model.act_batch(&states, goal, horizon))
+            .map_err(to_py)?;
+        Ok(usizes(py, &actions))
+    }
+
+    #[pyo3(signature = (state, goal, *, horizon = 1))]
+    fn plan(
+        &self,
+        state: &Bound<'_, PyAny>,
+        goal: &Bound<'_, PyGoal>,
+        horizon: usize,
+    ) -> PyResult<PyPlan> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        let (plan, target) = self.0.plan(&u, &goal.get().0, horizon).map_err(to_py)?;
+        let d = self.0.params().dim();
+        let mut states = vec![0.0; plan.units.len() * d];
+        for (row, &s) in states.chunks_exact_mut(d).zip(&plan.units) {
+            self.0.som().unit_into(s, row);
+        }
+        Ok(PyPlan {
+            plan,
+            states,
+            target,
+        })
+    }
+
+    #[pyo3(signature = (goal, seeds, *, horizon = 1, max_steps = 200, initial_states = None))]
+    fn control_cartpole(
+        &self,
+        py: Python<'_>,
+        goal: &Bound<'_, PyGoal>,
+        seeds: &Bound<'_, PyAny>,
+        horizon: usize,
+        max_steps: usize,
+        initial_states: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyControlResult> {
+        let seeds: Vec<u64> = indices(seeds, "seeds")?
+            .into_iter()
+            .map(|s| s as u64)
+            .collect();
+        let starts = match initial_states {
+            None => None,
+            Some(obj) => {
+                let (values, shape) = reals(obj, "initial_states")?;
+                if shape != [seeds.len(), 4] {
+                    return Err(value_err(format!(
+                        "initial_states must have shape ({}, 4), one row per seed, got {}",
+                        seeds.len(),
+                        shape_text(&shape)
+                    )));
+                }
+                Some(
+                    values
+                        .chunks_exact(4)
+                        .map(|r| [r[0], r[1], r[2], r[3]])
+                        .collect::<Vec<_>>(),
+                )
+            }
+        };
+        let (model, goal) = (&self.0, &goal.get().0);
+        let run = py
+            .detach(|| model.control_cartpole(goal, &seeds, starts.as_deref(), horizon, max_steps))
+            .map_err(to_py)?;
+        Ok(PyControlResult::new(py, run))
+    }
+
+    // -- files ------------------------------------------------------------------
+
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let model = &self.0;
+        py.detach(|| model.save(&path)).map_err(to_py)
+    }
+
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        py.detach(|| SapSom::load(&path)).map(Self).map_err(to_py)
+    }
+
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let model = &self.0;
+        let bytes = py.detach(|| model.to_bytes());
+        PyBytes::new(py, &bytes)
+    }
+
+    #[staticmethod]
+    fn from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<Self> {
+        py.detach(|| SapSom::from_bytes(data))
+            .map(Self)
+            .map_err(to_py)
+    }
+
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let from_bytes = py.get_type::<Self>().getattr("from_bytes")?;
+        Ok((from_bytes, (slf.borrow().to_bytes(py),)))
+    }
+
+    fn __repr__(&self) -> String {
+        let (p, c) = (self.0.params(), self.0.counters());
+        format!(
+            "SapSom(rows={}, cols={}, dim={}, n_actions={}, seed={}, episodes_pretrained={}, \
+             episodes_trained={})",
+            p.rows(),
+            p.cols(),
+            p.dim(),
+            p.n_actions(),
+            p.seed(),
+            c.episodes_pretrained,
+            c.episodes_trained
+        )
+    }
+}
+
+/// Gymnasium-exact CartPole.
+#[pyclass(name = "CartPole", module = "sapsom_rs._core")]
+struct PyCartPole(CartPole);
+
+#[pymethods]
+impl PyCartPole {
+    #[new]
+    #[pyo3(signature = (*, seed = 0))]
+    fn new(seed: u64) -> Self {
+        Self(CartPole::new(seed))
+    }
+
+    #[pyo3(signature = (seed = None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, &self.0.reset(seed))
+    }
+
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, bool)> {
+        let action = index(action, "action")?;
+        let (obs, terminated) = self.0.step(action).map_err(to_py)?;
+        Ok((PyArray1::from_slice(py, &obs), terminated))
+    }
+
+    #[getter]
+    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.0.state())
+    }
+
+    #[setter]
+    fn set_state(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (values, shape) = reals(value, "state")?;
+        let [x, x_dot, theta, theta_dot] = values[..] else {
+            return Err(value_err(format!(
+                "state must be a 1-d array of 4 numbers, got shape {}",
+                shape_text(&shape)
+            )));
+        };
+        if shape.len() != 1 {
+            return Err(value_err(format!(
+                "state must be a 1-d array of 4 numbers, got shape {}",
+                shape_text(&shape)
+            )));
+        }
+        self.0
+            .set_state([x, x_dot, theta, theta_dot])
+            .map_err(to_py)
+    }
+
+    #[getter]
+    fn observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, &self.0.observation())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("CartPole(state={:?})", self.0.state())
+    }
+}
+
+/// `start * (end / start) ** (k / episodes)` for k = 0 .. episodes - 1.
+#[pyfunction]
+fn exponential_schedule<'py>(
+    py: Python<'py>,
+    start: f64,
+    end: f64,
+    episodes: usize,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let schedule = Schedule::exponential(start, end, episodes).map_err(to_py)?;
+    Ok(PyArray1::from_vec(py, schedule.values(episodes)))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_HORIZON", MAX_HORIZON)?;
+    m.add("SapSomError", py.get_type::<SapSomError>())?;
+    m.add("ModelFileError", py.get_type::<ModelFileError>())?;
+    m.add_class::<PySapSom>()?;
+    m.add_class::<PyGoal>()?;
+    m.add_class::<PyPlan>()?;
+    m.add_class::<PyEpisodeStats>()?;
+    m.add_class::<PyControlResult>()?;
+    m.add_class::<PyCartPole>()?;
+    m.add_function(wrap_pyfunction!(exponential_schedule, m)?)?;
+    Ok(())
+}
