@@ -113,7 +113,7 @@ impl SapSom {
             while !rows.is_empty() {
                 let rest = rows.split_off(block.min(rows.len()));
                 let mine = std::mem::replace(&mut rows, rest);
-                let (planner, start) = (&planner, first);
+                let (planner, start) = (&*planner, first);
                 first += mine.len();
                 scope.spawn(move || {
                     let mut scratch = vec![0.0; self.params().n_units()];
@@ -134,7 +134,7 @@ impl SapSom {
 
     fn run_episode(
         &self,
-        planner: &Planner<'_>,
+        planner: &Planner,
         pole: &mut CartPole,
         scratch: &mut [f64],
         out: EpisodeRows<'_>,

@@ -7,7 +7,7 @@
 //! all of it (sizes against the metadata before any tensor is decoded, values
 //! finite, parameters valid) and refuses files larger than any valid model.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -35,6 +35,34 @@ const MAX_FILE_BYTES: u64 = MAX_TRANSITION_BYTES as u64 + (1 << 30);
 
 fn format_error(message: impl Into<String>) -> Error {
     Error::Format(message.into())
+}
+
+/// A safetensors file of F32 tensors, in the given order: an 8-byte
+/// little-endian header length, the JSON header (sorted keys, padded with
+/// spaces to a multiple of 8) and the data.
+fn safetensors_bytes(
+    tensors: &[(&str, Vec<usize>, &[u8])],
+    meta: &BTreeMap<&str, String>,
+) -> Vec<u8> {
+    let mut header = serde_json::Map::new();
+    header.insert("__metadata__".into(), serde_json::json!(meta));
+    let mut offset = 0;
+    for (name, shape, data) in tensors {
+        let end = offset + data.len();
+        let info =
+            serde_json::json!({"dtype": "F32", "shape": shape, "data_offsets": [offset, end]});
+        header.insert((*name).into(), info);
+        offset = end;
+    }
+    let mut text = serde_json::Value::Object(header).to_string().into_bytes();
+    text.resize(text.len().next_multiple_of(8), b' ');
+    let mut bytes = Vec::with_capacity(8 + text.len() + offset);
+    bytes.extend((text.len() as u64).to_le_bytes());
+    bytes.extend(text);
+    for (_, _, data) in tensors {
+        bytes.extend_from_slice(data);
+    }
+    bytes
 }
 
 fn f32_bytes(values: &[f32]) -> Vec<u8> {
@@ -76,7 +104,8 @@ fn field<T: FromStr>(meta: &HashMap<String, String>, key: &str) -> Result<T> {
 }
 
 impl SapSom {
-    /// The model as the bytes of a safetensors file.
+    /// The model as the bytes of a safetensors file. The same model always
+    /// gives the same bytes (the header's keys are sorted).
     pub fn to_bytes(&self) -> Vec<u8> {
         let p = self.params();
         let c = self.counters();
@@ -87,25 +116,7 @@ impl SapSom {
             self.som().unit_into(j, &mut row);
             codebook.extend_from_slice(&row);
         }
-        let transitions = f32_bytes(&self.transitions().to_row_major());
-        let codebook = f32_bytes(&codebook);
-        let tensors = [
-            (
-                "codebook",
-                TensorView::new(Dtype::F32, vec![n, d], &codebook),
-            ),
-            (
-                "transitions",
-                TensorView::new(Dtype::F32, vec![k, n, n], &transitions),
-            ),
-        ]
-        .map(|(name, view)| {
-            (
-                name,
-                view.expect("sizes follow from the checked parameters"),
-            )
-        });
-        let meta: HashMap<String, String> = [
+        let meta: BTreeMap<&str, String> = [
             ("format", FORMAT.to_string()),
             ("format_version", FORMAT_VERSION.to_string()),
             ("library_version", env!("CARGO_PKG_VERSION").to_string()),
@@ -128,9 +139,18 @@ impl SapSom {
             ("transitions_trained", c.transitions_trained.to_string()),
         ]
         .into_iter()
-        .map(|(key, value)| (key.to_string(), value))
         .collect();
-        safetensors::serialize(tensors, Some(meta)).expect("a checked model always serializes")
+        safetensors_bytes(
+            &[
+                ("codebook", vec![n, d], &f32_bytes(&codebook)),
+                (
+                    "transitions",
+                    vec![k, n, n],
+                    &f32_bytes(&self.transitions().to_row_major()),
+                ),
+            ],
+            &meta,
+        )
     }
 
     /// A model from the bytes of a model file, checked throughout.

@@ -8,7 +8,7 @@
 //! `T_{a_t}` learns from `(p_t, p_{t+1})`. The first state of an episode gets a
 //! map step but no transition update. Queries take `&self` and never learn.
 
-use std::sync::OnceLock;
+use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 
 use nalgebra::DMatrix;
 
@@ -121,6 +121,17 @@ impl Workspace {
     }
 }
 
+/// The planner of the last goal asked for, so that repeated decisions for one
+/// goal compile it once. Cleared whenever the model learns; a clone starts empty.
+#[derive(Debug, Default)]
+struct PlannerCache(Mutex<Option<Arc<Planner>>>);
+
+impl Clone for PlannerCache {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
 /// A state-action-prediction self-organizing map.
 ///
 /// ```
@@ -142,6 +153,7 @@ pub struct SapSom {
     counters: Counters,
     /// `next_a(s)`, compiled on first use after the transitions last changed.
     next_units: OnceLock<NextUnits>,
+    planner: PlannerCache,
     episode: Option<OpenEpisode>,
     work: Workspace,
 }
@@ -169,6 +181,7 @@ impl SapSom {
             transitions,
             counters,
             next_units: OnceLock::new(),
+            planner: PlannerCache::default(),
             episode: None,
             work,
         }
@@ -220,6 +233,7 @@ impl SapSom {
             ));
         }
         self.som = Som::from_codebook(self.som.grid(), codebook)?;
+        self.changed(false);
         Ok(())
     }
 
@@ -236,19 +250,31 @@ impl SapSom {
             ));
         }
         self.transitions = transitions;
-        self.next_units = OnceLock::new();
+        self.changed(true);
         Ok(())
+    }
+
+    /// Forgets what was derived from the codebook or the transitions.
+    fn changed(&mut self, transitions: bool) {
+        if transitions {
+            self.next_units.take();
+        }
+        *self
+            .planner
+            .0
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner) = None;
     }
 
     fn adaptive_width(&self) -> Width {
         Width::Adaptive {
-            sigma0: f64::from(self.params.sigma0()),
-            sigma_min: f64::from(self.params.sigma_min()),
+            sigma0: self.params.sigma0(),
+            sigma_min: self.params.sigma_min(),
         }
     }
 
     fn support_threshold(&self) -> f64 {
-        f64::from(self.params.support_threshold())
+        self.params.support_threshold()
     }
 
     fn check_state(&self, name: &str, u: &[f32]) -> Result<()> {
@@ -281,8 +307,8 @@ impl SapSom {
         eta: f64,
     ) -> Result<EpisodeStats> {
         self.refuse_open_episode("pretrain")?;
-        positive("sigma", sigma as f32)?;
-        unit_interval("eta", eta as f32)?;
+        positive("sigma", sigma)?;
+        unit_interval("eta", eta)?;
         let rows = check_rows("states", states, self.params.dim())?;
         let mut tally = Tally::default();
         let rec = &mut self.work.next;
@@ -293,6 +319,7 @@ impl SapSom {
         }
         self.counters.episodes_pretrained += 1;
         self.counters.steps_trained += tally.states as u64;
+        self.changed(false);
         Ok(tally.finish())
     }
 
@@ -369,11 +396,12 @@ impl SapSom {
     fn present(&mut self, u: &[f32], tally: &mut Tally) {
         let width = self.adaptive_width();
         let threshold = self.support_threshold();
-        let eta = f64::from(self.params.som_learning_rate());
+        let eta = self.params.som_learning_rate();
         self.som.recognise(u, width, threshold, &mut self.work.next);
         self.som.learn(u, &self.work.next, eta);
         tally.presented(&self.work.next);
         self.counters.steps_trained += 1;
+        self.changed(false);
     }
 
     fn observe_unchecked(&mut self, action: usize, u_next: &[f32]) {
@@ -386,11 +414,11 @@ impl SapSom {
         episode.tally.hits += usize::from(predicted == Some(next.winner));
         episode.tally.transitions += 1;
         if episode.learn_transitions {
-            let gamma = self.params.transition_learning_rate();
+            let gamma = self.params.transition_learning_rate() as f32;
             episode.tally.transition_error +=
                 self.transitions.learn(action, prev, next, gamma, error);
             self.counters.transitions_trained += 1;
-            self.next_units.take();
+            self.changed(true);
         } else {
             self.transitions.predict_density(action, prev, error);
             let sq: f64 = error
@@ -496,15 +524,26 @@ impl SapSom {
 
     // -- planning ---------------------------------------------------------
 
-    /// `goal` compiled for `horizon` steps on this model.
-    pub fn planner(&self, goal: &Goal, horizon: usize) -> Result<Planner<'_>> {
-        Planner::new(&self.som, self.next_units(), goal, horizon)
+    /// `goal` compiled for `horizon` steps on this model; the last one is
+    /// kept, so repeated decisions for one goal compile it once.
+    pub fn planner(&self, goal: &Goal, horizon: usize) -> Result<Arc<Planner>> {
+        let mut cache = self
+            .planner
+            .0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        if let Some(planner) = cache.as_ref().filter(|p| p.serves(goal, horizon)) {
+            return Ok(Arc::clone(planner));
+        }
+        let planner = Arc::new(Planner::new(&self.som, self.next_units(), goal, horizon)?);
+        *cache = Some(Arc::clone(&planner));
+        Ok(planner)
     }
 
     /// The first action of the best sequence of `horizon` actions from `u`.
     pub fn act(&self, u: &[f32], goal: &Goal, horizon: usize) -> Result<usize> {
-        let planner = self.planner(goal, horizon)?;
-        Ok(planner.act_from_unit(self.winner(u)?))
+        let s0 = self.winner(u)?;
+        Ok(self.planner(goal, horizon)?.act_from_unit(s0))
     }
 
     /// [`Self::act`] for each row of `states`, compiling the goal once.
@@ -519,11 +558,10 @@ impl SapSom {
 
     /// The best sequence from `u` and the target it was planned for.
     pub fn plan(&self, u: &[f32], goal: &Goal, horizon: usize) -> Result<(Plan, Vec<f32>)> {
+        let s0 = self.winner(u)?;
         let planner = self.planner(goal, horizon)?;
-        Ok((
-            planner.plan_from_unit(self.winner(u)?),
-            planner.target().to_vec(),
-        ))
+        let plan = planner.plan_from_unit(self.next_units(), s0);
+        Ok((plan, planner.target().to_vec()))
     }
 }
 

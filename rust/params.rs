@@ -33,16 +33,16 @@ pub struct Params {
     /// Seed of the codebook initialisation.
     pub seed: u64,
     /// `sigma0` of the adaptive width (paper eq. 3); `None` is `0.25 * max(rows, cols)`.
-    pub sigma0: Option<f32>,
+    pub sigma0: Option<f64>,
     /// Floor of the adaptive width, `sigma = max(sigma, sigma_min)`.
-    pub sigma_min: f32,
+    pub sigma_min: f64,
     /// SOM learning rate `eta`.
-    pub som_learning_rate: f32,
+    pub som_learning_rate: f64,
     /// Transition learning rate `gamma` (paper eq. 5; not a discount factor).
-    pub transition_learning_rate: f32,
+    pub transition_learning_rate: f64,
     /// Activations below `support_threshold` times the winner's are left out
     /// of transition learning and of `T_a p`; 0 is the exact dense update.
-    pub support_threshold: f32,
+    pub support_threshold: f64,
 }
 
 impl Default for Params {
@@ -57,16 +57,18 @@ impl Default for Params {
             sigma_min: 1.0,
             som_learning_rate: 0.05,
             transition_learning_rate: 0.05,
-            support_threshold: 1e-9,
+            support_threshold: 1e-6,
         }
     }
 }
 
 /// Hyperparameters that passed [`Params::check`]; the only way to build a model.
+///
+/// `sigma0` is resolved (never `None`), so two checked parameter sets are
+/// equal exactly when they describe the same model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CheckedParams {
     params: Params,
-    sigma0: f32,
 }
 
 impl Params {
@@ -118,7 +120,7 @@ impl Params {
                 p.n_actions
             ));
         }
-        let sigma0 = p.sigma0.unwrap_or(0.25 * p.rows.max(p.cols) as f32);
+        let sigma0 = p.sigma0.unwrap_or(0.25 * p.rows.max(p.cols) as f64);
         positive("sigma0", sigma0)?;
         positive("sigma_min", p.sigma_min)?;
         unit_interval("som_learning_rate", p.som_learning_rate)?;
@@ -130,14 +132,16 @@ impl Params {
             ));
         }
         Ok(CheckedParams {
-            params: p.clone(),
-            sigma0,
+            params: Params {
+                sigma0: Some(sigma0),
+                ..p.clone()
+            },
         })
     }
 }
 
 /// Fails unless `value` is finite and > 0.
-pub(crate) fn positive(name: &str, value: f32) -> Result<()> {
+pub(crate) fn positive(name: &str, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
@@ -146,7 +150,7 @@ pub(crate) fn positive(name: &str, value: f32) -> Result<()> {
 }
 
 /// Fails unless `value` is in [0, 1].
-pub(crate) fn unit_interval(name: &str, value: f32) -> Result<()> {
+pub(crate) fn unit_interval(name: &str, value: f64) -> Result<()> {
     if (0.0..=1.0).contains(&value) {
         Ok(())
     } else {
@@ -180,31 +184,28 @@ impl CheckedParams {
         self.params.seed
     }
     /// `sigma0`, resolved from the default where it was not given.
-    pub fn sigma0(&self) -> f32 {
-        self.sigma0
+    pub fn sigma0(&self) -> f64 {
+        self.params.sigma0.expect("resolved by check")
     }
     /// Floor of the adaptive width.
-    pub fn sigma_min(&self) -> f32 {
+    pub fn sigma_min(&self) -> f64 {
         self.params.sigma_min
     }
     /// SOM learning rate `eta`.
-    pub fn som_learning_rate(&self) -> f32 {
+    pub fn som_learning_rate(&self) -> f64 {
         self.params.som_learning_rate
     }
     /// Transition learning rate `gamma`.
-    pub fn transition_learning_rate(&self) -> f32 {
+    pub fn transition_learning_rate(&self) -> f64 {
         self.params.transition_learning_rate
     }
     /// Relative activation below which a unit is left out of transition learning.
-    pub fn support_threshold(&self) -> f32 {
+    pub fn support_threshold(&self) -> f64 {
         self.params.support_threshold
     }
     /// The parameters as given (with `sigma0` resolved).
     pub fn to_params(&self) -> Params {
-        Params {
-            sigma0: Some(self.sigma0),
-            ..self.params.clone()
-        }
+        self.params.clone()
     }
 }
 
@@ -309,7 +310,7 @@ mod tests {
         );
         rejects(
             Params {
-                sigma0: Some(f32::NAN),
+                sigma0: Some(f64::NAN),
                 ..Default::default()
             },
             "sigma0",
@@ -344,7 +345,7 @@ mod tests {
         );
         rejects(
             Params {
-                support_threshold: f32::NAN,
+                support_threshold: f64::NAN,
                 ..Default::default()
             },
             "support_threshold",

@@ -168,10 +168,11 @@ pub struct Plan {
 
 /// A goal compiled against a model's codebook and next-unit table for one
 /// horizon: afterwards a decision is one winner search and a look-up.
-#[derive(Clone, Debug)]
-pub struct Planner<'a> {
-    table: &'a NextUnits,
+#[derive(Clone, Debug, PartialEq)]
+pub struct Planner {
+    goal: Goal,
     horizon: usize,
+    n_units: usize,
     target: Vec<f32>,
     /// `choices[(k - 1) * N + s]` = best first action with k steps to go.
     choices: Vec<u8>,
@@ -179,9 +180,9 @@ pub struct Planner<'a> {
     values: Vec<f64>,
 }
 
-impl<'a> Planner<'a> {
+impl Planner {
     /// Compiles `goal` for `horizon` steps on `som` and its `table`.
-    pub fn new(som: &Som, table: &'a NextUnits, goal: &Goal, horizon: usize) -> Result<Self> {
+    pub fn new(som: &Som, table: &NextUnits, goal: &Goal, horizon: usize) -> Result<Self> {
         check_horizon(horizon)?;
         if goal.dim() != som.dim() {
             return Err(value_error!(
@@ -221,12 +222,18 @@ impl<'a> Planner<'a> {
             std::mem::swap(&mut values, &mut next_values);
         }
         Ok(Self {
-            table,
+            goal: goal.clone(),
             horizon,
+            n_units: n,
             target,
             choices,
             values,
         })
+    }
+
+    /// Whether this planner answers for `goal` at `horizon`.
+    pub fn serves(&self, goal: &Goal, horizon: usize) -> bool {
+        self.horizon == horizon && self.goal == *goal
     }
 
     /// The target planned for (imprinted or raw).
@@ -237,18 +244,18 @@ impl<'a> Planner<'a> {
     /// The first action of the best sequence from unit `s0`.
     #[inline]
     pub fn act_from_unit(&self, s0: usize) -> usize {
-        let n = self.table.n_units();
-        usize::from(self.choices[(self.horizon - 1) * n + s0])
+        usize::from(self.choices[(self.horizon - 1) * self.n_units + s0])
     }
 
-    /// The whole best sequence from unit `s0`.
-    pub fn plan_from_unit(&self, s0: usize) -> Plan {
-        let n = self.table.n_units();
+    /// The whole best sequence from unit `s0`, walked on `table` (the table
+    /// the planner was compiled with).
+    pub fn plan_from_unit(&self, table: &NextUnits, s0: usize) -> Plan {
+        let n = self.n_units;
         let (mut actions, mut units) = (Vec::new(), Vec::new());
         let mut s = s0;
         for k in (0..self.horizon).rev() {
             let a = usize::from(self.choices[k * n + s]);
-            s = self.table.next(a, s);
+            s = table.next(a, s);
             actions.push(a);
             units.push(s);
         }

@@ -24,13 +24,13 @@ use crate::schedule::Schedule;
 use crate::transitions::Transitions;
 
 create_exception!(
-    _core,
+    sapsom_rs._core,
     SapSomError,
     PyValueError,
     "A value handed to sapsom_rs is invalid (shape, range, NaN, ...)."
 );
 create_exception!(
-    _core,
+    sapsom_rs._core,
     ModelFileError,
     PyOSError,
     "A model file (or byte string) is not a valid sapsom_rs model."
@@ -40,11 +40,19 @@ fn to_py(error: Error) -> PyErr {
     match error {
         Error::Value(message) => SapSomError::new_err(message),
         Error::Format(message) => ModelFileError::new_err(message),
-        Error::Io { path, source } => match source.raw_os_error() {
-            // OSError(errno, strerror, filename) picks the matching subclass.
-            Some(errno) => PyOSError::new_err((errno, source.to_string(), path)),
-            None => PyOSError::new_err(format!("{}: {source}", path.display())),
-        },
+        Error::Io { path, source } => {
+            let path = path.display().to_string();
+            match source.raw_os_error() {
+                // OSError(errno, strerror, filename) picks the matching subclass and
+                // reads like Python's own: "[Errno 2] No such file or directory: 'x'".
+                Some(errno) => {
+                    let text = source.to_string();
+                    let strerror = text.split(" (os error").next().unwrap_or(&text).to_string();
+                    PyOSError::new_err((errno, strerror, path))
+                }
+                None => PyOSError::new_err(format!("{path}: {source}")),
+            }
+        }
     }
 }
 
@@ -164,6 +172,47 @@ fn index(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
         .extract()
         .map_err(|_| value_err(format!("{name} must be an integer, got {obj}")))?;
     usize::try_from(value).map_err(|_| value_err(format!("{name} must be >= 0, got {value}")))
+}
+
+/// A Python integer argument, kept as given so that a bad one (negative,
+/// too large, not an integer) is refused by [`Count::get`] with a
+/// `SapSomError` that names the argument, instead of pyo3's `OverflowError`.
+#[derive(Clone, Debug)]
+struct Count(Result<u64, String>);
+
+impl Count {
+    fn of(value: u64) -> Self {
+        Self(Ok(value))
+    }
+
+    fn get(&self, name: &str) -> PyResult<u64> {
+        self.0.clone().map_err(|got| {
+            value_err(format!(
+                "{name} must be an integer in 0..={}, got {got}",
+                u64::MAX
+            ))
+        })
+    }
+
+    fn usize(&self, name: &str) -> PyResult<usize> {
+        let value = self.get(name)?;
+        usize::try_from(value).map_err(|_| value_err(format!("{name} is too large: {value}")))
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Count {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let text = || {
+            obj.repr()
+                .map_or_else(|_| "?".to_string(), |r| r.to_string())
+        };
+        Ok(Self(match obj.extract::<u64>() {
+            Ok(value) if !obj.is_instance_of::<pyo3::types::PyBool>() => Ok(value),
+            _ => Err(text()),
+        }))
+    }
 }
 
 fn readout(name: &str) -> PyResult<Readout> {
@@ -443,30 +492,35 @@ struct PySapSom(SapSom);
 #[pymethods]
 impl PySapSom {
     #[new]
-    #[pyo3(signature = (
-        *, rows = 16, cols = 16, dim = 4, n_actions = 2, seed = 0, sigma0 = None,
-        sigma_min = 1.0, som_learning_rate = 0.05, transition_learning_rate = 0.05,
-        support_threshold = 1e-9
-    ))]
+    #[pyo3(
+        signature = (
+            *, rows = Count::of(16), cols = Count::of(16), dim = Count::of(4),
+            n_actions = Count::of(2), seed = Count::of(0), sigma0 = None, sigma_min = 1.0,
+            som_learning_rate = 0.05, transition_learning_rate = 0.05, support_threshold = 1e-6
+        ),
+        text_signature = "(*, rows=16, cols=16, dim=4, n_actions=2, seed=0, sigma0=None, \
+                          sigma_min=1.0, som_learning_rate=0.05, \
+                          transition_learning_rate=0.05, support_threshold=1e-6)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        rows: usize,
-        cols: usize,
-        dim: usize,
-        n_actions: usize,
-        seed: u64,
-        sigma0: Option<f32>,
-        sigma_min: f32,
-        som_learning_rate: f32,
-        transition_learning_rate: f32,
-        support_threshold: f32,
+        rows: Count,
+        cols: Count,
+        dim: Count,
+        n_actions: Count,
+        seed: Count,
+        sigma0: Option<f64>,
+        sigma_min: f64,
+        som_learning_rate: f64,
+        transition_learning_rate: f64,
+        support_threshold: f64,
     ) -> PyResult<Self> {
         let params = Params {
-            rows,
-            cols,
-            dim,
-            n_actions,
-            seed,
+            rows: rows.usize("rows")?,
+            cols: cols.usize("cols")?,
+            dim: dim.usize("dim")?,
+            n_actions: n_actions.usize("n_actions")?,
+            seed: seed.get("seed")?,
             sigma0,
             sigma_min,
             som_learning_rate,
@@ -503,23 +557,23 @@ impl PySapSom {
         self.0.params().seed()
     }
     #[getter]
-    fn sigma0(&self) -> f32 {
+    fn sigma0(&self) -> f64 {
         self.0.params().sigma0()
     }
     #[getter]
-    fn sigma_min(&self) -> f32 {
+    fn sigma_min(&self) -> f64 {
         self.0.params().sigma_min()
     }
     #[getter]
-    fn som_learning_rate(&self) -> f32 {
+    fn som_learning_rate(&self) -> f64 {
         self.0.params().som_learning_rate()
     }
     #[getter]
-    fn transition_learning_rate(&self) -> f32 {
+    fn transition_learning_rate(&self) -> f64 {
         self.0.params().transition_learning_rate()
     }
     #[getter]
-    fn support_threshold(&self) -> f32 {
+    fn support_threshold(&self) -> f64 {
         self.0.params().support_threshold()
     }
     #[getter]
@@ -740,25 +794,27 @@ impl PySapSom {
 
     // -- planning -----------------------------------------------------------------
 
-    #[pyo3(signature = (state, goal, *, horizon = 1))]
+    #[pyo3(signature = (state, goal, *, horizon = Count::of(1)), text_signature = "(self, state, goal, *, horizon=1)")]
     fn act(
         &self,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
-        horizon: usize,
+        horizon: Count,
     ) -> PyResult<usize> {
+        let horizon = horizon.usize("horizon")?;
         let u = vector(state, "state", self.0.params().dim())?;
         self.0.act(&u, &goal.get().0, horizon).map_err(to_py)
     }
 
-    #[pyo3(signature = (states, goal, *, horizon = 1))]
+    #[pyo3(signature = (states, goal, *, horizon = Count::of(1)), text_signature = "(self, states, goal, *, horizon=1)")]
     fn act_batch<'py>(
         &self,
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
         goal: &Bound<'py, PyGoal>,
-        horizon: usize,
+        horizon: Count,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let horizon = horizon.usize("horizon")?;
         let states = rows(states, "states", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
         let actions = py
@@ -767,13 +823,14 @@ impl PySapSom {
         Ok(usizes(py, &actions))
     }
 
-    #[pyo3(signature = (state, goal, *, horizon = 1))]
+    #[pyo3(signature = (state, goal, *, horizon = Count::of(1)), text_signature = "(self, state, goal, *, horizon=1)")]
     fn plan(
         &self,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
-        horizon: usize,
+        horizon: Count,
     ) -> PyResult<PyPlan> {
+        let horizon = horizon.usize("horizon")?;
         let u = vector(state, "state", self.0.params().dim())?;
         let (plan, target) = self.0.plan(&u, &goal.get().0, horizon).map_err(to_py)?;
         let d = self.0.params().dim();
@@ -788,16 +845,23 @@ impl PySapSom {
         })
     }
 
-    #[pyo3(signature = (goal, seeds, *, horizon = 1, max_steps = 200, initial_states = None))]
+    #[pyo3(
+        signature = (
+            goal, seeds, *, horizon = Count::of(1), max_steps = Count::of(200),
+            initial_states = None
+        ),
+        text_signature = "(self, goal, seeds, *, horizon=1, max_steps=200, initial_states=None)"
+    )]
     fn control_cartpole(
         &self,
         py: Python<'_>,
         goal: &Bound<'_, PyGoal>,
         seeds: &Bound<'_, PyAny>,
-        horizon: usize,
-        max_steps: usize,
+        horizon: Count,
+        max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
+        let (horizon, max_steps) = (horizon.usize("horizon")?, max_steps.usize("max_steps")?);
         let seeds: Vec<u64> = indices(seeds, "seeds")?
             .into_iter()
             .map(|s| s as u64)
@@ -884,14 +948,19 @@ struct PyCartPole(CartPole);
 #[pymethods]
 impl PyCartPole {
     #[new]
-    #[pyo3(signature = (*, seed = 0))]
-    fn new(seed: u64) -> Self {
-        Self(CartPole::new(seed))
+    #[pyo3(signature = (*, seed = Count::of(0)), text_signature = "(*, seed=0)")]
+    fn new(seed: Count) -> PyResult<Self> {
+        Ok(Self(CartPole::new(seed.get("seed")?)))
     }
 
     #[pyo3(signature = (seed = None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.0.reset(seed))
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<Count>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let seed = seed.map(|s| s.get("seed")).transpose()?;
+        Ok(PyArray1::from_slice(py, &self.0.reset(seed)))
     }
 
     fn step<'py>(
@@ -945,8 +1014,9 @@ fn exponential_schedule<'py>(
     py: Python<'py>,
     start: f64,
     end: f64,
-    episodes: usize,
+    episodes: Count,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let episodes = episodes.usize("episodes")?;
     let schedule = Schedule::exponential(start, end, episodes).map_err(to_py)?;
     Ok(PyArray1::from_vec(py, schedule.values(episodes)))
 }

@@ -19,9 +19,11 @@ use crate::error::{Result, check_finite, check_rows, value_error};
 use crate::grid::Grid;
 use crate::rng::Random;
 
-/// Activations below this are flushed to exactly zero: Gaussian tails would
-/// otherwise underflow into subnormal floats, which are many times slower.
-pub const FLUSH_BELOW: f64 = 1e-30;
+/// Activations below this (the winner's is 1) are flushed to exactly zero:
+/// Gaussian tails would otherwise reach subnormal floats in the transition
+/// products, which are many times slower. A unit this far out carries less
+/// than 1e-17 of the winner's weight.
+pub const FLUSH_BELOW: f64 = 1e-17;
 
 /// Standard deviation of the codebook initialisation `N(0, 0.1^2)`.
 pub const INIT_STD: f64 = 0.1;
@@ -159,8 +161,8 @@ impl Som {
         }
     }
 
-    /// `||u - w_j||` for every unit into `out`. `u` must have D entries.
-    pub fn distances_into(&self, u: &[f32], out: &mut [f64]) {
+    /// `||u - w_j||^2` for every unit into `out`. `u` must have D entries.
+    pub fn squared_distances_into(&self, u: &[f32], out: &mut [f64]) {
         let n = self.grid.len();
         out.fill(0.0);
         for (feature, &ui) in self.codebook.as_slice().chunks_exact(n).zip(u) {
@@ -170,12 +172,9 @@ impl Som {
                 *d += e * e;
             }
         }
-        for d in out.iter_mut() {
-            *d = d.sqrt();
-        }
     }
 
-    /// `s*(u)` from precomputed distances: the first index of the minimum.
+    /// `s*(u)` from precomputed (squared) distances: the first index of the minimum.
     fn argmin(distances: &[f64]) -> usize {
         let mut best = 0;
         for (j, &d) in distances.iter().enumerate() {
@@ -186,9 +185,10 @@ impl Som {
         best
     }
 
-    /// The winner `s*(u)`; `u` must have D finite entries.
+    /// The winner `s*(u)`; `u` must have D finite entries. (The squared
+    /// distances have the same argmin and ties.)
     pub fn winner(&self, u: &[f32], scratch: &mut [f64]) -> usize {
-        self.distances_into(u, scratch);
+        self.squared_distances_into(u, scratch);
         Self::argmin(scratch)
     }
 
@@ -201,8 +201,11 @@ impl Som {
         support_threshold: f64,
         out: &mut Recognition,
     ) {
-        self.distances_into(u, &mut out.distances);
+        self.squared_distances_into(u, &mut out.distances);
         let winner = Self::argmin(&out.distances);
+        for d in out.distances.iter_mut() {
+            *d = d.sqrt();
+        }
         let d_min = out.distances[winner];
         out.winner = winner;
         out.quantization_error = d_min;
@@ -277,8 +280,8 @@ impl Som {
         let rows = check_rows("states", states, self.dim())?;
         let total: f64 = rows
             .map(|u| {
-                self.distances_into(u, &mut scratch);
-                scratch[Self::argmin(&scratch)]
+                self.squared_distances_into(u, &mut scratch);
+                scratch[Self::argmin(&scratch)].sqrt()
             })
             .sum();
         Ok(total / (states.len() / self.dim()) as f64)
@@ -291,7 +294,7 @@ impl Som {
         let rows = check_rows("states", states, self.dim())?;
         let errors = rows
             .filter(|u| {
-                self.distances_into(u, &mut scratch);
+                self.squared_distances_into(u, &mut scratch);
                 let best = Self::argmin(&scratch);
                 let mut second = usize::from(best == 0);
                 for (j, &d) in scratch.iter().enumerate() {

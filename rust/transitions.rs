@@ -23,6 +23,22 @@ use nalgebra::DMatrix;
 use crate::error::{Result, check_finite, value_error};
 use crate::som::Recognition;
 
+/// Entries of `T` and of the error `p_{t+1} - T p_t` smaller than this in
+/// magnitude are set to zero. With activations flushed below
+/// [`FLUSH_BELOW`](crate::som::FLUSH_BELOW), every product in `T p` and in the
+/// update then stays a normal float32: subnormal operands are many times
+/// slower. The change to `T` is below 1e-15 per entry.
+pub const FLUSH_T_BELOW: f32 = 1e-15;
+
+#[inline]
+fn flushed(value: f32) -> f32 {
+    if value.abs() < FLUSH_T_BELOW {
+        0.0
+    } else {
+        value
+    }
+}
+
 /// The K transition matrices of a map with N units.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Transitions {
@@ -100,7 +116,7 @@ impl Transitions {
         self.predict_density(a, prev, scratch);
         let mut sq = 0.0f64;
         for (e, &q) in scratch.iter_mut().zip(next.density()) {
-            *e = q - *e;
+            *e = flushed(q - *e);
             sq += f64::from(*e) * f64::from(*e);
         }
         let n = self.n_units();
@@ -109,7 +125,7 @@ impl Transitions {
         for &s in prev.support() {
             let step = gamma * p[s];
             for (t, &e) in matrix[s * n..(s + 1) * n].iter_mut().zip(scratch.iter()) {
-                *t += step * e;
+                *t = flushed(*t + step * e);
             }
         }
         sq.sqrt()

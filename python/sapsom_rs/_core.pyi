@@ -177,7 +177,7 @@ class SapSom:
         sigma_min: float = 1.0,
         som_learning_rate: float = 0.05,
         transition_learning_rate: float = 0.05,
-        support_threshold: float = 1e-9,
+        support_threshold: float = 1e-6,
     ) -> SapSom: ...
 
     # -- hyperparameters and counters ------------------------------------

@@ -1,0 +1,201 @@
+"""The gymnasium-facing SapSom agent: learn by playful exploration, then act.
+
+>>> from sapsom_rs import Goal
+>>> from sapsom_rs.agent import SapSomAgent
+>>> agent = SapSomAgent(seed=0, rows=8, cols=8, progress=False)
+>>> agent = agent.pretrain(20).learn(50)
+>>> goal = Goal([0, 0, 0, 0], [0, 0, 1, 1])
+>>> obs = agent.env.reset(seed=1)
+>>> agent.predict(obs, goal) in (0, 1)
+True
+
+Training collects each episode in Python (random pushes, the paper's
+"playful exploration") and hands it to the Rust core in one call. One seed
+fixes the whole run: the codebook initialisation, the exploration
+environment's resets (seeded once, on the first episode, as gymnasium
+intends) and the action draws.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from sapsom_rs._core import EpisodeStats, Goal, SapSom, SapSomError, exponential_schedule
+from sapsom_rs.env import (
+    BACKENDS,
+    Backend,
+    Episode,
+    control_episodes,
+    make_environment,
+    random_episode,
+)
+
+#: A callback receiving ``(episode index, statistics)`` after each training episode.
+Callback = Callable[[int, EpisodeStats], None]
+
+
+def _progress(
+    iterable: Iterable[int], *, total: int, label: str, show: bool | None
+) -> Iterable[int]:
+    """A tqdm progress bar when asked (``show=True``) or, by default, when
+    stderr is a terminal and tqdm is installed."""
+    if show is None:
+        show = sys.stderr.isatty() and "PYTEST_CURRENT_TEST" not in os.environ
+    if not show:
+        return iterable
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return iterable
+    bar: Iterator[int] = tqdm(iterable, total=total, desc=label, unit="ep", leave=False)
+    return bar
+
+
+class SapSomAgent:
+    """A SapSom model with the environment it explores.
+
+    ``backend="gymnasium"`` explores ``gymnasium.make(env_id).unwrapped``;
+    ``backend="native"`` uses the Rust CartPole (the same dynamics, its own
+    random streams, and greedy control entirely in Rust). Hyperparameters
+    are those of :class:`sapsom_rs.SapSom`.
+    """
+
+    def __init__(
+        self,
+        *,
+        env_id: str = "CartPole-v1",
+        rows: int = 16,
+        cols: int = 16,
+        seed: int = 0,
+        backend: Backend = "gymnasium",
+        progress: bool | None = None,
+        **hyperparameters: Any,
+    ) -> None:
+        if backend not in BACKENDS:
+            raise SapSomError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.env_id = env_id
+        self.backend: Backend = backend
+        self.seed = seed
+        self.progress = progress
+        self.model = SapSom(rows=rows, cols=cols, seed=seed, **hyperparameters)
+        self.env = make_environment(backend, env_id, seed)
+        self._rng = np.random.default_rng(seed)
+        self._episodes = 0
+
+    @classmethod
+    def from_model(
+        cls,
+        model: SapSom,
+        *,
+        env_id: str = "CartPole-v1",
+        backend: Backend = "gymnasium",
+        progress: bool | None = None,
+    ) -> SapSomAgent:
+        """An agent around an existing (e.g. loaded) model."""
+        agent = cls(
+            env_id=env_id,
+            rows=model.rows,
+            cols=model.cols,
+            seed=model.seed,
+            backend=backend,
+            progress=progress,
+            dim=model.dim,
+            n_actions=model.n_actions,
+        )
+        agent.model = model
+        return agent
+
+    def _explore(self) -> Episode:
+        seed = self.seed if self._episodes == 0 else None
+        self._episodes += 1
+        return random_episode(self.env, self._rng, seed=seed)
+
+    def pretrain(
+        self,
+        episodes: int = 1000,
+        *,
+        sigma: tuple[float, float] = (8.0, 0.1),
+        eta: tuple[float, float] = (0.3, 0.01),
+        callback: Callback | None = None,
+    ) -> SapSomAgent:
+        """Unfold the map: SOM-only learning on random episodes with a fixed
+        width and rate decaying exponentially from the first to the second
+        value of ``sigma`` and ``eta`` (the paper's (8, 0.1) and (0.3, 0.01))."""
+        if episodes < 1:
+            raise SapSomError(f"episodes must be >= 1, got {episodes}")
+        sigmas = exponential_schedule(sigma[0], sigma[1], episodes)
+        etas = exponential_schedule(eta[0], eta[1], episodes)
+        for k in _progress(range(episodes), total=episodes, label="pretrain", show=self.progress):
+            episode = self._explore()
+            stats = self.model.pretrain_episode(episode.states, sigma=sigmas[k], eta=etas[k])
+            if callback is not None:
+                callback(k, stats)
+        return self
+
+    def learn(self, episodes: int = 3000, *, callback: Callback | None = None) -> SapSomAgent:
+        """Joint SOM and transition learning on random episodes."""
+        if episodes < 1:
+            raise SapSomError(f"episodes must be >= 1, got {episodes}")
+        for k in _progress(range(episodes), total=episodes, label="learn", show=self.progress):
+            episode = self._explore()
+            stats = self.model.train_episode(episode.states, episode.actions)
+            if callback is not None:
+                callback(k, stats)
+        return self
+
+    def predict(self, obs: npt.ArrayLike, goal: Goal, *, horizon: int = 1) -> int:
+        """The action to take now (the gymnasium convention): the first of the
+        best ``horizon``-step plan towards ``goal``."""
+        return self.model.act(obs, goal, horizon=horizon)
+
+    def imagine(
+        self,
+        obs: npt.ArrayLike,
+        actions: npt.ArrayLike,
+        *,
+        readout: Literal["mode", "expectation"] = "mode",
+    ) -> npt.NDArray[np.float32]:
+        """The predicted states after each of ``actions`` from ``obs`` (a
+        virtual episode: the model simulates, nothing is executed)."""
+        return self.model.predict(obs, actions, readout=readout)
+
+    def control(
+        self,
+        goal: Goal,
+        seeds: Sequence[int],
+        *,
+        horizon: int = 1,
+        max_steps: int = 200,
+    ) -> list[Episode]:
+        """Greedy-control episodes towards ``goal``, one per reset seed."""
+        return control_episodes(
+            self.model,
+            goal,
+            seeds,
+            backend=self.backend,
+            env_id=self.env_id,
+            horizon=horizon,
+            max_steps=max_steps,
+        )
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Save the model (safetensors; the exploration state is not saved)."""
+        self.model.save(path)
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        env_id: str = "CartPole-v1",
+        backend: Backend = "gymnasium",
+        progress: bool | None = None,
+    ) -> SapSomAgent:
+        """An agent around the model saved at ``path``."""
+        return cls.from_model(SapSom.load(path), env_id=env_id, backend=backend, progress=progress)

@@ -1,0 +1,136 @@
+"""The ``sapsom`` command: argument parsing and dispatch only.
+
+sapsom reproduce --out DIR [--seed S] [--backend gymnasium|native] [--quick]
+sapsom train --out MODEL [--seed S] [--backend ...] [--pretrain N] [--episodes N]
+sapsom evaluate MODEL [--experiments ...] [--out DIR] [--seed S] [--backend ...]
+sapsom plot RESULTS_JSON [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+from sapsom_rs import __version__
+from sapsom_rs.env import BACKENDS
+
+DESCRIPTION = """\
+State-action-prediction self-organizing maps (Stetter & Lang) on CartPole.
+
+  reproduce  train with the paper's schedule and run every experiment of the paper
+             (intuitive physics, virtual episodes, Table 1, balancing, controlled tilt,
+             tilted balancing, the Q-learning baseline); writes results.json, report.md,
+             one PNG per figure and the trained model into --out
+  train      train a model with the paper's schedule and save it
+  evaluate   run experiments on a saved model
+  plot       redraw the figures and the report from an existing results.json
+"""
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=0, help="one seed fixes the whole run (default 0)")
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="gymnasium",
+        help="gymnasium's CartPole or the native Rust one (same dynamics; default gymnasium)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def parser() -> argparse.ArgumentParser:
+    from sapsom_rs.reproduce import EXPERIMENTS
+
+    top = argparse.ArgumentParser(
+        prog="sapsom", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    top.add_argument("--version", action="version", version=f"sapsom_rs {__version__}")
+    sub = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's experiments")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--quick", action="store_true", help="shrink every budget (tests, demos)")
+    _common(p)
+
+    p = sub.add_parser("train", help="train a model and save it")
+    p.add_argument("--out", type=Path, required=True, help="model file (.safetensors)")
+    p.add_argument("--pretrain", type=int, default=1000, help="pretraining episodes (1000)")
+    p.add_argument("--episodes", type=int, default=3000, help="joint training episodes (3000)")
+    p.add_argument("--rows", type=int, default=16)
+    p.add_argument("--cols", type=int, default=16)
+    _common(p)
+
+    p = sub.add_parser("evaluate", help="run experiments on a saved model")
+    p.add_argument("model", type=Path, help="model file written by `sapsom train` or `reproduce`")
+    p.add_argument(
+        "--experiments",
+        nargs="+",
+        choices=EXPERIMENTS,
+        default=list(EXPERIMENTS),
+        help="which experiments (default all)",
+    )
+    p.add_argument("--out", type=Path, help="write results.json, figures and report.md here")
+    p.add_argument("--quick", action="store_true", help="shrink every budget")
+    _common(p)
+
+    p = sub.add_parser("plot", help="figures and report from an existing results.json")
+    p.add_argument("results", type=Path, help="a results.json")
+    p.add_argument("--out", type=Path, help="output folder (default: beside results.json)")
+    return top
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    from sapsom_rs import reproduce
+
+    def log(message: str) -> None:
+        print(message, file=sys.stderr)
+
+    progress = False if getattr(args, "no_progress", False) else None
+    if args.command in ("reproduce", "evaluate", "train"):
+        make = reproduce.ReproduceConfig.quick_config if getattr(args, "quick", False) else None
+        config = (
+            make(seed=args.seed, backend=args.backend)
+            if make
+            else reproduce.ReproduceConfig(seed=args.seed, backend=args.backend)
+        )
+    if args.command == "reproduce":
+        results, extras = reproduce.run_all(config, log=log, progress=progress)
+        for path in reproduce.write_outputs(results, extras, args.out, log=log):
+            print(path)
+        print(reproduce.summary(results))
+    elif args.command == "train":
+        config = replace(
+            config,
+            rows=args.rows,
+            cols=args.cols,
+            pretrain_episodes=args.pretrain,
+            train_episodes=args.episodes,
+        )
+        agent, training = reproduce.train(config, progress)
+        agent.save(args.out)
+        print(args.out)
+        print(reproduce.training_summary(training))
+    elif args.command == "evaluate":
+        from sapsom_rs.agent import SapSomAgent
+
+        agent = SapSomAgent.load(args.model, backend=args.backend, progress=progress)
+        results, extras = reproduce.evaluate(agent, config, tasks=tuple(args.experiments), log=log)
+        results = {"seed": args.seed, "backend": args.backend, "model": str(args.model), **results}
+        if args.out is not None:
+            for path in reproduce.write_outputs(results, extras, args.out, log=log):
+                print(path)
+        print(reproduce.summary(results))
+    else:
+        results, extras = reproduce.load_results(args.results)
+        out = args.out if args.out is not None else args.results.parent
+        for path in reproduce.write_figures_and_report(results, extras.get("frames"), out, log=log):
+            print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
