@@ -136,7 +136,7 @@ impl SapSom {
         &self,
         planner: &Planner,
         pole: &mut CartPole,
-        scratch: &mut [f64],
+        scratch: &mut [f32],
         out: EpisodeRows<'_>,
     ) {
         out.states[..4].copy_from_slice(&pole.state());

@@ -10,7 +10,8 @@
 //! - learning `w_j += eta * h_j * (u - w_j)` with the winner and `h` computed
 //!   before the update (eq. 2).
 //!
-//! The codebook is stored in f32; distances, widths and the learning step are
+//! The codebook is stored in f32. Distances are compared in f32 (in f64 for an
+//! input whose squares would overflow f32); widths and the learning step are
 //! computed in f64, so no finite input can overflow them.
 
 use nalgebra::DMatrix;
@@ -54,7 +55,7 @@ pub struct Recognition {
     pub quantization_error: f64,
     /// The neighbourhood width used.
     pub sigma: f64,
-    distances: Vec<f64>,
+    distances: Vec<f32>,
     row_factor: Vec<f64>,
     col_factor: Vec<f64>,
     activation: Vec<f32>,
@@ -80,7 +81,7 @@ impl Recognition {
     }
 
     /// `||u - w_j||` for every unit j.
-    pub fn distances(&self) -> &[f64] {
+    pub fn distances(&self) -> &[f32] {
         &self.distances
     }
 
@@ -161,35 +162,70 @@ impl Som {
         }
     }
 
-    /// `||u - w_j||^2` for every unit into `out`. `u` must have D entries.
-    pub fn squared_distances_into(&self, u: &[f32], out: &mut [f64]) {
+    /// `||u - w_j||^2` in f32 for every unit into `out` (`u` has D entries);
+    /// false when a square overflowed f32, for inputs beyond about 1e19.
+    fn squared_distances(&self, u: &[f32], out: &mut [f32]) -> bool {
         let n = self.grid.len();
         out.fill(0.0);
         for (feature, &ui) in self.codebook.as_slice().chunks_exact(n).zip(u) {
-            let ui = f64::from(ui);
             for (d, &w) in out.iter_mut().zip(feature) {
-                let e = ui - f64::from(w);
+                let e = ui - w;
                 *d += e * e;
             }
         }
+        out.iter().fold(0.0f32, |m, &d| m.max(d)).is_finite()
     }
 
-    /// `s*(u)` from precomputed (squared) distances: the first index of the minimum.
-    fn argmin(distances: &[f64]) -> usize {
-        let mut best = 0;
-        for (j, &d) in distances.iter().enumerate() {
-            if d < distances[best] {
-                best = j;
+    /// `||u - w_j||^2` in f64: the path for inputs whose squares overflow f32.
+    fn squared_distances_f64(&self, u: &[f32]) -> Vec<f64> {
+        let n = self.grid.len();
+        let mut out = vec![0.0; n];
+        for (feature, &ui) in self.codebook.as_slice().chunks_exact(n).zip(u) {
+            for (d, &w) in out.iter_mut().zip(feature) {
+                let e = f64::from(ui) - f64::from(w);
+                *d += e * e;
             }
         }
-        best
+        out
     }
 
-    /// The winner `s*(u)`; `u` must have D finite entries. (The squared
-    /// distances have the same argmin and ties.)
-    pub fn winner(&self, u: &[f32], scratch: &mut [f64]) -> usize {
-        self.squared_distances_into(u, scratch);
-        Self::argmin(scratch)
+    /// The winner `s*(u)`; `u` must have D finite entries, `scratch` N.
+    /// Distances are compared squared, in f32 (in f64 where f32 overflows);
+    /// ties go to the lowest index.
+    pub fn winner(&self, u: &[f32], scratch: &mut [f32]) -> usize {
+        if self.squared_distances(u, scratch) {
+            argmin(scratch)
+        } else {
+            argmin(&self.squared_distances_f64(u))
+        }
+    }
+
+    /// The best and the second-best unit for `u`.
+    fn two_best(&self, u: &[f32], scratch: &mut [f32]) -> (usize, usize) {
+        fn two<T: Copy + PartialOrd>(d: &[T]) -> (usize, usize) {
+            let best = argmin(d);
+            let mut second = usize::from(best == 0);
+            for (j, &v) in d.iter().enumerate() {
+                if j != best && v < d[second] {
+                    second = j;
+                }
+            }
+            (best, second)
+        }
+        if self.squared_distances(u, scratch) {
+            two(scratch)
+        } else {
+            two(&self.squared_distances_f64(u))
+        }
+    }
+
+    /// `||u - w_j||` in f64 for one unit.
+    fn distance_to(&self, u: &[f32], j: usize) -> f64 {
+        u.iter()
+            .enumerate()
+            .map(|(i, &ui)| (f64::from(ui) - f64::from(self.codebook[(j, i)])).powi(2))
+            .sum::<f64>()
+            .sqrt()
     }
 
     /// Presents `u` without learning: fills `out` with the winner, width,
@@ -201,18 +237,29 @@ impl Som {
         support_threshold: f64,
         out: &mut Recognition,
     ) {
-        self.squared_distances_into(u, &mut out.distances);
-        let winner = Self::argmin(&out.distances);
-        for d in out.distances.iter_mut() {
-            *d = d.sqrt();
-        }
-        let d_min = out.distances[winner];
+        let n = out.distances.len() as f64;
+        let (winner, d_min, d_mean) = if self.squared_distances(u, &mut out.distances) {
+            let winner = argmin(&out.distances);
+            let mut total = 0.0f64;
+            for d in out.distances.iter_mut() {
+                *d = d.sqrt();
+                total += f64::from(*d);
+            }
+            (winner, f64::from(out.distances[winner]), total / n)
+        } else {
+            let squared = self.squared_distances_f64(u);
+            let winner = argmin(&squared);
+            let total: f64 = squared.iter().map(|d| d.sqrt()).sum();
+            for (d, s) in out.distances.iter_mut().zip(&squared) {
+                *d = s.sqrt() as f32;
+            }
+            (winner, squared[winner].sqrt(), total / n)
+        };
         out.winner = winner;
         out.quantization_error = d_min;
         out.sigma = match width {
             Width::Fixed(sigma) => sigma,
             Width::Adaptive { sigma0, sigma_min } => {
-                let d_mean = out.distances.iter().sum::<f64>() / out.distances.len() as f64;
                 let ratio = if d_mean > 0.0 { d_min / d_mean } else { 0.0 };
                 (sigma0 * ratio).max(sigma_min)
             }
@@ -260,16 +307,16 @@ impl Som {
     }
 
     /// The learning step `w_j += eta * h_j * (u - w_j)` with the activation of
-    /// `rec` (computed from `u` before this update).
+    /// `rec` (computed from `u` before this update), written as the convex
+    /// combination `(1 - k) w_j + k u` with `k = eta h_j` in [0, 1], which no
+    /// finite input can overflow.
     pub fn learn(&mut self, u: &[f32], rec: &Recognition, eta: f64) {
         let n = self.grid.len();
+        let eta = eta as f32;
         for (feature, &ui) in self.codebook.as_mut_slice().chunks_exact_mut(n).zip(u) {
-            let ui = f64::from(ui);
             for (w, &h) in feature.iter_mut().zip(&rec.activation) {
-                if h != 0.0 {
-                    let wf = f64::from(*w);
-                    *w = (wf + eta * f64::from(h) * (ui - wf)) as f32;
-                }
+                let k = eta * h;
+                *w = (1.0 - k) * *w + k * ui;
             }
         }
     }
@@ -278,13 +325,11 @@ impl Som {
     pub fn quantization_error(&self, states: &[f32]) -> Result<f64> {
         let mut scratch = vec![0.0; self.grid.len()];
         let rows = check_rows("states", states, self.dim())?;
+        let count = rows.len() as f64;
         let total: f64 = rows
-            .map(|u| {
-                self.squared_distances_into(u, &mut scratch);
-                scratch[Self::argmin(&scratch)].sqrt()
-            })
+            .map(|u| self.distance_to(u, self.winner(u, &mut scratch)))
             .sum();
-        Ok(total / (states.len() / self.dim()) as f64)
+        Ok(total / count)
     }
 
     /// Fraction of `states` whose best and second-best units are not
@@ -292,20 +337,14 @@ impl Som {
     pub fn topographic_error(&self, states: &[f32]) -> Result<f64> {
         let mut scratch = vec![0.0; self.grid.len()];
         let rows = check_rows("states", states, self.dim())?;
+        let count = rows.len() as f64;
         let errors = rows
             .filter(|u| {
-                self.squared_distances_into(u, &mut scratch);
-                let best = Self::argmin(&scratch);
-                let mut second = usize::from(best == 0);
-                for (j, &d) in scratch.iter().enumerate() {
-                    if j != best && d < scratch[second] {
-                        second = j;
-                    }
-                }
+                let (best, second) = self.two_best(u, &mut scratch);
                 !self.grid.are_neighbours(best, second)
             })
             .count();
-        Ok(errors as f64 / (states.len() / self.dim()) as f64)
+        Ok(errors as f64 / count)
     }
 
     /// U-matrix: for each unit, the mean codebook distance to its
@@ -331,6 +370,45 @@ impl Som {
             })
             .collect()
     }
+}
+
+/// The first index of the minimum of `d`, in lanes of 8 so that the loop
+/// compiles to branch-free vector compares; each lane keeps its first minimum
+/// and the lanes are merged by (value, index), so ties go to the lowest index.
+fn argmin<T: Copy + PartialOrd>(d: &[T]) -> usize {
+    const LANES: usize = 8;
+    if d.len() < LANES {
+        return (1..d.len()).fold(0, |best, j| if d[j] < d[best] { j } else { best });
+    }
+    let mut value = [d[0]; LANES];
+    let mut index = [0usize; LANES];
+    for (lane, (v, i)) in value.iter_mut().zip(index.iter_mut()).enumerate() {
+        (*v, *i) = (d[lane], lane);
+    }
+    let chunks = d.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for (c, chunk) in chunks.enumerate().skip(1) {
+        for lane in 0..LANES {
+            if chunk[lane] < value[lane] {
+                value[lane] = chunk[lane];
+                index[lane] = c * LANES + lane;
+            }
+        }
+    }
+    let mut best = (value[0], index[0]);
+    for lane in 1..LANES {
+        let better = value[lane] < best.0 || (value[lane] == best.0 && index[lane] < best.1);
+        if better {
+            best = (value[lane], index[lane]);
+        }
+    }
+    let start = d.len() - tail.len();
+    for (k, &v) in tail.iter().enumerate() {
+        if v < best.0 {
+            best = (v, start + k);
+        }
+    }
+    best.1
 }
 
 #[cfg(test)]

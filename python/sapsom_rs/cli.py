@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from sapsom_rs import __version__
+from sapsom_rs import SapSomError, __version__
 from sapsom_rs.env import BACKENDS
 
 DESCRIPTION = """\
@@ -83,7 +83,17 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Runs the command; bad values and unreadable files end it with a
+    one-line message and exit code 1, not a traceback."""
     args = parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except (SapSomError, OSError) as e:
+        print(f"sapsom: error: {e}", file=sys.stderr)
+        return 1
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     from sapsom_rs import reproduce
 
     def log(message: str) -> None:
