@@ -15,8 +15,8 @@ use crate::model::SapSom;
 use crate::planner::{Goal, Planner};
 
 /// Most states [`SapSom::control_cartpole`] records in one call
-/// (`episodes * (max_steps + 1)`, 32 bytes each).
-pub const MAX_RECORDED_STATES: usize = 1 << 26;
+/// (`episodes * (max_steps + 1)`, 40 bytes each: four f64 and an action).
+pub const MAX_RECORDED_STATES: usize = 1 << 24;
 
 /// The episodes of one [`SapSom::control_cartpole`] call.
 #[derive(Clone, Debug, PartialEq)]

@@ -5,11 +5,12 @@
 //! string metadata: `format = "sapsom_rs"`, `format_version`, the grid, the
 //! dimensions, every hyperparameter and the training counters. Loading checks
 //! all of it (sizes against the metadata before any tensor is decoded, values
-//! finite, parameters valid) and refuses files larger than any valid model.
+//! finite, parameters valid) and reads a file only as far as a valid model
+//! of the declared dimensions reaches.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
-use std::io::Write;
+use std::io::{ErrorKind, Read, Write};
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -20,7 +21,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::{Counters, SapSom};
-use crate::params::{MAX_TRANSITION_BYTES, Params};
+use crate::params::{CheckedParams, Params};
 use crate::som::Som;
 use crate::transitions::Transitions;
 
@@ -28,10 +29,8 @@ use crate::transitions::Transitions;
 pub const FORMAT: &str = "sapsom_rs";
 /// The file format version this library writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
-/// No valid model file is larger: the largest transition matrices plus 1 GiB
-/// for the codebook (at most 32768 units x `MAX_DIM` f32 = 512 MiB) and the
-/// header (safetensors caps it at 100 MB).
-const MAX_FILE_BYTES: u64 = MAX_TRANSITION_BYTES as u64 + (1 << 30);
+/// No model header is longer (ours take about 1 KiB).
+const MAX_HEADER_BYTES: u64 = 1 << 20;
 
 fn format_error(message: impl Into<String>) -> Error {
     Error::Format(message.into())
@@ -103,6 +102,91 @@ fn field<T: FromStr>(meta: &HashMap<String, String>, key: &str) -> Result<T> {
         .map_err(|_| format_error(format!("metadata {key:?} = {text:?} is not valid")))
 }
 
+/// The hyperparameters and counters a header's metadata declares, checked:
+/// the format, its version, and parameters that describe a valid model.
+fn header_params(meta: &HashMap<String, String>) -> Result<(CheckedParams, Counters)> {
+    if meta.get("format").map(String::as_str) != Some(FORMAT) {
+        return Err(format_error(format!(
+            "metadata \"format\" is not {FORMAT:?}"
+        )));
+    }
+    let version: u32 = field(meta, "format_version")?;
+    if version != FORMAT_VERSION {
+        return Err(format_error(format!(
+            "format version {version}, but this library reads version {FORMAT_VERSION}"
+        )));
+    }
+    let params = Params {
+        rows: field(meta, "rows")?,
+        cols: field(meta, "cols")?,
+        dim: field(meta, "dim")?,
+        n_actions: field(meta, "n_actions")?,
+        seed: field(meta, "seed")?,
+        sigma0: Some(field(meta, "sigma0")?),
+        sigma_min: field(meta, "sigma_min")?,
+        som_learning_rate: field(meta, "som_learning_rate")?,
+        transition_learning_rate: field(meta, "transition_learning_rate")?,
+        support_threshold: field(meta, "support_threshold")?,
+    }
+    .check()
+    .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
+    let counters = Counters {
+        episodes_pretrained: field(meta, "episodes_pretrained")?,
+        episodes_trained: field(meta, "episodes_trained")?,
+        steps_trained: field(meta, "steps_trained")?,
+        transitions_trained: field(meta, "transitions_trained")?,
+    };
+    Ok((params, counters))
+}
+
+/// Reads a model file without trusting it: a header of at most
+/// [`MAX_HEADER_BYTES`], then exactly the data its dimensions need, then
+/// nothing. Memory grows only with the bytes actually read, so a small file
+/// whose header claims a huge model (or an endless one, like /dev/zero)
+/// costs nothing.
+fn read_model_bytes(path: &Path) -> Result<Vec<u8>> {
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let ends_inside = |what: &str| format_error(format!("the file ends inside {what}"));
+    let mut file = fs::File::open(path).map_err(io)?;
+    let mut length = [0u8; 8];
+    file.read_exact(&mut length).map_err(|e| match e.kind() {
+        ErrorKind::UnexpectedEof => ends_inside("the 8-byte header length"),
+        _ => io(e),
+    })?;
+    let n = u64::from_le_bytes(length);
+    if n > MAX_HEADER_BYTES {
+        return Err(format_error(format!(
+            "the header claims {n} bytes, more than a model header takes ({MAX_HEADER_BYTES})"
+        )));
+    }
+    let mut bytes = length.to_vec();
+    let header_end = 8 + n as usize;
+    (&mut file).take(n).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() != header_end {
+        return Err(ends_inside("the header"));
+    }
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..])
+        .map_err(|e| format_error(format!("the header is not JSON ({e})")))?;
+    let meta: HashMap<String, String> = header
+        .get("__metadata__")
+        .and_then(|m| serde_json::from_value(m.clone()).ok())
+        .ok_or_else(|| format_error("the header has no metadata of strings"))?;
+    let (params, _) = header_params(&meta)?;
+    let (units, dim, actions) = (params.n_units(), params.dim(), params.n_actions());
+    let data = 4 * (units * dim + actions * units * units) as u64;
+    (&mut file).take(data).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 != header_end as u64 + data {
+        return Err(ends_inside("the tensors"));
+    }
+    if file.read(&mut [0u8; 1]).map_err(io)? != 0 {
+        return Err(format_error("bytes follow the tensors"));
+    }
+    Ok(bytes)
+}
+
 impl SapSom {
     /// The model as the bytes of a safetensors file. The same model always
     /// gives the same bytes (the header's keys are sorted).
@@ -161,37 +245,7 @@ impl SapSom {
             .metadata()
             .as_ref()
             .ok_or_else(|| format_error("the safetensors header has no metadata"))?;
-        if meta.get("format").map(String::as_str) != Some(FORMAT) {
-            return Err(format_error(format!(
-                "metadata \"format\" is not {FORMAT:?}"
-            )));
-        }
-        let version: u32 = field(meta, "format_version")?;
-        if version != FORMAT_VERSION {
-            return Err(format_error(format!(
-                "format version {version}, but this library reads version {FORMAT_VERSION}"
-            )));
-        }
-        let params = Params {
-            rows: field(meta, "rows")?,
-            cols: field(meta, "cols")?,
-            dim: field(meta, "dim")?,
-            n_actions: field(meta, "n_actions")?,
-            seed: field(meta, "seed")?,
-            sigma0: Some(field(meta, "sigma0")?),
-            sigma_min: field(meta, "sigma_min")?,
-            som_learning_rate: field(meta, "som_learning_rate")?,
-            transition_learning_rate: field(meta, "transition_learning_rate")?,
-            support_threshold: field(meta, "support_threshold")?,
-        }
-        .check()
-        .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
-        let counters = Counters {
-            episodes_pretrained: field(meta, "episodes_pretrained")?,
-            episodes_trained: field(meta, "episodes_trained")?,
-            steps_trained: field(meta, "steps_trained")?,
-            transitions_trained: field(meta, "transitions_trained")?,
-        };
+        let (params, counters) = header_params(meta)?;
         let tensors = SafeTensors::deserialize(bytes)
             .map_err(|e| format_error(format!("not a safetensors file ({e})")))?;
         let mut names = tensors.names();
@@ -249,27 +303,12 @@ impl SapSom {
     /// Reads a model written by [`Self::save`] (or any valid model file).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let io = |source| Error::Io {
-            path: path.to_path_buf(),
-            source,
+        let in_file = |e: Error| match e {
+            Error::Format(message) => format_error(format!("{}: {message}", path.display())),
+            other => other,
         };
-        let size = fs::metadata(path).map_err(io)?.len();
-        if size > MAX_FILE_BYTES {
-            return Err(format_error(format!(
-                "{}: {size} bytes is larger than any valid model ({MAX_FILE_BYTES})",
-                path.display()
-            )));
-        }
-        let bytes = fs::read(path).map_err(io)?;
-        Self::from_bytes(&bytes)
-            .map_err(|e| format_error(format!("{}: {}", path.display(), strip_prefix(&e))))
-    }
-}
-
-fn strip_prefix(e: &Error) -> String {
-    match e {
-        Error::Format(message) => message.clone(),
-        other => other.to_string(),
+        let bytes = read_model_bytes(path).map_err(in_file)?;
+        Self::from_bytes(&bytes).map_err(in_file)
     }
 }
 

@@ -83,33 +83,30 @@ impl Params {
                 p.cols
             ));
         }
-        let units = p
-            .rows
-            .checked_mul(p.cols)
-            .filter(|&n| n >= 2)
-            .ok_or_else(|| {
-                value_error!(
-                    "the map needs at least 2 units (rows * cols), got rows={} cols={}",
-                    p.rows,
-                    p.cols
-                )
-            })?;
+        let too_large = || {
+            value_error!(
+                "a {}x{} map with {} actions needs n_actions * (rows*cols)^2 * 4 bytes of \
+                 transition matrices, more than the limit of {} GiB",
+                p.rows,
+                p.cols,
+                p.n_actions,
+                MAX_TRANSITION_BYTES >> 30
+            )
+        };
+        let units = p.rows.checked_mul(p.cols).ok_or_else(too_large)?;
+        if units < 2 {
+            return Err(value_error!(
+                "the map needs at least 2 units (rows * cols), got rows={} cols={}",
+                p.rows,
+                p.cols
+            ));
+        }
         let bytes = units
             .checked_mul(units)
             .and_then(|n| n.checked_mul(p.n_actions.max(1)))
             .and_then(|n| n.checked_mul(size_of::<f32>()));
-        match bytes {
-            Some(b) if b <= MAX_TRANSITION_BYTES => {}
-            _ => {
-                return Err(value_error!(
-                    "a {}x{} map with {} actions needs n_actions * (rows*cols)^2 * 4 bytes of \
-                     transition matrices, more than the limit of {} GiB",
-                    p.rows,
-                    p.cols,
-                    p.n_actions,
-                    MAX_TRANSITION_BYTES >> 30
-                ));
-            }
+        if bytes.is_none_or(|b| b > MAX_TRANSITION_BYTES) {
+            return Err(too_large());
         }
         if p.dim == 0 || p.dim > MAX_DIM {
             return Err(value_error!("dim must be in 1..={MAX_DIM}, got {}", p.dim));
@@ -278,7 +275,7 @@ mod tests {
                 cols: 3,
                 ..Default::default()
             },
-            "at least 2 units",
+            "GiB",
         );
         rejects(
             Params {

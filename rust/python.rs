@@ -62,9 +62,44 @@ fn value_err(message: String) -> PyErr {
 
 // -- numpy in -----------------------------------------------------------------
 
-/// Any real array-like as f64 values (C order) and its shape.
+/// `numpy.asarray(obj)`, as an array of any dtype.
+fn asarray<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    what: &str,
+) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let array = obj
+        .py()
+        .import("numpy")?
+        .call_method1("asarray", (obj,))
+        .map_err(|e| value_err(format!("{name} must be an array of {what} ({e})")))?;
+    Ok(array.cast_into::<PyUntypedArray>()?)
+}
+
+/// `numpy.asarray(obj)`, refused unless its dtype kind is one of `kinds`
+/// (b: bool, i: signed, u: unsigned, f: float); `what` names them.
+fn numeric_array<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    kinds: &[u8],
+    what: &str,
+) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let array = asarray(obj, name, what)?;
+    let dtype = array.dtype();
+    if array.len() > 0 && !kinds.contains(&dtype.kind()) {
+        return Err(value_err(format!(
+            "{name} must be an array of {what}, got shape {} of dtype {dtype}",
+            shape_text(array.shape())
+        )));
+    }
+    Ok(array)
+}
+
+/// Any real array-like (bools, integers, floats; not complex numbers,
+/// strings or objects) as f64 values in C order, and its shape.
 fn reals(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
-    let array: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj
+    let array = numeric_array(obj, name, b"biuf", "real numbers")?;
+    let array: PyArrayLikeDyn<'_, f64, AllowTypeChange> = array
         .extract()
         .map_err(|e| value_err(format!("{name} must be an array of real numbers ({e})")))?;
     let view = array.as_array();
@@ -133,12 +168,7 @@ fn rows(obj: &Bound<'_, PyAny>, name: &str, dim: usize) -> PyResult<Vec<f32>> {
 /// A 1-d array of nonnegative integers (integer or bool dtype; an empty
 /// sequence of any dtype).
 fn indices(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<usize>> {
-    let py = obj.py();
-    let array = py
-        .import("numpy")?
-        .call_method1("asarray", (obj,))
-        .map_err(|e| value_err(format!("{name} must be an array of integers ({e})")))?;
-    let array = array.cast::<PyUntypedArray>()?;
+    let array = asarray(obj, name, "integers")?;
     if array.ndim() != 1 {
         return Err(value_err(format!(
             "{name} must be a 1-d array of integers, got shape {}",
@@ -149,36 +179,51 @@ fn indices(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<usize>> {
         return Ok(Vec::new());
     }
     let dtype = array.dtype();
-    if !matches!(dtype.kind(), b'i' | b'u' | b'b') {
+    if !matches!(dtype.kind(), b'b' | b'i' | b'u') {
         return Err(value_err(format!(
             "{name} must be integers, got dtype {dtype}"
         )));
     }
-    let ints = array.call_method1("astype", ("int64",))?;
-    let ints = ints.cast::<PyArray1<i64>>()?.readonly();
-    ints.as_array()
-        .iter()
-        .enumerate()
-        .map(|(i, &v)| {
-            usize::try_from(v)
-                .map_err(|_| value_err(format!("{name} must be >= 0, but entry {i} is {v}")))
-        })
-        .collect()
+    let negative =
+        |i: usize, v: i64| value_err(format!("{name} must be >= 0, but entry {i} is {v}"));
+    let too_large = |i: usize, v: u64| value_err(format!("{name} entry {i} = {v} is too large"));
+    if dtype.kind() == b'u' {
+        let ints = array.call_method1("astype", ("uint64",))?;
+        let ints = ints.cast::<PyArray1<u64>>()?.readonly();
+        let view = ints.as_array();
+        view.iter()
+            .enumerate()
+            .map(|(i, &v)| usize::try_from(v).map_err(|_| too_large(i, v)))
+            .collect()
+    } else {
+        let ints = array.call_method1("astype", ("int64",))?;
+        let ints = ints.cast::<PyArray1<i64>>()?.readonly();
+        let view = ints.as_array();
+        view.iter()
+            .enumerate()
+            .map(|(i, &v)| usize::try_from(v).map_err(|_| negative(i, v)))
+            .collect()
+    }
 }
 
 /// One nonnegative integer (a Python or numpy integer, not a float).
 fn index(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
-    let value: i64 = obj
-        .extract()
-        .map_err(|_| value_err(format!("{name} must be an integer, got {obj}")))?;
-    usize::try_from(value).map_err(|_| value_err(format!("{name} must be >= 0, got {value}")))
+    obj.extract::<Count>()?.usize(name)
+}
+
+/// Why an integer argument was refused, with the value as Python shows it.
+#[derive(Clone, Debug)]
+enum BadCount {
+    NotAnInteger(String),
+    Negative(String),
+    TooLarge(String),
 }
 
 /// A Python integer argument, kept as given so that a bad one (negative,
 /// too large, not an integer) is refused by [`Count::get`] with a
 /// `SapSomError` that names the argument, instead of pyo3's `OverflowError`.
 #[derive(Clone, Debug)]
-struct Count(Result<u64, String>);
+struct Count(Result<u64, BadCount>);
 
 impl Count {
     fn of(value: u64) -> Self {
@@ -186,11 +231,14 @@ impl Count {
     }
 
     fn get(&self, name: &str) -> PyResult<u64> {
-        self.0.clone().map_err(|got| {
-            value_err(format!(
-                "{name} must be an integer in 0..={}, got {got}",
-                u64::MAX
-            ))
+        self.0.clone().map_err(|bad| match bad {
+            BadCount::NotAnInteger(got) => {
+                value_err(format!("{name} must be an integer, got {got}"))
+            }
+            BadCount::Negative(got) => value_err(format!("{name} must be >= 0, got {got}")),
+            BadCount::TooLarge(got) => {
+                value_err(format!("{name} must be at most {}, got {got}", u64::MAX))
+            }
         })
     }
 
@@ -204,14 +252,19 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Count {
     type Error = PyErr;
 
     fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
-        let text = || {
-            obj.repr()
-                .map_or_else(|_| "?".to_string(), |r| r.to_string())
-        };
-        Ok(Self(match obj.extract::<u64>() {
-            Ok(value) if !obj.is_instance_of::<pyo3::types::PyBool>() => Ok(value),
-            _ => Err(text()),
-        }))
+        if let Ok(value) = obj.extract::<u64>() {
+            return Ok(Self(Ok(value)));
+        }
+        let shown = obj
+            .repr()
+            .map_or_else(|_| "?".to_string(), |r| r.to_string());
+        // operator.index accepts exactly the integers (Python's and numpy's).
+        let index = obj.py().import("operator")?.call_method1("index", (&*obj,));
+        Ok(Self(Err(match index {
+            Err(_) => BadCount::NotAnInteger(shown),
+            Ok(i) if i.lt(0)? => BadCount::Negative(shown),
+            Ok(_) => BadCount::TooLarge(shown),
+        })))
     }
 }
 
@@ -327,6 +380,7 @@ impl PyGoal {
     #[staticmethod]
     #[pyo3(signature = (states, *, imprint = true, max_precision = 1.0, min_precision = 0.1))]
     fn from_demonstration(
+        py: Python<'_>,
         states: &Bound<'_, PyAny>,
         imprint: bool,
         max_precision: f32,
@@ -339,7 +393,7 @@ impl PyGoal {
                 shape_text(&shape)
             )));
         };
-        Goal::from_demonstration(&values, dim, imprint, max_precision, min_precision)
+        py.detach(|| Goal::from_demonstration(&values, dim, imprint, max_precision, min_precision))
             .map(Self)
             .map_err(to_py)
     }
@@ -625,7 +679,9 @@ impl PySapSom {
     #[getter]
     fn get_transitions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f32>> {
         let (k, n) = (self.0.params().n_actions(), self.0.params().n_units());
-        Array3::from_shape_vec((k, n, n), self.0.transitions().to_row_major())
+        let model = &self.0;
+        let values = py.detach(|| model.transitions().to_row_major());
+        Array3::from_shape_vec((k, n, n), values)
             .expect("k n n values")
             .into_pyarray(py)
     }
@@ -788,7 +844,10 @@ impl PySapSom {
     ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<bool>>)> {
         let u = vector(state, "state", self.0.params().dim())?;
         let actions = indices(actions, "actions")?;
-        let (units, known) = self.0.predict_units(&u, &actions).map_err(to_py)?;
+        let model = &self.0;
+        let (units, known) = py
+            .detach(|| model.predict_units(&u, &actions))
+            .map_err(to_py)?;
         Ok((usizes(py, &units), PyArray1::from_vec(py, known)))
     }
 
@@ -797,13 +856,16 @@ impl PySapSom {
     #[pyo3(signature = (state, goal, *, horizon = Count::of(1)), text_signature = "(self, state, goal, *, horizon=1)")]
     fn act(
         &self,
+        py: Python<'_>,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
         horizon: Count,
     ) -> PyResult<usize> {
         let horizon = horizon.usize("horizon")?;
         let u = vector(state, "state", self.0.params().dim())?;
-        self.0.act(&u, &goal.get().0, horizon).map_err(to_py)
+        let (model, goal) = (&self.0, &goal.get().0);
+        // Compiling a new goal walks the whole table (long for big maps and horizons).
+        py.detach(|| model.act(&u, goal, horizon)).map_err(to_py)
     }
 
     #[pyo3(signature = (states, goal, *, horizon = Count::of(1)), text_signature = "(self, states, goal, *, horizon=1)")]
@@ -826,13 +888,15 @@ impl PySapSom {
     #[pyo3(signature = (state, goal, *, horizon = Count::of(1)), text_signature = "(self, state, goal, *, horizon=1)")]
     fn plan(
         &self,
+        py: Python<'_>,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
         horizon: Count,
     ) -> PyResult<PyPlan> {
         let horizon = horizon.usize("horizon")?;
         let u = vector(state, "state", self.0.params().dim())?;
-        let (plan, target) = self.0.plan(&u, &goal.get().0, horizon).map_err(to_py)?;
+        let (model, goal) = (&self.0, &goal.get().0);
+        let (plan, target) = py.detach(|| model.plan(&u, goal, horizon)).map_err(to_py)?;
         let d = self.0.params().dim();
         let mut states = vec![0.0; plan.units.len() * d];
         for (row, &s) in states.chunks_exact_mut(d).zip(&plan.units) {
@@ -910,8 +974,19 @@ impl PySapSom {
         PyBytes::new(py, &bytes)
     }
 
+    /// Accepts bytes and any object with the buffer protocol (bytearray,
+    /// memoryview, a uint8 numpy array), which `bytes(data)` copies.
     #[staticmethod]
-    fn from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<Self> {
+    fn from_bytes(py: Python<'_>, data: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let data = match data.cast::<PyBytes>() {
+            Ok(bytes) => bytes.clone(),
+            Err(_) => py
+                .get_type::<PyBytes>()
+                .call1((data,))
+                .map_err(|e| value_err(format!("data must be bytes or a buffer ({e})")))?
+                .cast_into::<PyBytes>()?,
+        };
+        let data = data.as_bytes();
         py.detach(|| SapSom::from_bytes(data))
             .map(Self)
             .map_err(to_py)

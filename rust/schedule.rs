@@ -6,6 +6,9 @@
 
 use crate::error::{Result, value_error};
 
+/// Longest schedule accepted (its values take 800 MB).
+pub const MAX_EPISODES: usize = 100_000_000;
+
 /// A value per episode.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Schedule {
@@ -24,16 +27,16 @@ pub enum Schedule {
 
 impl Schedule {
     /// An exponential decay; `start` and `end` must be finite and > 0 and
-    /// `episodes` >= 1.
+    /// `episodes` in `1..=MAX_EPISODES`.
     pub fn exponential(start: f64, end: f64, episodes: usize) -> Result<Self> {
         if !(start.is_finite() && start > 0.0 && end.is_finite() && end > 0.0) {
             return Err(value_error!(
                 "an exponential schedule needs finite start and end > 0, got {start} and {end}"
             ));
         }
-        if episodes == 0 {
+        if episodes == 0 || episodes > MAX_EPISODES {
             return Err(value_error!(
-                "an exponential schedule needs episodes >= 1, got 0"
+                "an exponential schedule needs episodes in 1..={MAX_EPISODES}, got {episodes}"
             ));
         }
         Ok(Self::Exponential {

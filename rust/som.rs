@@ -16,7 +16,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::error::{Result, check_finite, check_rows, value_error};
+use crate::error::{Result, check_rows, value_error};
 use crate::grid::Grid;
 use crate::rng::Random;
 
@@ -136,7 +136,14 @@ impl Som {
                 codebook.nrows()
             ));
         }
-        check_finite("codebook", codebook.as_slice())?;
+        if let Some(k) = codebook.as_slice().iter().position(|v| !v.is_finite()) {
+            let (n, value) = (codebook.nrows(), codebook.as_slice()[k]);
+            return Err(value_error!(
+                "the codebook must be finite, but entry [{}, {}] is {value}",
+                k % n,
+                k / n
+            ));
+        }
         Ok(Self { grid, codebook })
     }
 
@@ -274,8 +281,16 @@ impl Som {
     /// exponentials suffice instead of N.
     fn neighbourhood(&self, support_threshold: f64, out: &mut Recognition) {
         let (wr, wc) = self.grid.position(out.winner);
+        // For a width so small that sigma^2 underflows, `inv` is -inf: every
+        // unit but the winner (delta 0, exactly 1) then gets exp(-inf) = 0.
         let inv = -0.5 / (out.sigma * out.sigma);
-        let gauss = |delta: usize| ((delta * delta) as f64 * inv).exp();
+        let gauss = |delta: usize| {
+            if delta == 0 {
+                1.0
+            } else {
+                ((delta * delta) as f64 * inv).exp()
+            }
+        };
         for (r, f) in out.row_factor.iter_mut().enumerate() {
             *f = gauss(r.abs_diff(wr));
         }

@@ -20,7 +20,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::error::{Result, check_finite, value_error};
+use crate::error::{Result, value_error};
 use crate::som::Recognition;
 
 /// Entries of `T` and of the error `p_{t+1} - T p_t` smaller than this in
@@ -63,7 +63,14 @@ impl Transitions {
                     m.shape()
                 ));
             }
-            check_finite("transitions", m.as_slice())?;
+            if let Some(k) = m.as_slice().iter().position(|v| !v.is_finite()) {
+                return Err(value_error!(
+                    "transitions must be finite, but entry [{a}, {}, {}] is {}",
+                    k % n_units,
+                    k / n_units,
+                    m.as_slice()[k]
+                ));
+            }
         }
         Ok(Self { matrices })
     }
