@@ -238,3 +238,14 @@ def test_learning_beats_random_policy() -> None:
     assert r.last_mean_steps > 3.0 * random_mean
     # the greedy policy of the learned table
     assert _greedy_mean(r.q_table, cfg, 10, seed=100) > 4.0 * random_mean
+
+
+def test_native_backend_learns_the_same_way() -> None:
+    """The Rust CartPole has gymnasium's dynamics but its own resets: the run
+    differs from gymnasium's, is reproducible, and learns (seed 2 reaches
+    143 steps over its last 200 of 1000 episodes; random pushes last ~22)."""
+    config = QLearningConfig(episodes=1000, score_last=200)
+    native = run_qlearning(config, seed=2, backend="native")
+    assert native.steps == run_qlearning(config, seed=2, backend="native").steps
+    assert native.steps != run_qlearning(config, seed=2).steps
+    assert native.last_mean_steps > 4 * 22

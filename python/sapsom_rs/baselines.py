@@ -21,7 +21,7 @@ does:
   the upper bin), so values outside the range fall into the outer bins. The four indices
   are combined in C order, ``x`` most significant:
   ``((i_x * 3 + i_x_dot) * 6 + i_theta) * 6 + i_theta_dot`` (0 .. 323).
-* The discount is 1.0 (a parameter). The reward is gymnasium's (+1 per step, also on the
+* The discount is 1.0 (a parameter). The reward is CartPole's (+1 per step, also on the
   step that ends the episode).
 * A pole fall or cart exit (``terminated``) is terminal: no bootstrap. The 200-step
   cut-off (``truncated``) is bootstrapped from the next state's value
@@ -41,8 +41,9 @@ decides exploration (explore if it is below epsilon) and, when exploring, one
 
 Speed: the inner loop is plain Python on floats (``bisect`` on precomputed edge lists is
 about 30 times cheaper than four ``np.digitize`` calls and gives the same bins; the Q-table
-is a list of ``[q_left, q_right]`` lists during training). Most of the time is spent inside
-gymnasium's ``env.step``.
+is a list of ``[q_left, q_right]`` lists during training). With the gymnasium backend most
+of the time is spent inside gymnasium's ``env.step``; the native backend steps the Rust
+CartPole (the same dynamics, its own reset stream).
 """
 
 from __future__ import annotations
@@ -57,11 +58,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import gymnasium
 import numpy as np
 import numpy.typing as npt
 
 from sapsom_rs._core import SapSomError
+from sapsom_rs.env import Backend, make_environment
 
 __all__ = [
     "QLearningConfig",
@@ -208,14 +209,19 @@ def run_qlearning(
     config: QLearningConfig = QLearningConfig(),
     *,
     seed: int = 0,
+    backend: Backend = "gymnasium",
     callback: Callable[[int, int], None] | None = None,
 ) -> QLearningResult:
-    """Train tabular Q-learning on ``gymnasium.make(env_id, max_episode_steps=max_steps)``.
+    """Train tabular Q-learning on CartPole, episodes capped at ``max_steps``.
 
-    ``callback(n, steps)`` is called after episode ``n`` (1-based) with its length.
-    Update: ``Q[s, a] += alpha * (r + discount * max_a' Q[s', a'] - Q[s, a])``, the
-    bootstrap term dropped when the episode terminated (and, with
-    ``bootstrap_truncation=False``, also when it was cut off).
+    ``backend="gymnasium"`` steps ``gymnasium.make(env_id)`` (the same
+    dynamics and resets as the ``max_episode_steps`` wrapper, which only
+    adds the cap applied here); ``"native"`` the Rust CartPole. The reward is
+    CartPole's +1 per step. ``callback(n, steps)`` is called after episode
+    ``n`` (1-based) with its length. Update:
+    ``Q[s, a] += alpha * (r + discount * max_a' Q[s', a'] - Q[s, a])``, the
+    bootstrap term dropped when the pole fell (and, with
+    ``bootstrap_truncation=False``, also when the episode was cut off).
     """
     edges = bin_edges(config)
     bins = config.bins
@@ -228,38 +234,36 @@ def run_qlearning(
     uniform = rng.random
     steps: list[int] = []
 
-    env = gymnasium.make(config.env_id, max_episode_steps=max_steps)
-    try:
-        step = env.step
-        for n in range(1, config.episodes + 1):
-            eps = epsilon(n, config)
-            obs, _ = env.reset(seed=seed) if n == 1 else env.reset()
+    env = make_environment(backend, config.env_id, seed)
+    step = env.step
+    for n in range(1, config.episodes + 1):
+        eps = epsilon(n, config)
+        obs = env.reset(seed) if n == 1 else env.reset()
+        a0, b0, c0, d0 = obs.tolist()
+        s = _discretize_values(a0, b0, c0, d0, edges, bins)
+        t = 0
+        while True:
+            qs = q[s]
+            if uniform() < eps:
+                action = int(rng.integers(2))
+            else:
+                action = 1 if qs[1] > qs[0] else 0
+            obs, terminated = step(action)
+            t += 1
+            truncated = t >= max_steps
             a0, b0, c0, d0 = obs.tolist()
-            s = _discretize_values(a0, b0, c0, d0, edges, bins)
-            t = 0
-            while True:
-                qs = q[s]
-                if uniform() < eps:
-                    action = int(rng.integers(2))
-                else:
-                    action = 1 if qs[1] > qs[0] else 0
-                obs, reward, terminated, truncated, _ = step(action)
-                t += 1
-                a0, b0, c0, d0 = obs.tolist()
-                s_next = _discretize_values(a0, b0, c0, d0, edges, bins)
-                target = float(reward)
-                if not terminated and (bootstrap_truncation or not truncated):
-                    qn = q[s_next]
-                    target += discount * max(qn[0], qn[1])
-                qs[action] += alpha * (target - qs[action])
-                if terminated or truncated:
-                    break
-                s = s_next
-            steps.append(t)
-            if callback is not None:
-                callback(n, t)
-    finally:
-        env.close()
+            s_next = _discretize_values(a0, b0, c0, d0, edges, bins)
+            target = 1.0
+            if not terminated and (bootstrap_truncation or not truncated):
+                qn = q[s_next]
+                target += discount * max(qn[0], qn[1])
+            qs[action] += alpha * (target - qs[action])
+            if terminated or truncated:
+                break
+            s = s_next
+        steps.append(t)
+        if callback is not None:
+            callback(n, t)
 
     score_last = min(config.score_last, config.episodes)
     last = steps[-score_last:]
@@ -280,13 +284,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--episodes", type=int, default=QLearningConfig.episodes)
     parser.add_argument("--no-bootstrap-truncation", action="store_true")
+    parser.add_argument("--backend", choices=("gymnasium", "native"), default="gymnasium")
     args = parser.parse_args(argv)
     config = QLearningConfig(
         episodes=args.episodes, bootstrap_truncation=not args.no_bootstrap_truncation
     )
     for seed in args.seeds:
         start = time.perf_counter()
-        result = run_qlearning(config, seed=seed)
+        result = run_qlearning(config, seed=seed, backend=args.backend)
         record = result.to_dict()
         record["wall_s"] = round(time.perf_counter() - start, 3)
         print(json.dumps(record))

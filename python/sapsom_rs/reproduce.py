@@ -256,7 +256,9 @@ def run_all(
     measured, extras = evaluate(agent, config, timings=timings, log=log)
     results.update(measured)
     with _timed(timings, "qlearning", log):
-        results["qlearning"] = run_qlearning(config.qlearning, seed=config.seed).to_dict()
+        results["qlearning"] = run_qlearning(
+            config.qlearning, seed=config.seed, backend=config.backend
+        ).to_dict()
     timings["total"] = time.perf_counter() - wall
     extras["model"] = agent.model
     return results, extras
