@@ -171,6 +171,10 @@ fn benches(c: &mut Criterion) {
         b.iter(|| model.act_batch(black_box(&batch), &goal, 1).expect("ok"))
     });
 
+    c.bench_function("next_units_table", |b| {
+        b.iter(|| model.transitions().next_units())
+    });
+
     let mut native = CartPole::new(3);
     c.bench_function("cartpole_step", |b| {
         b.iter(|| {

@@ -107,28 +107,34 @@ impl SapSom {
             .collect();
         let threads = std::thread::available_parallelism().map_or(1, NonZeroUsize::get);
         let block = n.div_ceil(threads).max(1);
-        let mut rows = rows;
-        std::thread::scope(|scope| {
-            let mut first = 0;
-            while !rows.is_empty() {
-                let rest = rows.split_off(block.min(rows.len()));
-                let mine = std::mem::replace(&mut rows, rest);
-                let (planner, start) = (&*planner, first);
-                first += mine.len();
-                scope.spawn(move || {
-                    let mut scratch = vec![0.0; self.params().n_units()];
-                    for (i, out) in mine.into_iter().enumerate() {
-                        let episode = start + i;
-                        let mut pole = CartPole::new(seeds[episode]);
-                        if let Some(starts) = initial_states {
-                            pole.set_state(starts[episode])
-                                .expect("checked finite above");
-                        }
-                        self.run_episode(planner, &mut pole, &mut scratch, out);
-                    }
-                });
+        let run_block = |first: usize, block: Vec<EpisodeRows<'_>>| {
+            let mut scratch = vec![0.0; self.params().n_units()];
+            for (i, out) in block.into_iter().enumerate() {
+                let episode = first + i;
+                let mut pole = CartPole::new(seeds[episode]);
+                if let Some(starts) = initial_states {
+                    pole.set_state(starts[episode])
+                        .expect("checked finite above");
+                }
+                self.run_episode(&planner, &mut pole, &mut scratch, out);
             }
-        });
+        };
+        if n <= block {
+            // One block: no thread to spawn.
+            run_block(0, rows);
+        } else {
+            let mut rows = rows;
+            std::thread::scope(|scope| {
+                let mut first = 0;
+                while !rows.is_empty() {
+                    let rest = rows.split_off(block.min(rows.len()));
+                    let mine = std::mem::replace(&mut rows, rest);
+                    let (start, run_block) = (first, &run_block);
+                    first += mine.len();
+                    scope.spawn(move || run_block(start, mine));
+                }
+            });
+        }
         Ok(run)
     }
 

@@ -170,8 +170,8 @@ impl Som {
     }
 
     /// `||u - w_j||^2` in f32 for every unit into `out` (`u` has D entries);
-    /// false when a square overflowed f32, for inputs beyond about 1e19.
-    fn squared_distances(&self, u: &[f32], out: &mut [f32]) -> bool {
+    /// infinite where a square overflows f32, for inputs beyond about 1e19.
+    fn squared_distances(&self, u: &[f32], out: &mut [f32]) {
         let n = self.grid.len();
         out.fill(0.0);
         for (feature, &ui) in self.codebook.as_slice().chunks_exact(n).zip(u) {
@@ -180,7 +180,6 @@ impl Som {
                 *d += e * e;
             }
         }
-        out.iter().fold(0.0f32, |m, &d| m.max(d)).is_finite()
     }
 
     /// `||u - w_j||^2` in f64: the path for inputs whose squares overflow f32.
@@ -200,8 +199,10 @@ impl Som {
     /// Distances are compared squared, in f32 (in f64 where f32 overflows);
     /// ties go to the lowest index.
     pub fn winner(&self, u: &[f32], scratch: &mut [f32]) -> usize {
-        if self.squared_distances(u, scratch) {
-            argmin(scratch)
+        self.squared_distances(u, scratch);
+        let best = argmin(scratch);
+        if scratch[best].is_finite() {
+            best
         } else {
             argmin(&self.squared_distances_f64(u))
         }
@@ -219,8 +220,10 @@ impl Som {
             }
             (best, second)
         }
-        if self.squared_distances(u, scratch) {
-            two(scratch)
+        self.squared_distances(u, scratch);
+        let (best, second) = two(scratch);
+        if scratch[second].is_finite() {
+            (best, second)
         } else {
             two(&self.squared_distances_f64(u))
         }
@@ -245,23 +248,25 @@ impl Som {
         out: &mut Recognition,
     ) {
         let n = out.distances.len() as f64;
-        let (winner, d_min, d_mean) = if self.squared_distances(u, &mut out.distances) {
-            let winner = argmin(&out.distances);
-            let mut total = 0.0f64;
-            for d in out.distances.iter_mut() {
-                *d = d.sqrt();
-                total += f64::from(*d);
-            }
-            (winner, f64::from(out.distances[winner]), total / n)
-        } else {
+        self.squared_distances(u, &mut out.distances);
+        let mut winner = argmin(&out.distances);
+        let mut total = 0.0f64;
+        for d in out.distances.iter_mut() {
+            *d = d.sqrt();
+            total += f64::from(*d);
+        }
+        let mut d_min = f64::from(out.distances[winner]);
+        if !total.is_finite() {
+            // Some square overflowed f32: redo the distances in f64.
             let squared = self.squared_distances_f64(u);
-            let winner = argmin(&squared);
-            let total: f64 = squared.iter().map(|d| d.sqrt()).sum();
+            winner = argmin(&squared);
+            total = squared.iter().map(|d| d.sqrt()).sum();
             for (d, s) in out.distances.iter_mut().zip(&squared) {
                 *d = s.sqrt() as f32;
             }
-            (winner, squared[winner].sqrt(), total / n)
-        };
+            d_min = squared[winner].sqrt();
+        }
+        let d_mean = total / n;
         out.winner = winner;
         out.quantization_error = d_min;
         out.sigma = match width {

@@ -141,16 +141,13 @@ impl Transitions {
     /// The mode prediction `next_a(s)`, or `None` for an untrained column.
     pub fn next_unit(&self, a: usize, s: usize) -> Option<usize> {
         let column = self.column(a, s);
+        let (best, peak) = peak_excluding(column, s);
         let untrained_below = 1.0 / (column.len() - 1) as f32;
-        let mut best: Option<usize> = None;
-        let mut peak = f32::NEG_INFINITY;
-        for (j, &t) in column.iter().enumerate() {
-            peak = peak.max(t);
-            if j != s && best.is_none_or(|b| t > column[b]) {
-                best = Some(j);
-            }
+        if peak < untrained_below {
+            None
+        } else {
+            Some(best)
         }
-        if peak < untrained_below { None } else { best }
     }
 
     /// The next-unit table of every action and unit.
@@ -197,6 +194,45 @@ impl Transitions {
             .collect();
         Self::from_matrices(matrices, n_units)
     }
+}
+
+/// The first index of the largest entry of `column` other than `skip`, and
+/// the largest entry overall. In lanes of 8 so that the loop compiles to
+/// branch-free vector compares; the lanes are merged by (value, lowest
+/// index), so ties go to the lowest index. `column` has at least 2 entries.
+fn peak_excluding(column: &[f32], skip: usize) -> (usize, f32) {
+    const LANES: usize = 8;
+    let mut value = [f32::NEG_INFINITY; LANES];
+    let mut index = [usize::MAX; LANES];
+    let mut peak = [f32::NEG_INFINITY; LANES];
+    let chunks = column.chunks_exact(LANES);
+    let start = column.len() - chunks.remainder().len();
+    for (c, chunk) in chunks.enumerate() {
+        for lane in 0..LANES {
+            let (j, t) = (c * LANES + lane, chunk[lane]);
+            peak[lane] = peak[lane].max(t);
+            let candidate = if j == skip { f32::NEG_INFINITY } else { t };
+            if candidate > value[lane] {
+                value[lane] = candidate;
+                index[lane] = j;
+            }
+        }
+    }
+    let mut best = (f32::NEG_INFINITY, usize::MAX);
+    let mut top = f32::NEG_INFINITY;
+    for lane in 0..LANES {
+        top = top.max(peak[lane]);
+        if value[lane] > best.0 || (value[lane] == best.0 && index[lane] < best.1) {
+            best = (value[lane], index[lane]);
+        }
+    }
+    for (k, &t) in column[start..].iter().enumerate() {
+        top = top.max(t);
+        if start + k != skip && t > best.0 {
+            best = (t, start + k);
+        }
+    }
+    (best.1, top)
 }
 
 /// `next_a(s)` for every action and unit: rollouts become table walks.

@@ -339,12 +339,12 @@ def pauses(stamps: list[float], start: float, end: float) -> list[float]:
 RUNNING = 0.02
 
 
-def _bytes_48() -> bytes:
-    return SapSom(rows=48, cols=48, seed=1).to_bytes()
+def _bytes_64() -> bytes:
+    return SapSom(rows=64, cols=64, seed=1).to_bytes()
 
 
 def _load(path: Path) -> Callable[[], object]:
-    path.write_bytes(_bytes_48())
+    path.write_bytes(_bytes_64())
     return lambda: SapSom.load(path)
 
 
@@ -360,22 +360,22 @@ def long_calls(tmp: Path) -> dict[str, Callable[[], Callable[[], object]]]:
     """Each entry builds its inputs and returns the long call (a tenth of a second or more)."""
     big_file = tmp / "big.safetensors"
     return {
-        "train_episode": lambda: partial(_trained().train_episode, *long_episode(12000, 1)),
+        "train_episode": lambda: partial(_trained().train_episode, *long_episode(36000, 1)),
         "pretrain_episode": lambda: partial(
-            _trained().pretrain_episode, _many(80000), sigma=1.0, eta=0.01
+            _trained().pretrain_episode, _many(240_000), sigma=1.0, eta=0.01
         ),
-        "winners": lambda: partial(_trained().winners, _many(400_000)),
-        "quantization_error": lambda: partial(_trained().quantization_error, _many(400_000)),
+        "winners": lambda: partial(_trained().winners, _many(1_200_000)),
+        "quantization_error": lambda: partial(_trained().quantization_error, _many(1_200_000)),
         "topographic_error": lambda: partial(_trained().topographic_error, _many(400_000)),
-        "act_batch": lambda: partial(_trained().act_batch, _many(400_000), BALANCE),
+        "act_batch": lambda: partial(_trained().act_batch, _many(1_200_000), BALANCE),
         "predict(expectation)": lambda: partial(
             _trained().predict, PROBES[0], np.zeros(30000, np.int64), readout="expectation"
         ),
-        "predict(mode), 8e6 actions": lambda: partial(
-            _trained().predict, PROBES[0], np.zeros(8 * 10**6, np.int64)
+        "predict(mode), 6e6 actions": lambda: partial(
+            _trained().predict, PROBES[0], np.zeros(6 * 10**6, np.int64)
         ),
-        "predict_units, 5e6 actions": lambda: partial(
-            _trained().predict_units, PROBES[0], np.zeros(5 * 10**6, np.int64)
+        "predict_units, 1e7 actions": lambda: partial(
+            _trained().predict_units, PROBES[0], np.zeros(10**7, np.int64)
         ),
         "control_cartpole": lambda: partial(
             _trained().control_cartpole, BALANCE, np.arange(10000), max_steps=500
@@ -386,13 +386,13 @@ def long_calls(tmp: Path) -> dict[str, Callable[[], Callable[[], object]]]:
         "plan(horizon=MAX_HORIZON), 64 actions": lambda: partial(
             SapSom(rows=32, cols=32, n_actions=64).plan, PROBES[0], BALANCE, horizon=MAX_HORIZON
         ),
-        "Goal.from_demonstration": lambda: partial(Goal.from_demonstration, _many(3 * 10**6)),
-        "to_bytes (48x48)": lambda: SapSom(rows=48, cols=48).to_bytes,
-        "from_bytes (48x48)": lambda: partial(SapSom.from_bytes, _bytes_48()),
-        "save (48x48)": lambda: partial(SapSom(rows=48, cols=48).save, big_file),
-        "load (48x48)": lambda: _load(big_file),
-        "transitions getter (48x48)": lambda: partial(
-            getattr, SapSom(rows=48, cols=48), "transitions"
+        "Goal.from_demonstration": lambda: partial(Goal.from_demonstration, _many(6 * 10**6)),
+        "to_bytes (64x64)": lambda: SapSom(rows=64, cols=64).to_bytes,
+        "from_bytes (64x64)": lambda: partial(SapSom.from_bytes, _bytes_64()),
+        "save (64x64)": lambda: partial(SapSom(rows=64, cols=64).save, big_file),
+        "load (64x64)": lambda: _load(big_file),
+        "transitions getter (64x64)": lambda: partial(
+            getattr, SapSom(rows=64, cols=64), "transitions"
         ),
     }
 
