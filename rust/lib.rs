@@ -51,6 +51,7 @@ pub mod control;
 pub mod error;
 pub mod file;
 pub mod grid;
+mod kernels;
 pub mod model;
 pub mod params;
 pub mod planner;

@@ -18,6 +18,7 @@ use nalgebra::DMatrix;
 
 use crate::error::{Result, check_rows, value_error};
 use crate::grid::Grid;
+use crate::kernels;
 use crate::rng::Random;
 
 /// Activations below this (the winner's is 1) are flushed to exactly zero:
@@ -175,10 +176,7 @@ impl Som {
         let n = self.grid.len();
         out.fill(0.0);
         for (feature, &ui) in self.codebook.as_slice().chunks_exact(n).zip(u) {
-            for (d, &w) in out.iter_mut().zip(feature) {
-                let e = ui - w;
-                *d += e * e;
-            }
+            kernels::add_squared_difference(out, ui, feature);
         }
     }
 
@@ -334,10 +332,7 @@ impl Som {
         let n = self.grid.len();
         let eta = eta as f32;
         for (feature, &ui) in self.codebook.as_mut_slice().chunks_exact_mut(n).zip(u) {
-            for (w, &h) in feature.iter_mut().zip(&rec.activation) {
-                let k = eta * h;
-                *w = (1.0 - k) * *w + k * ui;
-            }
+            kernels::convex_step(feature, ui, eta, &rec.activation);
         }
     }
 

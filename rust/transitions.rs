@@ -21,6 +21,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Result, value_error};
+use crate::kernels;
 use crate::som::Recognition;
 
 /// Entries of `T` and of the error `p_{t+1} - T p_t` smaller than this in
@@ -102,10 +103,7 @@ impl Transitions {
         out.fill(0.0);
         let p = rec.density();
         for &s in rec.support() {
-            let ps = p[s];
-            for (o, &t) in out.iter_mut().zip(self.column(a, s)) {
-                *o += t * ps;
-            }
+            kernels::add_scaled(out, p[s], self.column(a, s));
         }
     }
 
@@ -130,10 +128,8 @@ impl Transitions {
         let matrix = self.matrices[a].as_mut_slice();
         let p = prev.density();
         for &s in prev.support() {
-            let step = gamma * p[s];
-            for (t, &e) in matrix[s * n..(s + 1) * n].iter_mut().zip(scratch.iter()) {
-                *t = flushed(*t + step * e);
-            }
+            let column = &mut matrix[s * n..(s + 1) * n];
+            kernels::add_scaled_flushed(column, gamma * p[s], scratch, FLUSH_T_BELOW);
         }
         sq.sqrt()
     }

@@ -1,0 +1,111 @@
+//! The inner loops of training and recognition, compiled twice: for the
+//! baseline target (SSE2 on x86-64) and with AVX2, chosen at run time.
+//!
+//! A wheel has to run on any x86-64 CPU, so it cannot be built with
+//! `-C target-cpu=native`; runtime dispatch gives AVX2 machines 8-wide float
+//! loops anyway. The AVX2 copies use no fused multiply-add (Rust never
+//! contracts `a * b + c`, and only `avx2` is enabled), so both copies round
+//! exactly alike and results do not depend on the CPU.
+
+/// Defines `pub(crate) fn $name`, whose body is compiled for the baseline
+/// target and, on x86-64, again with AVX2 enabled; the AVX2 copy runs where
+/// the CPU has it.
+macro_rules! dispatched {
+    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $(#[$doc])*
+        #[inline]
+        pub(crate) fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            fn portable($($arg: $ty),*) $body
+
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn avx2($($arg: $ty),*) {
+                    portable($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the running CPU has AVX2, checked just above.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            portable($($arg),*)
+        }
+    };
+}
+
+dispatched! {
+    /// `out[j] += a * x[j]`.
+    fn add_scaled(out: &mut [f32], a: f32, x: &[f32]) {
+        for (o, &v) in out.iter_mut().zip(x) {
+            *o += a * v;
+        }
+    }
+}
+
+dispatched! {
+    /// `t[j] = flush(t[j] + a * e[j])`, with magnitudes below `tiny` set to 0.
+    fn add_scaled_flushed(t: &mut [f32], a: f32, e: &[f32], tiny: f32) {
+        for (t, &v) in t.iter_mut().zip(e) {
+            let value = *t + a * v;
+            *t = if value.abs() < tiny { 0.0 } else { value };
+        }
+    }
+}
+
+dispatched! {
+    /// `out[j] += (u - w[j])^2`: one feature's share of the squared distances.
+    fn add_squared_difference(out: &mut [f32], u: f32, w: &[f32]) {
+        for (o, &v) in out.iter_mut().zip(w) {
+            let e = u - v;
+            *o += e * e;
+        }
+    }
+}
+
+dispatched! {
+    /// `w[j] = (1 - k) w[j] + k u` with `k = eta h[j]`: one feature's share of
+    /// the map's learning step.
+    fn convex_step(w: &mut [f32], u: f32, eta: f32, h: &[f32]) {
+        for (w, &hj) in w.iter_mut().zip(h) {
+            let k = eta * hj;
+            *w = (1.0 - k) * *w + k * u;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernels_compute_their_formulas() {
+        let x: Vec<f32> = (0..37).map(|i| i as f32 * 0.25 - 3.0).collect();
+        let mut out = vec![1.0f32; 37];
+        add_scaled(&mut out, 2.0, &x);
+        assert!(out.iter().zip(&x).all(|(o, v)| *o == 1.0 + 2.0 * v));
+
+        let mut t = vec![1e-20f32; 37];
+        add_scaled_flushed(&mut t, 0.5, &x, 1e-15);
+        for (j, (&t, &v)) in t.iter().zip(&x).enumerate() {
+            let expect = 1e-20 + 0.5 * v;
+            assert_eq!(
+                t,
+                if expect.abs() < 1e-15 { 0.0 } else { expect },
+                "entry {j}"
+            );
+        }
+
+        let mut d = vec![0.0f32; 37];
+        add_squared_difference(&mut d, 1.0, &x);
+        assert!(d.iter().zip(&x).all(|(d, v)| *d == (1.0 - v) * (1.0 - v)));
+
+        let mut w = x.clone();
+        let h: Vec<f32> = (0..37).map(|i| (i % 5) as f32 / 4.0).collect();
+        convex_step(&mut w, 2.0, 0.5, &h);
+        for ((w, &v), &hj) in w.iter().zip(&x).zip(&h) {
+            let k = 0.5 * hj;
+            assert_eq!(*w, (1.0 - k) * v + k * 2.0);
+        }
+    }
+}
