@@ -269,8 +269,9 @@ def _what_was_run(results: dict[str, Any]) -> list[str]:
     if "model" in results:
         lines += [f"The experiments ran on the saved model `{results['model']}`.", ""]
     not_run = "not run"
-    rows: list[tuple[str, str, str]] = [("map", a.map_size, "(not recorded in results.json)")]
     t = results.get("training")
+    map_size = f"{t['rows']} x {t['cols']}" if t and "rows" in t else "not in results"
+    rows: list[tuple[str, str, str]] = [("map", a.map_size, map_size)]
     if t is None:
         rows.append(("training", "1,000 + 3,000 episodes", "not in results"))
     else:

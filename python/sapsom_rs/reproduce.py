@@ -158,6 +158,8 @@ def train(
     held_out = np.vstack([random_episode(env, rng, seed=s).states for s in seeds])
     model = agent.model
     training = {
+        "rows": model.rows,
+        "cols": model.cols,
         "episodes_pretrain": model.episodes_pretrained,
         "episodes_train": model.episodes_trained,
         "steps": model.steps_trained,
@@ -344,19 +346,23 @@ def training_summary(training: dict[str, Any]) -> str:
 def summary(results: dict[str, Any]) -> str:
     """The headline numbers beside the paper's, as plain text (``report.md``
     has them all)."""
+    from sapsom_rs.report import ANCHORS
+
+    a = ANCHORS
+
     lines = []
     if "training" in results:
         lines.append(training_summary(results["training"]))
     if "rmse_theta" in results:
         ours = " ".join(f"{v:.4f}" for v in results["rmse_theta"]["mode"])
-        paper = " ".join(f"{v:.4f}" for v in prediction_error.PAPER_RMSE)
+        paper = " ".join(f"{v:.4f}" for v in a.rmse_paper)
         lines.append(f"theta RMSE, horizons 1..7, by mode: {ours} (paper {paper})")
     if "balancing" in results:
         b = results["balancing"]
         lines.append(
             f"balancing: {b['success_rate']:.0%} of {b['episodes']} reach {b['max_steps']} steps, "
-            f"mean {b['mean_steps']:.1f} (paper {balancing.PAPER_SUCCESS_RATE:.0%}, "
-            f"{balancing.PAPER_MEAN_STEPS:.0f})"
+            f"mean {b['mean_steps']:.1f} (paper {a.balancing_paper_success:.0%}, "
+            f"{a.balancing_paper_steps:.0f})"
         )
     if "controlled_tilt" in results:
         pairs = ", ".join(
@@ -376,7 +382,8 @@ def summary(results: dict[str, Any]) -> str:
         q = results["qlearning"]
         lines.append(
             f"Q-learning: {q['last1000_success_rate']:.0%} of the last episodes reach 200, "
-            f"mean {q['last1000_mean_steps']:.1f} (paper 87 %, 186)"
+            f"mean {q['last1000_mean_steps']:.1f} (paper {a.q_paper_success:.0%}, "
+            f"{a.q_paper_steps:.0f})"
         )
     if "timings" in results and "total" in results["timings"]:
         lines.append(f"wall time {results['timings']['total']:.1f} s")

@@ -18,10 +18,6 @@ from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import seeds_for
 from sapsom_rs.experiments.common import array_to_json
 
-#: The paper's result (section 4.3.1) and the reference code's over 3 seeds (SPEC 3).
-PAPER_SUCCESS_RATE, PAPER_MEAN_STEPS = 0.61, 188.0
-REFERENCE_SUCCESS_RATES, REFERENCE_MEAN_STEPS = (0.81, 0.69, 0.96), (191.0, 178.0, 200.0)
-
 BALANCE_TARGET = (0.0, 0.0, 0.0, 0.0)
 BALANCE_PRECISION = (0.0, 0.0, 1.0, 1.0)
 
