@@ -56,6 +56,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 import sapsom_rs  # noqa: E402
 from sapsom_rs import CartPole, Goal, SapSom, exponential_schedule  # noqa: E402
+from sapsom_rs.env import NativeEnvironment, random_episode  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = COLS = 16
@@ -144,20 +145,9 @@ def float32_reference(module: Any) -> type:
 def random_episodes(count: int, seed: int) -> Episodes:
     """``count`` random-push episodes on the native CartPole (same dynamics as
     gymnasium's), as (states (T+1, 4) float32, actions (T,) int64)."""
-    pole = CartPole(seed=seed)
-    rng = np.random.default_rng(seed)
-    out: Episodes = []
-    for _ in range(count):
-        states = [pole.reset()]
-        actions: list[int] = []
-        fell = False
-        while not fell:
-            a = int(rng.integers(2))
-            obs, fell = pole.step(a)
-            actions.append(a)
-            states.append(obs)
-        out.append((np.asarray(states, np.float32), np.asarray(actions, np.int64)))
-    return out
+    env, rng = NativeEnvironment(seed), np.random.default_rng(seed)
+    episodes = [random_episode(env, rng) for _ in range(count)]
+    return [(e.states, e.actions) for e in episodes]
 
 
 def n_states(episodes: Episodes) -> int:

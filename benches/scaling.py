@@ -39,7 +39,8 @@ from typing import Any
 
 import numpy as np
 import sapsom_rs
-from sapsom_rs import CartPole, Goal, SapSom, exponential_schedule
+from sapsom_rs import Goal, SapSom, exponential_schedule
+from sapsom_rs.env import NativeEnvironment, random_episode
 
 Episodes = list[tuple[np.ndarray, np.ndarray]]
 BALANCE = Goal((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 1.0))
@@ -47,20 +48,9 @@ BALANCE = Goal((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 1.0))
 
 def random_episodes(count: int, seed: int) -> Episodes:
     """Random-push episodes on the native CartPole: (states (T+1, 4), actions (T,))."""
-    pole = CartPole(seed=seed)
-    rng = np.random.default_rng(seed)
-    out: Episodes = []
-    for _ in range(count):
-        states = [pole.reset()]
-        actions: list[int] = []
-        fell = False
-        while not fell:
-            a = int(rng.integers(2))
-            obs, fell = pole.step(a)
-            actions.append(a)
-            states.append(obs)
-        out.append((np.asarray(states, np.float32), np.asarray(actions, np.int64)))
-    return out
+    env, rng = NativeEnvironment(seed), np.random.default_rng(seed)
+    episodes = [random_episode(env, rng) for _ in range(count)]
+    return [(e.states, e.actions) for e in episodes]
 
 
 def rss_bytes() -> int:

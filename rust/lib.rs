@@ -45,6 +45,13 @@
 //! assert_eq!(loaded.act(&obs, &goal, 1)?, action);
 //! # Ok::<(), sapsom_rs::Error>(())
 //! ```
+//!
+//! [`SapSom`], [`Goal`], [`Params`] and [`CartPole`] check everything they
+//! are given and answer with an [`Error`], never a panic. The modules
+//! [`som`] and [`transitions`] expose the model's building blocks (for
+//! benchmarks and research code); their methods trust their inputs (a state
+//! of D finite entries, an action in range), which [`SapSom`] checks before
+//! calling them.
 
 pub mod cartpole;
 pub mod control;

@@ -48,7 +48,7 @@ pub struct Transitions {
 
 impl Transitions {
     /// `n_actions` uniform matrices of `n_units x n_units`, every entry `1/N`.
-    pub fn uniform(n_actions: usize, n_units: usize) -> Self {
+    pub(crate) fn uniform(n_actions: usize, n_units: usize) -> Self {
         let value = 1.0 / n_units as f32;
         Self {
             matrices: vec![DMatrix::from_element(n_units, n_units, value); n_actions],
@@ -57,6 +57,12 @@ impl Transitions {
 
     /// Matrices as given, checked square, of one size, and finite.
     pub fn from_matrices(matrices: Vec<DMatrix<f32>>, n_units: usize) -> Result<Self> {
+        if matrices.is_empty() || n_units < 2 {
+            return Err(value_error!(
+                "transitions need at least one matrix of at least 2 units, got {} of {n_units}",
+                matrices.len()
+            ));
+        }
         for (a, m) in matrices.iter().enumerate() {
             if m.shape() != (n_units, n_units) {
                 return Err(value_error!(
@@ -355,5 +361,6 @@ mod tests {
         assert_eq!(flat[3 * 16 + 5], t.matrix(0)[(3, 5)]);
         assert_eq!(Transitions::from_row_major(&flat, 2, 16).unwrap(), t);
         assert!(Transitions::from_row_major(&flat[1..], 2, 16).is_err());
+        assert!(Transitions::from_matrices(Vec::new(), 16).is_err());
     }
 }

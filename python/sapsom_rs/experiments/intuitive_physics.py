@@ -103,28 +103,17 @@ def run(agent: SapSomAgent, config: IntuitivePhysicsConfig, *, seed: int) -> Int
     env = make_environment(agent.backend, agent.env_id, seed)
     rng = np.random.default_rng(seeds_for(seed, "intuitive-physics-actions", 1)[0])
     model = agent.model
-    columns: dict[str, list[Any]] = {k: [] for k in ("episode", "u", "a", "next", "hat", "l", "r")}
+    names = ("episode", "states", "actions", "real_next", "predicted_next")
+    columns: dict[str, list[Any]] = {k: [] for k in (*names, "predicted_left", "predicted_right")}
     for k, reset_seed in enumerate(seeds_for(seed, "intuitive-physics", config.episodes)):
         episode = random_episode(env, rng, seed=reset_seed)
         for t, action in enumerate(episode.actions.tolist()):
             u = episode.states[t]
             columns["episode"].append(k)
-            columns["u"].append(u)
-            columns["a"].append(action)
-            columns["next"].append(episode.states[t + 1])
-            columns["hat"].append(model.predict(u, [action])[0])
-            columns["l"].append(model.predict(u, [LEFT])[0])
-            columns["r"].append(model.predict(u, [RIGHT])[0])
-
-    def rows(key: str) -> npt.NDArray[np.float64]:
-        return np.asarray(columns[key], dtype=np.float64).reshape(-1, 4)
-
-    return IntuitivePhysicsResult(
-        np.asarray(columns["episode"], dtype=np.int64),
-        rows("u"),
-        np.asarray(columns["a"], dtype=np.int64),
-        rows("next"),
-        rows("hat"),
-        rows("l"),
-        rows("r"),
-    )
+            columns["states"].append(u)
+            columns["actions"].append(action)
+            columns["real_next"].append(episode.states[t + 1])
+            columns["predicted_next"].append(model.predict(u, [action])[0])
+            columns["predicted_left"].append(model.predict(u, [LEFT])[0])
+            columns["predicted_right"].append(model.predict(u, [RIGHT])[0])
+    return IntuitivePhysicsResult.from_dict(columns)
