@@ -10,9 +10,10 @@ $(BIN)/maturin:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip "maturin>=1.9,<2"
 
-# Builds the extension (release) into the virtualenv with the dev tools.
+# Builds the extension (release) into this project's virtualenv with the dev tools
+# (VIRTUAL_ENV pins the target even when another environment is active).
 install: $(BIN)/maturin
-	$(BIN)/maturin develop --release --extras dev
+	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --extras dev
 
 lint: install
 	cargo fmt --check
