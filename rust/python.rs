@@ -111,8 +111,13 @@ fn reals(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, Vec<usize>)>
 fn floats(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f32>, Vec<usize>)> {
     if let Ok(array) = obj.cast::<PyArrayDyn<f32>>() {
         let array = array.readonly();
-        let view = array.as_array();
-        return Ok((view.iter().copied().collect(), view.shape().to_vec()));
+        let shape = array.shape().to_vec();
+        // A C-contiguous array is one copy; any other layout is walked in C order.
+        let values = match array.as_slice() {
+            Ok(slice) if array.is_c_contiguous() => slice.to_vec(),
+            _ => array.as_array().iter().copied().collect(),
+        };
+        return Ok((values, shape));
     }
     let (values, shape) = reals(obj, name)?;
     if let Some(i) = values
