@@ -42,6 +42,9 @@ pub struct Params {
     pub transition_learning_rate: f64,
     /// Activations below `support_threshold` times the winner's are left out
     /// of transition learning and of `T_a p`; 0 is the exact dense update.
+    /// The default 1e-6 keeps `max |T_sparse - T_dense| / max |T_dense|` below
+    /// 1e-6 over the paper's whole schedule (4.1e-7 measured;
+    /// `tests/test_sparse_support.py`); the map always learns densely.
     pub support_threshold: f64,
 }
 
