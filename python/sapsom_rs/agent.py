@@ -46,7 +46,7 @@ def _progress(
     """A tqdm progress bar when asked (``show=True``) or, by default, when
     stderr is a terminal and tqdm is installed."""
     if show is None:
-        show = sys.stderr.isatty() and "PYTEST_CURRENT_TEST" not in os.environ
+        show = sys.stderr.isatty()
     if not show:
         return iterable
     try:
