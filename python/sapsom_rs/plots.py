@@ -21,10 +21,10 @@ moderate tilt, green the fast tilt and the steps (right axis).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -37,6 +37,9 @@ from sapsom_rs.experiments.prediction_error import PredictionErrorResult
 from sapsom_rs.experiments.tilted_balancing import TiltedBalancingResult
 from sapsom_rs.experiments.virtual_episodes import VirtualEpisodesResult
 from sapsom_rs.report import ANCHORS
+
+#: A sweep result drawn by :func:`_sweep_figure`.
+_Sweep = TypeVar("_Sweep", ControlledTiltResult, TiltedBalancingResult)
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -693,25 +696,41 @@ def _legend_below(fig: Figure, ax: Axes, twin: Axes) -> None:
     )
 
 
-def _fig5a(tilt: ControlledTiltResult, raw: ControlledTiltResult | None, max_steps: int) -> Figure:
-    panels = [(tilt, True, "(a) imprinted goal (the paper's protocol)")]
-    if raw is not None:
-        panels.append((raw, False, "(a') raw goal (no imprinting)"))
-    fig, axes = _figure(
-        1,
-        len(panels),
-        rf"Fig 5a: controlled tilt to $\theta^g$ = {tilt.theta_goal:g} rad, "
-        rf"final $\dot\theta$ vs goal $\dot\theta^g$ ({_runs(tilt.rows)} runs per goal)",
-        taller=1.3,
-    )
-    twins = []
-    for ax, (result, paper, title) in zip(axes, panels, strict=True):
-        twin = _tilt_panel(ax, result, max_steps, paper)
-        ax.set_title(f"{title}\n{_fast_note(result)}", fontsize="medium")
-        twins.append(twin)
+def _sweep_figure(
+    title: str,
+    taller: float,
+    panels: list[tuple[_Sweep, bool, str]],
+    draw: Callable[[Axes, _Sweep, bool, str], Axes],
+) -> Figure:
+    """One panel per sweep (imprinted goal, then the raw goal when there is
+    one), the same axis limits on each, and one legend below them; `draw`
+    fills a panel and returns its right-hand axis."""
+    fig, axes = _figure(1, len(panels), title, taller=taller)
+    twins = [draw(ax, *panel) for ax, panel in zip(axes, panels, strict=True)]
     _share_limits(axes)
     _legend_below(fig, axes[0], twins[0])
     return fig
+
+
+def _fig5a(tilt: ControlledTiltResult, raw: ControlledTiltResult | None, max_steps: int) -> Figure:
+    panels: list[tuple[ControlledTiltResult, bool, str]] = [
+        (tilt, True, "(a) imprinted goal (the paper's protocol)")
+    ]
+    if raw is not None:
+        panels.append((raw, False, "(a') raw goal (no imprinting)"))
+
+    def draw(ax: Axes, result: ControlledTiltResult, paper: bool, title: str) -> Axes:
+        twin = _tilt_panel(ax, result, max_steps, paper)
+        ax.set_title(f"{title}\n{_fast_note(result)}", fontsize="medium")
+        return twin
+
+    return _sweep_figure(
+        rf"Fig 5a: controlled tilt to $\theta^g$ = {tilt.theta_goal:g} rad, "
+        rf"final $\dot\theta$ vs goal $\dot\theta^g$ ({_runs(tilt.rows)} runs per goal)",
+        1.3,
+        panels,
+        draw,
+    )
 
 
 def _tilted_panel(ax: Axes, tilted: TiltedBalancingResult, max_steps: int, paper: bool) -> Axes:
@@ -769,24 +788,24 @@ def _tilted_panel(ax: Axes, tilted: TiltedBalancingResult, max_steps: int, paper
 def _fig5b(
     tilted: TiltedBalancingResult, raw: TiltedBalancingResult | None, max_steps: int
 ) -> Figure:
-    panels = [(tilted, True, "(b) imprinted goal (the paper's protocol)")]
+    panels: list[tuple[TiltedBalancingResult, bool, str]] = [
+        (tilted, True, "(b) imprinted goal (the paper's protocol)")
+    ]
     if raw is not None:
         panels.append((raw, False, "(b') raw goal (no imprinting)"))
-    fig, axes = _figure(
-        1,
-        len(panels),
-        rf"Fig 5b: tilted balancing, achieved tilt vs goal tilt $\theta^g$ "
-        f"({_runs(tilted.rows)} runs per goal)",
-        taller=1.25,
-    )
-    twins = []
-    for ax, (result, paper, title) in zip(axes, panels, strict=True):
+
+    def draw(ax: Axes, result: TiltedBalancingResult, paper: bool, title: str) -> Axes:
         twin = _tilted_panel(ax, result, max_steps, paper)
         ax.set_title(title)
-        twins.append(twin)
-    _share_limits(axes)
-    _legend_below(fig, axes[0], twins[0])
-    return fig
+        return twin
+
+    return _sweep_figure(
+        rf"Fig 5b: tilted balancing, achieved tilt vs goal tilt $\theta^g$ "
+        f"({_runs(tilted.rows)} runs per goal)",
+        1.25,
+        panels,
+        draw,
+    )
 
 
 # -- entry points ---------------------------------------------------------------------------

@@ -511,6 +511,24 @@ def _by_goal(rows: Sequence[dict[str, Any]], key: str) -> dict[float, dict[str, 
     return {round(float(r[key]), 9): r for r in rows}
 
 
+def _tilt_cells(row: dict[str, Any] | None) -> tuple[str, str, str]:
+    """Final theta_dot, action excess and steps of one controlled-tilt row
+    (blank where the sweep has no such goal)."""
+    if row is None:
+        return ("", "", "")
+    final = fmt_pm(row["final_theta_dot_mean"], row["final_theta_dot_std"])
+    return (final, fmt(row["action_excess_mean"]), fmt(row["steps_mean"]))
+
+
+def _tilted_cells(row: dict[str, Any] | None) -> tuple[str, str, str]:
+    """Mean tilt, steps and runs reaching the window of one tilted-balancing
+    row (blank where the sweep has no such goal)."""
+    if row is None:
+        return ("", "", "")
+    tilt = fmt_pm(row["mean_tilt_mean"], row["mean_tilt_std"])
+    return (tilt, fmt(row["steps_mean"]), fmt(row["runs_reaching_window"]))
+
+
 def _controlled_tilt(results: dict[str, Any], figs: _Figures) -> list[str]:
     a = ANCHORS
     rows = results["controlled_tilt"]
@@ -525,12 +543,8 @@ def _controlled_tilt(results: dict[str, Any], figs: _Figures) -> list[str]:
                 fmt_value(goal),
                 a.tilt_paper(goal),
                 a.tilt_reference(goal),
-                fmt_pm(r["final_theta_dot_mean"], r["final_theta_dot_std"]),
-                fmt(r["action_excess_mean"]),
-                fmt(r["steps_mean"]),
-                "" if q is None else fmt_pm(q["final_theta_dot_mean"], q["final_theta_dot_std"]),
-                "" if q is None else fmt(q["action_excess_mean"]),
-                "" if q is None else fmt(q["steps_mean"]),
+                *_tilt_cells(r),
+                *_tilt_cells(q),
             )
         )
     runs = len(rows[0]["steps"]) if rows else 0
@@ -623,12 +637,8 @@ def _tilted_balancing(results: dict[str, Any], figs: _Figures) -> list[str]:
                 fmt_value(goal),
                 paper,
                 reference,
-                fmt_pm(r["mean_tilt_mean"], r["mean_tilt_std"]),
-                fmt(r["steps_mean"]),
-                fmt(r["runs_reaching_window"]),
-                "" if q is None else fmt_pm(q["mean_tilt_mean"], q["mean_tilt_std"]),
-                "" if q is None else fmt(q["steps_mean"]),
-                "" if q is None else fmt(q["runs_reaching_window"]),
+                *_tilted_cells(r),
+                *_tilted_cells(q),
             )
         )
     runs = len(rows[0]["steps"]) if rows else 0
