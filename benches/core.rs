@@ -10,7 +10,7 @@ use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use sapsom_rs::som::{Recognition, Width};
-use sapsom_rs::{CartPole, Goal, Params, Readout, SapSom, Schedule};
+use sapsom_rs::{CartPole, Goal, Params, PlannerKind, Readout, SapSom, Schedule};
 
 /// xorshift64: random pushes without a dependency.
 struct Coin(u64);
@@ -162,7 +162,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("act_h6", |b| {
         b.iter(|| model.act(black_box(&u), &goal, 6).expect("ok"))
     });
-    let planner = model.planner(&goal, 1).expect("ok");
+    let planner = model.planner(&goal, PlannerKind::search(1)).expect("ok");
     c.bench_function("act_compiled_h1", |b| {
         b.iter(|| planner.act_from_unit(som.winner(black_box(&u), &mut scratch)))
     });
@@ -173,6 +173,26 @@ fn benches(c: &mut Criterion) {
 
     c.bench_function("next_units_table", |b| {
         b.iter(|| model.transitions().next_units())
+    });
+    c.bench_function("markov_chain", |b| b.iter(|| model.transitions().chain()));
+    let value = PlannerKind::Value {
+        discount: 0.95,
+        horizon: None,
+    };
+    model.chain();
+    c.bench_function("compile_value", |b| {
+        b.iter(|| model.compile_planner(black_box(&goal), value).expect("ok"))
+    });
+    let path = PlannerKind::Path {
+        horizon: 20,
+        discount: 1.0,
+    };
+    c.bench_function("compile_path_h20", |b| {
+        b.iter(|| model.compile_planner(black_box(&goal), path).expect("ok"))
+    });
+    let compiled = model.planner(&goal, value).expect("ok");
+    c.bench_function("act_compiled_value", |b| {
+        b.iter(|| compiled.act(black_box(&u)).expect("ok"))
     });
 
     let mut native = CartPole::new(3);
@@ -188,7 +208,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("control_episode_200", |b| {
         b.iter(|| {
             model
-                .control_cartpole(&goal, &[7], None, 1, 200)
+                .control_cartpole(&goal, &[7], None, PlannerKind::search(1), 200)
                 .expect("ok")
         })
     });
@@ -196,7 +216,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("control_100_episodes", |b| {
         b.iter(|| {
             model
-                .control_cartpole(&goal, &seeds, None, 1, 200)
+                .control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 200)
                 .expect("ok")
         })
     });

@@ -5,7 +5,7 @@
 //! cargo run --release --example inference -- results/model.safetensors
 //! ```
 
-use sapsom_rs::{CartPole, Goal, Params, SapSom};
+use sapsom_rs::{CartPole, Goal, Params, PlannerKind, SapSom};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = match std::env::args().nth(1) {
@@ -13,7 +13,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => train_small()?,
     };
     let goal = Goal::new(vec![0.0; 4], vec![0.0, 0.0, 1.0, 1.0], true)?;
-    let planner = model.planner(&goal, 1)?;
+    let planner = model.planner(&goal, PlannerKind::search(1))?;
     let mut pole = CartPole::new(7);
     let mut total = 0;
     for episode in 0..10 {

@@ -1,9 +1,9 @@
-//! Greedy control of the native CartPole, many episodes at once.
+//! Control of the native CartPole by a compiled planner, many episodes at once.
 //!
 //! Each episode: observe (the f32 observation, as an agent on gymnasium
 //! would), find the winner, take the planner's first action, step; until the
 //! pole falls or `max_steps` steps have been made. The goal is compiled once
-//! for all episodes; episodes are split into contiguous blocks, one per core,
+//! for all episodes (learning is off); episodes are split into contiguous blocks, one per core,
 //! each writing its own rows of the output, so results do not depend on the
 //! number of threads.
 
@@ -12,7 +12,7 @@ use std::num::NonZeroUsize;
 use crate::cartpole::CartPole;
 use crate::error::{Result, value_error};
 use crate::model::SapSom;
-use crate::planner::{Goal, Planner};
+use crate::planner::{Goal, Planner, PlannerKind};
 
 /// Most states [`SapSom::control_cartpole`] records in one call
 /// (`episodes * (max_steps + 1)`, 40 bytes each: four f64 and an action).
@@ -42,25 +42,41 @@ struct EpisodeRows<'a> {
 }
 
 impl SapSom {
-    /// Runs one greedy-control episode per seed (each CartPole resets from
-    /// its seed's stream, or starts at `initial_states[i]` when given) with
-    /// `goal` planned `horizon` steps ahead, each capped at `max_steps`.
+    /// [`Planner::control_cartpole`] with `goal` compiled for `kind`.
     pub fn control_cartpole(
         &self,
         goal: &Goal,
         seeds: &[u64],
         initial_states: Option<&[[f64; 4]]>,
-        horizon: usize,
+        kind: PlannerKind,
         max_steps: usize,
     ) -> Result<ControlRun> {
-        let p = self.params();
-        if p.dim() != 4 || p.n_actions() != 2 {
-            return Err(value_error!(
-                "CartPole control needs dim = 4 and n_actions = 2, the model has {} and {}",
-                p.dim(),
-                p.n_actions()
-            ));
-        }
+        check_cartpole(self.params().dim(), self.params().n_actions())?;
+        self.planner(goal, kind)?
+            .control_cartpole(seeds, initial_states, max_steps)
+    }
+}
+
+fn check_cartpole(dim: usize, n_actions: usize) -> Result<()> {
+    if dim != 4 || n_actions != 2 {
+        return Err(value_error!(
+            "CartPole control needs dim = 4 and n_actions = 2, the model has {dim} and {n_actions}"
+        ));
+    }
+    Ok(())
+}
+
+impl Planner {
+    /// Runs one control episode per seed (each CartPole resets from its
+    /// seed's stream, or starts at `initial_states[i]` when given), each
+    /// capped at `max_steps`.
+    pub fn control_cartpole(
+        &self,
+        seeds: &[u64],
+        initial_states: Option<&[[f64; 4]]>,
+        max_steps: usize,
+    ) -> Result<ControlRun> {
+        check_cartpole(self.som().dim(), self.next_units().n_actions())?;
         if let Some(starts) = initial_states {
             if starts.len() != seeds.len() {
                 return Err(value_error!(
@@ -83,7 +99,6 @@ impl SapSom {
                 seeds.len()
             ));
         }
-        let planner = self.planner(goal, horizon)?;
         let n = seeds.len();
         let mut run = ControlRun {
             steps: vec![0; n],
@@ -108,7 +123,7 @@ impl SapSom {
         let threads = std::thread::available_parallelism().map_or(1, NonZeroUsize::get);
         let block = n.div_ceil(threads).max(1);
         let run_block = |first: usize, block: Vec<EpisodeRows<'_>>| {
-            let mut scratch = vec![0.0; self.params().n_units()];
+            let mut scratch = vec![0.0; self.som().grid().len()];
             for (i, out) in block.into_iter().enumerate() {
                 let episode = first + i;
                 let mut pole = CartPole::new(seeds[episode]);
@@ -116,7 +131,7 @@ impl SapSom {
                     pole.set_state(starts[episode])
                         .expect("checked finite above");
                 }
-                self.run_episode(&planner, &mut pole, &mut scratch, out);
+                self.run_episode(&mut pole, &mut scratch, out);
             }
         };
         if n <= block {
@@ -138,17 +153,11 @@ impl SapSom {
         Ok(run)
     }
 
-    fn run_episode(
-        &self,
-        planner: &Planner,
-        pole: &mut CartPole,
-        scratch: &mut [f32],
-        out: EpisodeRows<'_>,
-    ) {
+    fn run_episode(&self, pole: &mut CartPole, scratch: &mut [f32], out: EpisodeRows<'_>) {
         out.states[..4].copy_from_slice(&pole.state());
         let mut obs = pole.observation();
         for t in 0..out.actions.len() {
-            let action = planner.act_from_unit(self.som().winner(&obs, scratch));
+            let action = self.act_from_unit(self.som().winner(&obs, scratch));
             let (next, fell) = pole.step(action).expect("the planner returns 0 or 1");
             out.actions[t] = action as i64;
             out.states[(t + 1) * 4..(t + 2) * 4].copy_from_slice(&pole.state());

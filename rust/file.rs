@@ -7,6 +7,12 @@
 //! all of it (sizes against the metadata before any tensor is decoded, values
 //! finite, parameters valid) and reads a file only as far as a valid model
 //! of the declared dimensions reaches.
+//!
+//! Versions: 1 is the paper's model; 2 adds the metadata key
+//! `recognition_weights` (D comma-separated numbers). A file is written with
+//! the lowest version that holds the model, so a model with the paper's
+//! distance still gives the version-1 bytes every earlier reader loads; this
+//! library reads both.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
@@ -27,8 +33,8 @@ use crate::transitions::Transitions;
 
 /// The `format` metadata value of every sapsom_rs model file.
 pub const FORMAT: &str = "sapsom_rs";
-/// The file format version this library writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The newest file format version this library writes and reads.
+pub const FORMAT_VERSION: u32 = 2;
 /// No model header is longer (ours take about 1 KiB).
 const MAX_HEADER_BYTES: u64 = 1 << 20;
 
@@ -111,11 +117,29 @@ fn header_params(meta: &HashMap<String, String>) -> Result<(CheckedParams, Count
         )));
     }
     let version: u32 = field(meta, "format_version")?;
-    if version != FORMAT_VERSION {
+    if !(1..=FORMAT_VERSION).contains(&version) {
         return Err(format_error(format!(
-            "format version {version}, but this library reads version {FORMAT_VERSION}"
+            "format version {version}, but this library reads versions 1 to {FORMAT_VERSION}"
         )));
     }
+    let recognition_weights = match (version, meta.get("recognition_weights")) {
+        (_, None) => None,
+        (1, Some(_)) => {
+            return Err(format_error(
+                "a version-1 file cannot hold \"recognition_weights\"",
+            ));
+        }
+        (_, Some(text)) => Some(
+            text.split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<std::result::Result<Vec<_>, _>>()
+                .map_err(|_| {
+                    format_error(format!(
+                        "metadata \"recognition_weights\" = {text:?} is not valid"
+                    ))
+                })?,
+        ),
+    };
     let params = Params {
         rows: field(meta, "rows")?,
         cols: field(meta, "cols")?,
@@ -127,6 +151,7 @@ fn header_params(meta: &HashMap<String, String>) -> Result<(CheckedParams, Count
         som_learning_rate: field(meta, "som_learning_rate")?,
         transition_learning_rate: field(meta, "transition_learning_rate")?,
         support_threshold: field(meta, "support_threshold")?,
+        recognition_weights,
     }
     .check()
     .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
@@ -200,9 +225,13 @@ impl SapSom {
             self.som().unit_into(j, &mut row);
             codebook.extend_from_slice(&row);
         }
-        let meta: BTreeMap<&str, String> = [
+        let weights = p
+            .recognition_weights()
+            .map(|w| w.iter().map(f64::to_string).collect::<Vec<_>>().join(","));
+        let version = if weights.is_some() { 2 } else { 1 };
+        let mut meta: BTreeMap<&str, String> = [
             ("format", FORMAT.to_string()),
-            ("format_version", FORMAT_VERSION.to_string()),
+            ("format_version", version.to_string()),
             ("library_version", env!("CARGO_PKG_VERSION").to_string()),
             ("rows", p.rows().to_string()),
             ("cols", p.cols().to_string()),
@@ -224,6 +253,9 @@ impl SapSom {
         ]
         .into_iter()
         .collect();
+        if let Some(weights) = weights {
+            meta.insert("recognition_weights", weights);
+        }
         safetensors_bytes(
             &[
                 ("codebook", vec![n, d], &f32_bytes(&codebook)),
@@ -265,7 +297,8 @@ impl SapSom {
         let transitions = f32_values(&tensor("transitions")?, "transitions", &[k, n, n])?;
         let grid = Grid::new(params.rows(), params.cols());
         let som = Som::from_codebook(grid, DMatrix::from_row_slice(n, d, &codebook))
-            .map_err(|e| format_error(e.to_string()))?;
+            .map_err(|e| format_error(e.to_string()))?
+            .with_weights(params.som_weights());
         let transitions = Transitions::from_row_major(&transitions, k, n)
             .map_err(|e| format_error(e.to_string()))?;
         Ok(SapSom::from_parts(params, som, transitions, counters))

@@ -11,17 +11,17 @@
 /// target and, on x86-64, again with AVX2 enabled; the AVX2 copy runs where
 /// the CPU has it.
 macro_rules! dispatched {
-    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
         $(#[$doc])*
         #[inline]
-        pub(crate) fn $name($($arg: $ty),*) {
+        pub(crate) fn $name($($arg: $ty),*) $(-> $ret)? {
             #[inline(always)]
-            fn portable($($arg: $ty),*) $body
+            fn portable($($arg: $ty),*) $(-> $ret)? $body
 
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx2")]
-                fn avx2($($arg: $ty),*) {
+                fn avx2($($arg: $ty),*) $(-> $ret)? {
                     portable($($arg),*)
                 }
                 if std::arch::is_x86_feature_detected!("avx2") {
@@ -64,6 +64,40 @@ dispatched! {
 }
 
 dispatched! {
+    /// `out[j] += lambda * (u - w[j])^2`: one feature's share of the squared
+    /// distances under a weighted metric.
+    fn add_weighted_squared_difference(out: &mut [f32], u: f32, lambda: f32, w: &[f32]) {
+        for (o, &v) in out.iter_mut().zip(w) {
+            let e = u - v;
+            *o += lambda * (e * e);
+        }
+    }
+}
+
+dispatched! {
+    /// `sum_j x[j] y[j]` over the common length, in 8 lanes that are summed
+    /// pairwise at the end (a fixed order, so both copies give the same bits).
+    fn dot(x: &[f32], y: &[f32]) -> f32 {
+        const LANES: usize = 8;
+        let mut lanes = [0.0f32; LANES];
+        let (x_chunks, y_chunks) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
+        let mut tail = 0.0f32;
+        for (&a, &b) in x_chunks.remainder().iter().zip(y_chunks.remainder()) {
+            tail += a * b;
+        }
+        for (a, b) in x_chunks.zip(y_chunks) {
+            let (a, b): (&[f32; LANES], &[f32; LANES]) =
+                (a.try_into().expect("a chunk"), b.try_into().expect("a chunk"));
+            for lane in 0..LANES {
+                lanes[lane] += a[lane] * b[lane];
+            }
+        }
+        let [l0, l1, l2, l3, l4, l5, l6, l7] = lanes;
+        (((l0 + l1) + (l2 + l3)) + ((l4 + l5) + (l6 + l7))) + tail
+    }
+}
+
+dispatched! {
     /// `w[j] = (1 - k) w[j] + k u` with `k = eta h[j]`: one feature's share of
     /// the map's learning step.
     fn convex_step(w: &mut [f32], u: f32, eta: f32, h: &[f32]) {
@@ -99,6 +133,26 @@ mod tests {
         let mut d = vec![0.0f32; 37];
         add_squared_difference(&mut d, 1.0, &x);
         assert!(d.iter().zip(&x).all(|(d, v)| *d == (1.0 - v) * (1.0 - v)));
+
+        let mut d = vec![0.0f32; 37];
+        add_weighted_squared_difference(&mut d, 1.0, 0.5, &x);
+        assert!(
+            d.iter()
+                .zip(&x)
+                .all(|(d, v)| *d == 0.5 * ((1.0 - v) * (1.0 - v)))
+        );
+
+        let y: Vec<f32> = (0..37).map(|i| 1.0 / (1.0 + i as f32)).collect();
+        let exact: f64 = x
+            .iter()
+            .zip(&y)
+            .map(|(&a, &b)| f64::from(a) * f64::from(b))
+            .sum();
+        assert!((f64::from(dot(&x, &y)) - exact).abs() < 1e-5);
+        assert_eq!(
+            dot(&x[..5], &y[..5]),
+            x[..5].iter().zip(&y).map(|(a, b)| a * b).sum::<f32>()
+        );
 
         let mut w = x.clone();
         let h: Vec<f32> = (0..37).map(|i| (i % 5) as f32 / 4.0).collect();

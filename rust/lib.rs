@@ -75,5 +75,5 @@ pub use control::ControlRun;
 pub use error::{Error, Result};
 pub use model::{Counters, EpisodeStats, Readout, SapSom};
 pub use params::{CheckedParams, Params};
-pub use planner::{Goal, MAX_HORIZON, Plan, Planner};
+pub use planner::{Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
 pub use schedule::Schedule;

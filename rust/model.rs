@@ -15,9 +15,9 @@ use nalgebra::DMatrix;
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::grid::Grid;
 use crate::params::{CheckedParams, positive, unit_interval};
-use crate::planner::{Goal, Plan, Planner};
+use crate::planner::{Goal, Plan, Planner, PlannerKind};
 use crate::som::{Recognition, Som, Width};
-use crate::transitions::{NextUnits, Transitions};
+use crate::transitions::{MarkovChain, NextUnits, Transitions};
 
 /// How a prediction turns the transition matrices into a state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -121,8 +121,9 @@ impl Workspace {
     }
 }
 
-/// The planner of the last goal asked for, so that repeated decisions for one
-/// goal compile it once. Cleared whenever the model learns; a clone starts empty.
+/// The planner of the last goal and planner asked for, so that repeated
+/// decisions for one goal compile it once. Cleared whenever the model learns;
+/// a clone starts empty.
 #[derive(Debug, Default)]
 struct PlannerCache(Mutex<Option<Arc<Planner>>>);
 
@@ -151,8 +152,10 @@ pub struct SapSom {
     som: Som,
     transitions: Transitions,
     counters: Counters,
-    /// `next_a(s)`, compiled on first use after the transitions last changed.
+    /// `next_a(s)`, compiled on first use and kept current as `T` learns.
     next_units: OnceLock<NextUnits>,
+    /// `P_a(s' | s)`, compiled on first use after the transitions last changed.
+    chain: OnceLock<MarkovChain>,
     planner: PlannerCache,
     episode: Option<OpenEpisode>,
     work: Workspace,
@@ -162,7 +165,7 @@ impl SapSom {
     /// A fresh model: codebook `N(0, 0.1^2)` from the seed, uniform transitions.
     pub fn new(params: &CheckedParams) -> Self {
         let grid = Grid::new(params.rows(), params.cols());
-        let som = Som::new(grid, params.dim(), params.seed());
+        let som = Som::new(grid, params.dim(), params.seed()).with_weights(params.som_weights());
         let transitions = Transitions::uniform(params.n_actions(), params.n_units());
         Self::from_parts(params.clone(), som, transitions, Counters::default())
     }
@@ -181,6 +184,7 @@ impl SapSom {
             transitions,
             counters,
             next_units: OnceLock::new(),
+            chain: OnceLock::new(),
             planner: PlannerCache::default(),
             episode: None,
             work,
@@ -232,8 +236,9 @@ impl SapSom {
                 codebook.ncols()
             ));
         }
-        self.som = Som::from_codebook(self.som.grid(), codebook)?;
-        self.changed(false);
+        self.som =
+            Som::from_codebook(self.som.grid(), codebook)?.with_weights(self.params.som_weights());
+        self.changed();
         Ok(())
     }
 
@@ -250,15 +255,15 @@ impl SapSom {
             ));
         }
         self.transitions = transitions;
-        self.changed(true);
+        self.next_units.take();
+        self.chain.take();
+        self.changed();
         Ok(())
     }
 
-    /// Forgets what was derived from the codebook or the transitions.
-    fn changed(&mut self, transitions: bool) {
-        if transitions {
-            self.next_units.take();
-        }
+    /// Forgets the compiled planner (it depends on the codebook and the
+    /// transitions).
+    fn changed(&mut self) {
         *self
             .planner
             .0
@@ -319,7 +324,7 @@ impl SapSom {
         }
         self.counters.episodes_pretrained += 1;
         self.counters.steps_trained += tally.states as u64;
-        self.changed(false);
+        self.changed();
         Ok(tally.finish())
     }
 
@@ -401,7 +406,7 @@ impl SapSom {
         self.som.learn(u, &self.work.next, eta);
         tally.presented(&self.work.next);
         self.counters.steps_trained += 1;
-        self.changed(false);
+        self.changed();
     }
 
     fn observe_unchecked(&mut self, action: usize, u_next: &[f32]) {
@@ -418,7 +423,15 @@ impl SapSom {
             episode.tally.transition_error +=
                 self.transitions.learn(action, prev, next, gamma, error);
             self.counters.transitions_trained += 1;
-            self.changed(true);
+            // Only the columns of prev's support changed: keep the table
+            // current; the chain is rebuilt when a value planner next asks.
+            if let Some(table) = self.next_units.get_mut() {
+                for &s in prev.support() {
+                    table.refresh(&self.transitions, action, s);
+                }
+            }
+            self.chain.take();
+            self.changed();
         } else {
             self.transitions.predict_density(action, prev, error);
             let sq: f64 = error
@@ -457,10 +470,17 @@ impl SapSom {
         Ok(rec)
     }
 
-    /// The next-unit table `next_a(s)` (compiled once per change of `T`).
+    /// The next-unit table `next_a(s)`: compiled on first use, then kept
+    /// current column by column as the transitions learn.
     pub fn next_units(&self) -> &NextUnits {
         self.next_units
             .get_or_init(|| self.transitions.next_units())
+    }
+
+    /// The learned chain `P_a(s' | s)` the value planner reads (compiled on
+    /// first use after the transitions last changed).
+    pub fn chain(&self) -> &MarkovChain {
+        self.chain.get_or_init(|| self.transitions.chain())
     }
 
     // -- prediction -------------------------------------------------------
@@ -524,44 +544,46 @@ impl SapSom {
 
     // -- planning ---------------------------------------------------------
 
-    /// `goal` compiled for `horizon` steps on this model; the last one is
-    /// kept, so repeated decisions for one goal compile it once.
-    pub fn planner(&self, goal: &Goal, horizon: usize) -> Result<Arc<Planner>> {
+    /// `goal` compiled for `kind` on this model (see [`PlannerKind`]); the
+    /// last one is kept, so repeated decisions for one goal compile it once.
+    pub fn planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Arc<Planner>> {
         let mut cache = self
             .planner
             .0
             .lock()
             .unwrap_or_else(PoisonError::into_inner);
-        if let Some(planner) = cache.as_ref().filter(|p| p.serves(goal, horizon)) {
+        if let Some(planner) = cache.as_ref().filter(|p| p.serves(goal, kind)) {
             return Ok(Arc::clone(planner));
         }
-        let planner = Arc::new(Planner::new(&self.som, self.next_units(), goal, horizon)?);
+        let planner = Arc::new(self.compile_planner(goal, kind)?);
         *cache = Some(Arc::clone(&planner));
         Ok(planner)
     }
 
-    /// The first action of the best sequence of `horizon` actions from `u`.
+    /// `goal` compiled for `kind`, always anew (what [`Self::planner`] caches).
+    pub fn compile_planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Planner> {
+        Planner::new(&self.som, self.next_units(), || self.chain(), goal, kind)
+    }
+
+    /// The first action of the paper's `horizon`-step search from `u`
+    /// (`self.planner(goal, kind)?.act(u)` for the other planners).
     pub fn act(&self, u: &[f32], goal: &Goal, horizon: usize) -> Result<usize> {
-        let s0 = self.winner(u)?;
-        Ok(self.planner(goal, horizon)?.act_from_unit(s0))
+        self.check_state("state", u)?;
+        self.planner(goal, PlannerKind::search(horizon))?.act(u)
     }
 
     /// [`Self::act`] for each row of `states`, compiling the goal once.
     pub fn act_batch(&self, states: &[f32], goal: &Goal, horizon: usize) -> Result<Vec<usize>> {
-        let planner = self.planner(goal, horizon)?;
-        Ok(self
-            .winners(states)?
-            .into_iter()
-            .map(|s| planner.act_from_unit(s))
-            .collect())
+        self.planner(goal, PlannerKind::search(horizon))?
+            .act_batch(states)
     }
 
-    /// The best sequence from `u` and the target it was planned for.
+    /// The paper's best `horizon`-step sequence from `u` and the target it
+    /// was planned for.
     pub fn plan(&self, u: &[f32], goal: &Goal, horizon: usize) -> Result<(Plan, Vec<f32>)> {
-        let s0 = self.winner(u)?;
-        let planner = self.planner(goal, horizon)?;
-        let plan = planner.plan_from_unit(self.next_units(), s0);
-        Ok((plan, planner.target().to_vec()))
+        self.check_state("state", u)?;
+        let planner = self.planner(goal, PlannerKind::search(horizon))?;
+        Ok((planner.plan(u, horizon)?, planner.target().to_vec()))
     }
 }
 

@@ -46,6 +46,11 @@ pub struct Params {
     /// 1e-6 over the paper's whole schedule (4.1e-7 measured;
     /// `tests/test_sparse_support.py`); the map always learns densely.
     pub support_threshold: f64,
+    /// Recognition weights `lambda` (D entries, finite, >= 0, not all 0): the
+    /// map recognises with `sum_i lambda_i (u_i - w_j,i)^2` instead of the
+    /// paper's Euclidean distance (every component still learns). `None`, or
+    /// all ones, is the paper's distance.
+    pub recognition_weights: Option<Vec<f64>>,
 }
 
 impl Default for Params {
@@ -61,6 +66,7 @@ impl Default for Params {
             som_learning_rate: 0.05,
             transition_learning_rate: 0.05,
             support_threshold: 1e-6,
+            recognition_weights: None,
         }
     }
 }
@@ -131,13 +137,47 @@ impl Params {
                 p.support_threshold
             ));
         }
+        let recognition_weights = match &p.recognition_weights {
+            None => None,
+            Some(w) => {
+                check_weights(w, p.dim)?;
+                w.iter().any(|&l| l != 1.0).then(|| w.clone())
+            }
+        };
         Ok(CheckedParams {
             params: Params {
                 sigma0: Some(sigma0),
+                recognition_weights,
                 ..p.clone()
             },
         })
     }
+}
+
+/// Fails unless `weights` are `dim` finite values >= 0, not all 0, and
+/// representable as float32 (the precision the map computes in).
+fn check_weights(weights: &[f64], dim: usize) -> Result<()> {
+    if weights.len() != dim {
+        return Err(value_error!(
+            "recognition_weights must have dim = {dim} entries, got {}",
+            weights.len()
+        ));
+    }
+    if let Some(i) = weights
+        .iter()
+        .position(|&l| !(l.is_finite() && (0.0..=f64::from(f32::MAX)).contains(&l)))
+    {
+        return Err(value_error!(
+            "recognition_weights must be finite and >= 0, but entry {i} is {}",
+            weights[i]
+        ));
+    }
+    if weights.iter().all(|&l| l as f32 == 0.0) {
+        return Err(value_error!(
+            "recognition_weights must not all be 0 (nothing would be recognised)"
+        ));
+    }
+    Ok(())
 }
 
 /// Fails unless `value` is finite and > 0.
@@ -202,6 +242,15 @@ impl CheckedParams {
     /// Relative activation below which a unit is left out of transition learning.
     pub fn support_threshold(&self) -> f64 {
         self.params.support_threshold
+    }
+    /// Recognition weights `lambda`, `None` for the paper's Euclidean distance.
+    pub fn recognition_weights(&self) -> Option<&[f64]> {
+        self.params.recognition_weights.as_deref()
+    }
+    /// The recognition weights in the map's precision.
+    pub(crate) fn som_weights(&self) -> Option<Vec<f32>> {
+        self.recognition_weights()
+            .map(|w| w.iter().map(|&l| l as f32).collect())
     }
     /// The parameters as given (with `sigma0` resolved).
     pub fn to_params(&self) -> Params {
@@ -349,6 +398,32 @@ mod tests {
                 ..Default::default()
             },
             "support_threshold",
+        );
+        let weights = |w: Vec<f64>| Params {
+            recognition_weights: Some(w),
+            ..Default::default()
+        };
+        rejects(weights(vec![1.0; 3]), "dim = 4 entries, got 3");
+        rejects(weights(vec![1.0, -1.0, 1.0, 1.0]), "entry 1 is -1");
+        rejects(weights(vec![1.0, f64::NAN, 1.0, 1.0]), "entry 1 is NaN");
+        rejects(weights(vec![1.0, 1.0, 1e300, 1.0]), "entry 2");
+        rejects(weights(vec![0.0; 4]), "not all be 0");
+    }
+
+    #[test]
+    fn unit_weights_are_the_papers_distance() {
+        let p = Params {
+            recognition_weights: Some(vec![1.0; 4]),
+            ..Default::default()
+        };
+        assert_eq!(p.check().unwrap(), Params::default().check().unwrap());
+        let p = Params {
+            recognition_weights: Some(vec![0.0, 0.1, 1.0, 1.0]),
+            ..Default::default()
+        };
+        assert_eq!(
+            p.check().unwrap().recognition_weights(),
+            Some(&[0.0, 0.1, 1.0, 1.0][..])
         );
     }
 }

@@ -2,6 +2,7 @@
 //! exceptions, and the GIL released around every call that loops. No logic.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use nalgebra::DMatrix;
 use numpy::ndarray::{Array2, Array3};
@@ -19,7 +20,7 @@ use crate::control::ControlRun;
 use crate::error::Error;
 use crate::model::{EpisodeStats, Readout, SapSom};
 use crate::params::Params;
-use crate::planner::{Goal, MAX_HORIZON, Plan};
+use crate::planner::{Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
 use crate::schedule::Schedule;
 use crate::transitions::Transitions;
 
@@ -283,6 +284,46 @@ fn readout(name: &str) -> PyResult<Readout> {
     }
 }
 
+/// The planner named `name` with the `horizon` and `discount` given.
+fn planner_kind(
+    name: &str,
+    horizon: Option<Count>,
+    discount: Option<f64>,
+) -> PyResult<PlannerKind> {
+    let horizon = horizon.map(|h| h.usize("horizon")).transpose()?;
+    PlannerKind::from_name(name, horizon, discount).map_err(to_py)
+}
+
+/// `initial_states` of a CartPole control call: one row of 4 per seed.
+fn cartpole_starts(
+    obj: Option<&Bound<'_, PyAny>>,
+    seeds: usize,
+) -> PyResult<Option<Vec<[f64; 4]>>> {
+    let Some(obj) = obj else {
+        return Ok(None);
+    };
+    let (values, shape) = reals(obj, "initial_states")?;
+    if shape != [seeds, 4] {
+        return Err(value_err(format!(
+            "initial_states must have shape ({seeds}, 4), one row per seed, got {}",
+            shape_text(&shape)
+        )));
+    }
+    Ok(Some(
+        values
+            .chunks_exact(4)
+            .map(|r| [r[0], r[1], r[2], r[3]])
+            .collect(),
+    ))
+}
+
+fn seed_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<u64>> {
+    Ok(indices(obj, "seeds")?
+        .into_iter()
+        .map(|s| s as u64)
+        .collect())
+}
+
 // -- numpy out ----------------------------------------------------------------
 
 fn matrix<'py>(py: Python<'py>, values: Vec<f32>, cols: usize) -> Bound<'py, PyArray2<f32>> {
@@ -492,6 +533,138 @@ impl PyPlan {
     }
 }
 
+impl PyPlan {
+    fn new(planner: &Planner, plan: Plan) -> Self {
+        let d = planner.som().dim();
+        let mut states = vec![0.0; plan.units.len() * d];
+        for (row, &s) in states.chunks_exact_mut(d).zip(&plan.units) {
+            planner.som().unit_into(s, row);
+        }
+        Self {
+            plan,
+            states,
+            target: planner.target().to_vec(),
+        }
+    }
+}
+
+/// A goal compiled for one planner: its tables, and the verbs that read them.
+#[pyclass(name = "Planner", module = "sapsom_rs._core", frozen)]
+struct PyPlanner(Arc<Planner>);
+
+#[pymethods]
+impl PyPlanner {
+    #[getter]
+    fn name(&self) -> &'static str {
+        self.0.kind().name()
+    }
+    #[getter]
+    fn horizon(&self) -> Option<usize> {
+        self.0.kind().horizon()
+    }
+    #[getter]
+    fn discount(&self) -> Option<f64> {
+        self.0.kind().discount()
+    }
+    #[getter]
+    fn goal(&self) -> PyGoal {
+        PyGoal(self.0.goal().clone())
+    }
+    #[getter]
+    fn target<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, self.0.target())
+    }
+    #[getter]
+    fn costs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.0.costs())
+    }
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.0.values())
+    }
+    #[getter]
+    fn q_values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let n = self.0.costs().len();
+        Array2::from_shape_vec((self.0.q_values().len() / n, n), self.0.q_values().to_vec())
+            .expect("k n values")
+            .into_pyarray(py)
+    }
+    #[getter]
+    fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        let n = self.0.costs().len();
+        PyArray1::from_iter(py, (0..n).map(|s| self.0.act_from_unit(s) as i64))
+    }
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.0.iterations()
+    }
+
+    fn act(&self, state: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let u = vector(state, "state", self.0.som().dim())?;
+        self.0.act(&u).map_err(to_py)
+    }
+
+    fn act_batch<'py>(
+        &self,
+        py: Python<'py>,
+        states: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let states = rows(states, "states", self.0.som().dim())?;
+        let planner = &self.0;
+        let actions = py.detach(|| planner.act_batch(&states)).map_err(to_py)?;
+        Ok(usizes(py, &actions))
+    }
+
+    #[pyo3(signature = (state, *, steps = None))]
+    fn plan(&self, state: &Bound<'_, PyAny>, steps: Option<Count>) -> PyResult<PyPlan> {
+        let u = vector(state, "state", self.0.som().dim())?;
+        let steps = match steps {
+            Some(steps) => steps.usize("steps")?,
+            None => self.0.kind().horizon().ok_or_else(|| {
+                value_err(
+                    "the value planner without a horizon plans any number of steps; \
+                     give steps"
+                        .to_string(),
+                )
+            })?,
+        };
+        let plan = self.0.plan(&u, steps).map_err(to_py)?;
+        Ok(PyPlan::new(&self.0, plan))
+    }
+
+    #[pyo3(
+        signature = (seeds, *, max_steps = Count::of(200), initial_states = None),
+        text_signature = "(self, seeds, *, max_steps=200, initial_states=None)"
+    )]
+    fn control_cartpole(
+        &self,
+        py: Python<'_>,
+        seeds: &Bound<'_, PyAny>,
+        max_steps: Count,
+        initial_states: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyControlResult> {
+        let max_steps = max_steps.usize("max_steps")?;
+        let seeds = seed_list(seeds)?;
+        let starts = cartpole_starts(initial_states, seeds.len())?;
+        let planner = &self.0;
+        let run = py
+            .detach(|| planner.control_cartpole(&seeds, starts.as_deref(), max_steps))
+            .map_err(to_py)?;
+        Ok(PyControlResult::new(py, run))
+    }
+
+    fn __repr__(&self) -> String {
+        let kind = self.0.kind();
+        format!(
+            "Planner(name={:?}, horizon={:?}, discount={:?}, iterations={})",
+            kind.name(),
+            kind.horizon(),
+            kind.discount(),
+            self.0.iterations()
+        )
+    }
+}
+
 /// Greedy-control episodes on the native CartPole.
 #[pyclass(name = "ControlResult", module = "sapsom_rs._core", frozen)]
 struct PyControlResult {
@@ -555,11 +728,13 @@ impl PySapSom {
         signature = (
             *, rows = Count::of(16), cols = Count::of(16), dim = Count::of(4),
             n_actions = Count::of(2), seed = Count::of(0), sigma0 = None, sigma_min = 1.0,
-            som_learning_rate = 0.05, transition_learning_rate = 0.05, support_threshold = 1e-6
+            som_learning_rate = 0.05, transition_learning_rate = 0.05, support_threshold = 1e-6,
+            recognition_weights = None
         ),
         text_signature = "(*, rows=16, cols=16, dim=4, n_actions=2, seed=0, sigma0=None, \
                           sigma_min=1.0, som_learning_rate=0.05, \
-                          transition_learning_rate=0.05, support_threshold=1e-6)"
+                          transition_learning_rate=0.05, support_threshold=1e-6, \
+                          recognition_weights=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -573,7 +748,21 @@ impl PySapSom {
         som_learning_rate: f64,
         transition_learning_rate: f64,
         support_threshold: f64,
+        recognition_weights: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let recognition_weights = match recognition_weights {
+            None => None,
+            Some(obj) => {
+                let (values, shape) = reals(obj, "recognition_weights")?;
+                if shape.len() != 1 {
+                    return Err(value_err(format!(
+                        "recognition_weights must be a 1-d array, got shape {}",
+                        shape_text(&shape)
+                    )));
+                }
+                Some(values)
+            }
+        };
         let params = Params {
             rows: rows.usize("rows")?,
             cols: cols.usize("cols")?,
@@ -585,6 +774,7 @@ impl PySapSom {
             som_learning_rate,
             transition_learning_rate,
             support_threshold,
+            recognition_weights,
         }
         .check()
         .map_err(to_py)?;
@@ -634,6 +824,13 @@ impl PySapSom {
     #[getter]
     fn support_threshold(&self) -> f64 {
         self.0.params().support_threshold()
+    }
+    #[getter]
+    fn recognition_weights<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.0
+            .params()
+            .recognition_weights()
+            .map(|w| PyArray1::from_slice(py, w))
     }
     #[getter]
     fn episodes_pretrained(&self) -> u64 {
@@ -858,105 +1055,114 @@ impl PySapSom {
 
     // -- planning -----------------------------------------------------------------
 
-    #[pyo3(signature = (state, goal, *, horizon = Count::of(1)), text_signature = "(self, state, goal, *, horizon=1)")]
+    #[pyo3(
+        signature = (goal, *, planner = "search", horizon = None, discount = None),
+        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None)"
+    )]
+    fn planner(
+        &self,
+        py: Python<'_>,
+        goal: &Bound<'_, PyGoal>,
+        planner: &str,
+        horizon: Option<Count>,
+        discount: Option<f64>,
+    ) -> PyResult<PyPlanner> {
+        let kind = planner_kind(planner, horizon, discount)?;
+        let (model, goal) = (&self.0, &goal.get().0);
+        // Compiling walks the whole table (value iteration: many times).
+        py.detach(|| model.planner(goal, kind))
+            .map(PyPlanner)
+            .map_err(to_py)
+    }
+
+    #[pyo3(
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None)"
+    )]
     fn act(
         &self,
         py: Python<'_>,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
-        horizon: Count,
+        planner: &str,
+        horizon: Option<Count>,
+        discount: Option<f64>,
     ) -> PyResult<usize> {
-        let horizon = horizon.usize("horizon")?;
+        let kind = planner_kind(planner, horizon, discount)?;
         let u = vector(state, "state", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
-        // Compiling a new goal walks the whole table (long for big maps and horizons).
-        py.detach(|| model.act(&u, goal, horizon)).map_err(to_py)
+        py.detach(|| model.planner(goal, kind)?.act(&u))
+            .map_err(to_py)
     }
 
-    #[pyo3(signature = (states, goal, *, horizon = Count::of(1)), text_signature = "(self, states, goal, *, horizon=1)")]
+    #[pyo3(
+        signature = (states, goal, *, planner = "search", horizon = None, discount = None),
+        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None)"
+    )]
     fn act_batch<'py>(
         &self,
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
         goal: &Bound<'py, PyGoal>,
-        horizon: Count,
+        planner: &str,
+        horizon: Option<Count>,
+        discount: Option<f64>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let horizon = horizon.usize("horizon")?;
+        let kind = planner_kind(planner, horizon, discount)?;
         let states = rows(states, "states", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
         let actions = py
-            .detach(|| model.act_batch(&states, goal, horizon))
+            .detach(|| model.planner(goal, kind)?.act_batch(&states))
             .map_err(to_py)?;
         Ok(usizes(py, &actions))
     }
 
-    #[pyo3(signature = (state, goal, *, horizon = Count::of(1)), text_signature = "(self, state, goal, *, horizon=1)")]
+    #[pyo3(
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None, steps = None),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, steps=None)"
+    )]
+    #[allow(clippy::too_many_arguments)]
     fn plan(
         &self,
         py: Python<'_>,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
-        horizon: Count,
+        planner: &str,
+        horizon: Option<Count>,
+        discount: Option<f64>,
+        steps: Option<Count>,
     ) -> PyResult<PyPlan> {
-        let horizon = horizon.usize("horizon")?;
-        let u = vector(state, "state", self.0.params().dim())?;
-        let (model, goal) = (&self.0, &goal.get().0);
-        let (plan, target) = py.detach(|| model.plan(&u, goal, horizon)).map_err(to_py)?;
-        let d = self.0.params().dim();
-        let mut states = vec![0.0; plan.units.len() * d];
-        for (row, &s) in states.chunks_exact_mut(d).zip(&plan.units) {
-            self.0.som().unit_into(s, row);
-        }
-        Ok(PyPlan {
-            plan,
-            states,
-            target,
-        })
+        let compiled = self.planner(py, goal, planner, horizon, discount)?;
+        compiled.plan(state, steps)
     }
 
     #[pyo3(
         signature = (
-            goal, seeds, *, horizon = Count::of(1), max_steps = Count::of(200),
-            initial_states = None
+            goal, seeds, *, planner = "search", horizon = None, discount = None,
+            max_steps = Count::of(200), initial_states = None
         ),
-        text_signature = "(self, goal, seeds, *, horizon=1, max_steps=200, initial_states=None)"
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, \
+                          max_steps=200, initial_states=None)"
     )]
+    #[allow(clippy::too_many_arguments)]
     fn control_cartpole(
         &self,
         py: Python<'_>,
         goal: &Bound<'_, PyGoal>,
         seeds: &Bound<'_, PyAny>,
-        horizon: Count,
+        planner: &str,
+        horizon: Option<Count>,
+        discount: Option<f64>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let (horizon, max_steps) = (horizon.usize("horizon")?, max_steps.usize("max_steps")?);
-        let seeds: Vec<u64> = indices(seeds, "seeds")?
-            .into_iter()
-            .map(|s| s as u64)
-            .collect();
-        let starts = match initial_states {
-            None => None,
-            Some(obj) => {
-                let (values, shape) = reals(obj, "initial_states")?;
-                if shape != [seeds.len(), 4] {
-                    return Err(value_err(format!(
-                        "initial_states must have shape ({}, 4), one row per seed, got {}",
-                        seeds.len(),
-                        shape_text(&shape)
-                    )));
-                }
-                Some(
-                    values
-                        .chunks_exact(4)
-                        .map(|r| [r[0], r[1], r[2], r[3]])
-                        .collect::<Vec<_>>(),
-                )
-            }
-        };
+        let kind = planner_kind(planner, horizon, discount)?;
+        let max_steps = max_steps.usize("max_steps")?;
+        let seeds = seed_list(seeds)?;
+        let starts = cartpole_starts(initial_states, seeds.len())?;
         let (model, goal) = (&self.0, &goal.get().0);
         let run = py
-            .detach(|| model.control_cartpole(goal, &seeds, starts.as_deref(), horizon, max_steps))
+            .detach(|| model.control_cartpole(goal, &seeds, starts.as_deref(), kind, max_steps))
             .map_err(to_py)?;
         Ok(PyControlResult::new(py, run))
     }
@@ -1111,6 +1317,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySapSom>()?;
     m.add_class::<PyGoal>()?;
     m.add_class::<PyPlan>()?;
+    m.add_class::<PyPlanner>()?;
     m.add_class::<PyEpisodeStats>()?;
     m.add_class::<PyControlResult>()?;
     m.add_class::<PyCartPole>()?;

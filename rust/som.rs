@@ -1,7 +1,11 @@
 //! The state representation: a Kohonen map with a data-driven neighbourhood.
 //!
 //! For an input `u` (paper eqs. 1-4):
-//! - winner `s*(u) = argmin_j ||u - w_j||` (ties to the lowest index);
+//! - winner `s*(u) = argmin_j ||u - w_j||` (ties to the lowest index), where
+//!   the distance is the paper's Euclidean one or, when the map has
+//!   recognition weights `lambda`, `||u - w_j||^2 = sum_i lambda_i (u_i - w_j,i)^2`
+//!   (every distance the map computes uses it; the codebook still learns
+//!   every component, so a component of weight 0 is carried, not recognised);
 //! - width `sigma = max(sigma0 * min_j ||u - w_j|| / mean_j ||u - w_j||, sigma_min)`
 //!   (adaptive, eq. 3, floored as in the reference code) or a fixed width
 //!   (pretraining);
@@ -104,13 +108,16 @@ impl Recognition {
     }
 }
 
-/// A Kohonen map: a lattice and a codebook of one vector per unit.
+/// A Kohonen map: a lattice, a codebook of one vector per unit, and the
+/// metric it recognises with.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Som {
     grid: Grid,
     /// N x D, column-major: column i holds feature i of every unit, so the
     /// winner search and the learning step run over contiguous units.
     codebook: DMatrix<f32>,
+    /// `lambda_i` of the weighted distance; `None` is the paper's Euclidean one.
+    weights: Option<Vec<f32>>,
 }
 
 impl Som {
@@ -125,7 +132,27 @@ impl Som {
                 codebook[(j, i)] = (INIT_STD * rng.normal()) as f32;
             }
         }
-        Self { grid, codebook }
+        Self {
+            grid,
+            codebook,
+            weights: None,
+        }
+    }
+
+    /// The same map recognising with weights `lambda` (D entries, checked by
+    /// [`Params::check`](crate::Params::check)), or Euclidean for `None`.
+    pub fn with_weights(self, weights: Option<Vec<f32>>) -> Self {
+        Self { weights, ..self }
+    }
+
+    /// The recognition weights `lambda`, `None` for the Euclidean distance.
+    pub fn weights(&self) -> Option<&[f32]> {
+        self.weights.as_deref()
+    }
+
+    /// `lambda_i`, 1 for the Euclidean distance.
+    fn weight(&self, i: usize) -> f32 {
+        self.weights.as_ref().map_or(1.0, |w| w[i])
     }
 
     /// A map with the given codebook (N x D, column-major), checked finite.
@@ -145,7 +172,11 @@ impl Som {
                 k / n
             ));
         }
-        Ok(Self { grid, codebook })
+        Ok(Self {
+            grid,
+            codebook,
+            weights: None,
+        })
     }
 
     /// The lattice.
@@ -172,11 +203,24 @@ impl Som {
 
     /// `||u - w_j||^2` in f32 for every unit into `out` (`u` has D entries);
     /// infinite where a square overflows f32, for inputs beyond about 1e19.
+    /// Components of weight 0 are skipped.
     fn squared_distances(&self, u: &[f32], out: &mut [f32]) {
         let n = self.grid.len();
         out.fill(0.0);
-        for (feature, &ui) in self.codebook.as_slice().chunks_exact(n).zip(u) {
-            kernels::add_squared_difference(out, ui, feature);
+        let features = self.codebook.as_slice().chunks_exact(n).zip(u);
+        match &self.weights {
+            None => {
+                for (feature, &ui) in features {
+                    kernels::add_squared_difference(out, ui, feature);
+                }
+            }
+            Some(weights) => {
+                for ((feature, &ui), &lambda) in features.zip(weights) {
+                    if lambda != 0.0 {
+                        kernels::add_weighted_squared_difference(out, ui, lambda, feature);
+                    }
+                }
+            }
         }
     }
 
@@ -184,10 +228,11 @@ impl Som {
     fn squared_distances_f64(&self, u: &[f32]) -> Vec<f64> {
         let n = self.grid.len();
         let mut out = vec![0.0; n];
-        for (feature, &ui) in self.codebook.as_slice().chunks_exact(n).zip(u) {
+        for (i, (feature, &ui)) in self.codebook.as_slice().chunks_exact(n).zip(u).enumerate() {
+            let lambda = f64::from(self.weight(i));
             for (d, &w) in out.iter_mut().zip(feature) {
                 let e = f64::from(ui) - f64::from(w);
-                *d += e * e;
+                *d += lambda * (e * e);
             }
         }
         out
@@ -231,7 +276,10 @@ impl Som {
     fn distance_to(&self, u: &[f32], j: usize) -> f64 {
         u.iter()
             .enumerate()
-            .map(|(i, &ui)| (f64::from(ui) - f64::from(self.codebook[(j, i)])).powi(2))
+            .map(|(i, &ui)| {
+                f64::from(self.weight(i))
+                    * (f64::from(ui) - f64::from(self.codebook[(j, i)])).powi(2)
+            })
             .sum::<f64>()
             .sqrt()
     }
@@ -367,7 +415,10 @@ impl Som {
     pub fn distance_map(&self) -> Vec<f32> {
         let dist = |a: usize, b: usize| -> f64 {
             (0..self.dim())
-                .map(|i| f64::from(self.codebook[(a, i)] - self.codebook[(b, i)]).powi(2))
+                .map(|i| {
+                    f64::from(self.weight(i))
+                        * f64::from(self.codebook[(a, i)] - self.codebook[(b, i)]).powi(2)
+                })
                 .sum::<f64>()
                 .sqrt()
         };

@@ -17,6 +17,11 @@
 //!   excluded "to avoid deadlocks"); a column never trained, with
 //!   `max_j T_a[j, s] < 1/(N-1)`, has no prediction and the rollout stays at `s`;
 //! - expectation: `u_hat = sum_j (T_a p)_j w_j`.
+//!
+//! For planning on expected costs, [`MarkovChain`] turns each column into a
+//! probability distribution: eq. 5 keeps column sums at 1 but can drive
+//! entries below zero, so the chain clips them at zero and renormalises; an
+//! untrained column becomes "stay at `s`", as in the mode readout.
 
 use nalgebra::DMatrix;
 
@@ -98,7 +103,7 @@ impl Transitions {
     }
 
     /// Column `s` of `T_a`: the predicted distribution after `a` from unit `s`.
-    fn column(&self, a: usize, s: usize) -> &[f32] {
+    pub fn column(&self, a: usize, s: usize) -> &[f32] {
         let n = self.n_units();
         &self.matrices[a].as_slice()[s * n..(s + 1) * n]
     }
@@ -152,23 +157,35 @@ impl Transitions {
         }
     }
 
+    /// The learned chain `P_a(s' | s)` of every action and unit.
+    pub fn chain(&self) -> MarkovChain {
+        let (k, n) = (self.n_actions(), self.n_units());
+        let mut chain = MarkovChain {
+            n_units: n,
+            columns: vec![0.0; k * n * n],
+        };
+        for a in 0..k {
+            for s in 0..n {
+                chain.refresh(self, a, s);
+            }
+        }
+        chain
+    }
+
     /// The next-unit table of every action and unit.
     pub fn next_units(&self) -> NextUnits {
         let (k, n) = (self.n_actions(), self.n_units());
-        let mut next = Vec::with_capacity(k * n);
-        let mut known = Vec::with_capacity(k * n);
+        let mut table = NextUnits {
+            n_units: n,
+            next: vec![0; k * n],
+            known: vec![false; k * n],
+        };
         for a in 0..k {
             for s in 0..n {
-                let prediction = self.next_unit(a, s);
-                next.push(prediction.unwrap_or(s));
-                known.push(prediction.is_some());
+                table.refresh(self, a, s);
             }
         }
-        NextUnits {
-            n_units: n,
-            next,
-            known,
-        }
+        table
     }
 
     /// The matrices as one array indexed `[a][next][current]`, row-major.
@@ -237,6 +254,51 @@ fn peak_excluding(column: &[f32], skip: usize) -> (usize, f32) {
     (best.1, top)
 }
 
+/// `P_a(s' | s)`: each column of `T_a` clipped at zero and renormalised to
+/// sum 1; an untrained column (see [`Transitions::next_unit`]) puts all its
+/// mass on `s` itself.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MarkovChain {
+    n_units: usize,
+    /// Column `s` of action `a` at `[(a * N + s) * N ..][.. N]`.
+    columns: Vec<f32>,
+}
+
+impl MarkovChain {
+    /// Number of units N.
+    pub fn n_units(&self) -> usize {
+        self.n_units
+    }
+
+    /// Number of actions K.
+    pub fn n_actions(&self) -> usize {
+        self.columns.len() / (self.n_units * self.n_units)
+    }
+
+    /// `P_a(. | s)`, N entries summing to 1.
+    #[inline]
+    pub fn column(&self, a: usize, s: usize) -> &[f32] {
+        let n = self.n_units;
+        &self.columns[(a * n + s) * n..(a * n + s + 1) * n]
+    }
+
+    /// Recomputes column `(a, s)` from `transitions` (after it learned).
+    pub(crate) fn refresh(&mut self, transitions: &Transitions, a: usize, s: usize) {
+        let n = self.n_units;
+        let out = &mut self.columns[(a * n + s) * n..(a * n + s + 1) * n];
+        let column = transitions.column(a, s);
+        let mass: f64 = column.iter().map(|&t| f64::from(t.max(0.0))).sum();
+        if transitions.next_unit(a, s).is_none() || mass <= 0.0 {
+            out.fill(0.0);
+            out[s] = 1.0;
+            return;
+        }
+        for (p, &t) in out.iter_mut().zip(column) {
+            *p = (f64::from(t.max(0.0)) / mass) as f32;
+        }
+    }
+}
+
 /// `next_a(s)` for every action and unit: rollouts become table walks.
 /// Untrained entries hold `s` itself (the rollout stays) and are not `known`.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -247,6 +309,14 @@ pub struct NextUnits {
 }
 
 impl NextUnits {
+    /// Recomputes entry `(a, s)` from `transitions` (after it learned).
+    pub(crate) fn refresh(&mut self, transitions: &Transitions, a: usize, s: usize) {
+        let prediction = transitions.next_unit(a, s);
+        let i = a * self.n_units + s;
+        self.next[i] = prediction.unwrap_or(s);
+        self.known[i] = prediction.is_some();
+    }
+
     /// The unit after action `a` from unit `s` (`s` itself where unknown).
     #[inline]
     pub fn next(&self, a: usize, s: usize) -> usize {

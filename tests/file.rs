@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
-use sapsom_rs::{CartPole, Error, Goal, Params, Readout, Result, SapSom};
+use sapsom_rs::{CartPole, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
 
 /// A fresh directory under the system temp dir, removed on drop.
 struct TempDir(PathBuf);
@@ -151,10 +151,10 @@ fn assert_same_model(a: &SapSom, b: &SapSom) {
     }
     let seeds = [1, 2, 3, 4];
     assert_eq!(
-        a.control_cartpole(&goal, &seeds, None, 1, 100)
+        a.control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 100)
             .unwrap()
             .actions,
-        b.control_cartpole(&goal, &seeds, None, 1, 100)
+        b.control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 100)
             .unwrap()
             .actions
     );
@@ -282,6 +282,7 @@ fn bytes_round_trip_and_unusual_hyperparameters() {
         som_learning_rate: 0.123,
         transition_learning_rate: 1.0,
         support_threshold: 0.0,
+        recognition_weights: None,
     }
     .check()
     .unwrap();
@@ -510,17 +511,63 @@ fn a_newer_format_version_is_refused() {
     let bytes = trained_model().to_bytes();
     let newer = with_metadata(&bytes, |meta| {
         assert_eq!(meta.get("format_version").map(String::as_str), Some("1"));
-        meta.insert("format_version".into(), "2".into());
+        meta.insert("format_version".into(), "3".into());
     });
-    match no_panic("format_version 2", || SapSom::from_bytes(&newer)) {
+    match no_panic("format_version 3", || SapSom::from_bytes(&newer)) {
         Err(Error::Format(message)) => assert!(
-            message.contains("version 2"),
+            message.contains("version 3"),
             "the message {message:?} should name the version"
         ),
-        other => panic!("format_version 2: expected Error::Format, got {other:?}"),
+        other => panic!("format_version 3: expected Error::Format, got {other:?}"),
     }
     let dir = TempDir::new("version");
-    assert_file_refused(&dir, "file of format_version 2", &newer);
+    assert_file_refused(&dir, "file of format_version 3", &newer);
+}
+
+fn weighted_model() -> SapSom {
+    let params = Params {
+        rows: 4,
+        cols: 4,
+        recognition_weights: Some(vec![0.0, 0.1, 1.0, 0.7]),
+        ..Default::default()
+    };
+    let mut model = SapSom::new(&params.check().unwrap());
+    let states = [
+        0.0, 0.0, 0.01, 0.0, 0.3, -0.2, 0.02, 0.3, 0.5, 0.1, 0.0, -0.2,
+    ];
+    model.train_episode(&states, &[1, 0], true).unwrap();
+    model
+}
+
+#[test]
+fn recognition_weights_need_version_2_and_round_trip() {
+    let model = weighted_model();
+    let bytes = model.to_bytes();
+    let loaded = SapSom::from_bytes(&bytes).unwrap();
+    assert_same_model(&model, &loaded);
+    assert_eq!(
+        loaded.params().recognition_weights(),
+        Some(&[0.0, 0.1, 1.0, 0.7][..])
+    );
+    let u = [5.0, 0.0, 0.01, 0.0];
+    assert_eq!(loaded.winner(&u).unwrap(), model.winner(&u).unwrap());
+    let version = |bytes: &[u8]| {
+        let mut version = None;
+        with_metadata(bytes, |meta| version = meta.get("format_version").cloned());
+        version
+    };
+    assert_eq!(version(&bytes).as_deref(), Some("2"));
+    assert_eq!(version(&trained_model().to_bytes()).as_deref(), Some("1"));
+    let as_version_1 = with_metadata(&bytes, |meta| {
+        meta.insert("format_version".into(), "1".into());
+    });
+    assert_format_error("version 1 with recognition_weights", &as_version_1);
+    for bad in ["0,0.1,1", "0,0.1,x,1", "0,-1,1,1", ""] {
+        let edited = with_metadata(&bytes, |meta| {
+            meta.insert("recognition_weights".into(), bad.into());
+        });
+        assert_format_error(&format!("recognition_weights {bad:?}"), &edited);
+    }
 }
 
 #[test]

@@ -6,7 +6,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::OnceLock;
 
 use nalgebra::DMatrix;
-use sapsom_rs::{CartPole, Error, Goal, Params, Readout, Result, SapSom};
+use sapsom_rs::{CartPole, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
 
 /// A tiny xorshift64 for random pushes (deterministic, no dependency).
 struct XorShift(u64);
@@ -441,22 +441,34 @@ fn invalid_input_is_refused_without_panic_or_learning() {
     r.check("plan: goal of dim 3", || model.plan(&ok, &short_goal, 2));
     r.check("plan: NaN", || model.plan(&nan, &goal, 2));
     r.check("control: max_steps 0", || {
-        model.control_cartpole(&goal, &[0], None, 1, 0)
+        model.control_cartpole(&goal, &[0], None, PlannerKind::search(1), 0)
     });
     r.check("control: max_steps usize::MAX", || {
-        model.control_cartpole(&goal, &[0], None, 1, usize::MAX)
+        model.control_cartpole(&goal, &[0], None, PlannerKind::search(1), usize::MAX)
     });
     r.check("control: horizon 0", || {
-        model.control_cartpole(&goal, &[0], None, 0, 10)
+        model.control_cartpole(&goal, &[0], None, PlannerKind::search(0), 10)
     });
     r.check("control: goal of dim 3", || {
-        model.control_cartpole(&short_goal, &[0], None, 1, 10)
+        model.control_cartpole(&short_goal, &[0], None, PlannerKind::search(1), 10)
     });
     r.check("control: initial states count", || {
-        model.control_cartpole(&goal, &[0, 1], Some(&[[0.0; 4]]), 1, 10)
+        model.control_cartpole(
+            &goal,
+            &[0, 1],
+            Some(&[[0.0; 4]]),
+            PlannerKind::search(1),
+            10,
+        )
     });
     r.check("control: NaN initial state", || {
-        model.control_cartpole(&goal, &[0], Some(&[[0.0, f64::NAN, 0.0, 0.0]]), 1, 10)
+        model.control_cartpole(
+            &goal,
+            &[0],
+            Some(&[[0.0, f64::NAN, 0.0, 0.0]]),
+            PlannerKind::search(1),
+            10,
+        )
     });
 
     // Goals.
@@ -495,7 +507,7 @@ fn invalid_input_is_refused_without_panic_or_learning() {
         .unwrap(),
     );
     r.check("control: dim 3 model", || {
-        other.control_cartpole(&short_goal, &[0], None, 1, 10)
+        other.control_cartpole(&short_goal, &[0], None, PlannerKind::search(1), 10)
     });
     r.assert_none();
 
@@ -629,7 +641,7 @@ fn queries_never_learn_and_agree() {
         assert!(mean.iter().all(|v| v.is_finite()));
     }
     let _ = model
-        .control_cartpole(&goal, &[1, 2, 3], None, 1, 100)
+        .control_cartpole(&goal, &[1, 2, 3], None, PlannerKind::search(1), 100)
         .unwrap();
     assert_eq!(*model, pristine);
     assert_eq!(codebook_bits(model), bytes);
@@ -663,7 +675,7 @@ fn a_trained_model_balances_far_longer_than_random_pushes() {
     let model = trained_model();
     let seeds: Vec<u64> = (0..100).collect();
     let run = model
-        .control_cartpole(&balance(), &seeds, None, 1, 200)
+        .control_cartpole(&balance(), &seeds, None, PlannerKind::search(1), 200)
         .unwrap();
     let controlled = run.steps.iter().sum::<usize>() as f64 / 100.0;
 
@@ -697,8 +709,12 @@ fn control_is_deterministic_and_well_formed() {
     let model = trained_model();
     let goal = balance();
     let seeds: Vec<u64> = (1000..1050).collect();
-    let first = model.control_cartpole(&goal, &seeds, None, 1, 120).unwrap();
-    let second = model.control_cartpole(&goal, &seeds, None, 1, 120).unwrap();
+    let first = model
+        .control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 120)
+        .unwrap();
+    let second = model
+        .control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 120)
+        .unwrap();
     // NaN padding defeats PartialEq on f64, so compare the bits.
     let state_bits = |run: &sapsom_rs::ControlRun| -> Vec<u64> {
         run.states.iter().map(|v| v.to_bits()).collect()
@@ -743,16 +759,18 @@ fn control_is_deterministic_and_well_formed() {
     // Initial states override the seeded resets; the seeds then do not matter.
     let starts = [[0.01, -0.02, 0.03, 0.0], [0.0, 0.0, -0.1, 0.5]];
     let a = model
-        .control_cartpole(&goal, &[0, 1], Some(&starts), 2, 80)
+        .control_cartpole(&goal, &[0, 1], Some(&starts), PlannerKind::search(2), 80)
         .unwrap();
     let b = model
-        .control_cartpole(&goal, &[7, 9], Some(&starts), 2, 80)
+        .control_cartpole(&goal, &[7, 9], Some(&starts), PlannerKind::search(2), 80)
         .unwrap();
     assert_eq!((a.steps.clone(), a.actions.clone()), (b.steps, b.actions));
     assert_eq!(&a.states[..4], &starts[0]);
     assert_eq!(&a.states[81 * 4..81 * 4 + 4], &starts[1]);
 
     // No episodes: an empty, well-formed run.
-    let empty = model.control_cartpole(&goal, &[], None, 1, 10).unwrap();
+    let empty = model
+        .control_cartpole(&goal, &[], None, PlannerKind::search(1), 10)
+        .unwrap();
     assert!(empty.steps.is_empty() && empty.states.is_empty() && empty.actions.is_empty());
 }

@@ -1743,9 +1743,9 @@ BROKEN_FILES = {
         r"safetensors",
     ),
     "format is another": (meta(format="gguf"), r'metadata "format" is not "sapsom_rs"'),
-    "format_version 2": (
-        meta(format_version="2"),
-        r"format version 2, but this library reads version 1",
+    "format_version 3": (
+        meta(format_version="3"),
+        r"format version 3, but this library reads versions 1 to 2",
     ),
     "format_version 0": (meta(format_version="0"), r"format version 0"),
     "format_version 1.0": (

@@ -20,6 +20,7 @@ __all__ = [
     "Goal",
     "ModelFileError",
     "Plan",
+    "Planner",
     "SapSom",
     "SapSomError",
     "__version__",
@@ -27,6 +28,9 @@ __all__ = [
 ]
 
 __version__: str
+
+#: The planners a goal compiles for (see :class:`Planner`).
+_PlannerName = Literal["search", "path", "value"]
 
 #: Largest planning horizon ``act``/``plan`` accept.
 MAX_HORIZON: int
@@ -114,7 +118,7 @@ class Goal:
 
 @final
 class Plan:
-    """The best action sequence of a tau-step search and what it predicts."""
+    """A planner's action sequence from one state and what it predicts."""
 
     @property
     def actions(self) -> npt.NDArray[np.int64]: ...
@@ -130,11 +134,93 @@ class Plan:
     def start_unit(self) -> int: ...
     @property
     def cost(self) -> float:
-        """Distance of the final predicted state to the (imprinted) goal."""
+        """The planner's value of the start unit: for the search, the distance
+        of the final predicted state to the (imprinted) goal; for the path
+        search, the cost summed along the walk; for the value planner, the
+        expected discounted cost."""
 
     @property
     def target(self) -> npt.NDArray[np.float32]:
         """The target actually planned for (imprinted or raw)."""
+
+@final
+class Planner:
+    """A goal compiled once for one planner: a decision is then a winner search
+    and a table look-up.
+
+    Every planner scores a unit ``s`` by the goal distance of its codebook
+    vector, ``c(s) = sum_i pi_i (w_s,i - g_i)^2`` (``g`` the target, imprinted
+    onto ``w_{s*(u_g)}`` when the goal asks for it), and compiles action
+    values ``Q(s, a)``, values ``V(s) = min_a Q(s, a)`` and the policy
+    ``argmin_a Q(s, a)`` (ties to the lowest action):
+
+    - ``"search"`` (the paper's, the default): the best ``horizon``-step
+      sequence on the mode walk ``s -> next_a(s)`` scored by its final state,
+      ``Q_k(s, a) = V_{k-1}(next_a(s))`` from ``V_0 = c``; no discount;
+    - ``"path"``: the same walk scored by every state along it,
+      ``Q_k(s, a) = c(next_a(s)) + beta V_{k-1}(next_a(s))`` from ``V_0 = 0``;
+      needs a ``horizon``, ``discount`` defaults to 1;
+    - ``"value"``: expected discounted cost on the learned Markov chain
+      ``P_a(s' | s)`` (``T_a`` with its columns clipped at zero and
+      renormalised; an untrained column stays at ``s``),
+      ``Q(s, a) = sum_s' P_a(s' | s) (c(s') + beta V(s'))``; value iteration to
+      convergence without a ``horizon`` (``discount`` in (0, 1), default
+      0.95), ``horizon`` backups from ``V = 0`` with one.
+
+    The planner keeps a copy of the map it was compiled on: a model that
+    goes on learning does not change it.
+    """
+
+    @property
+    def name(self) -> _PlannerName: ...
+    @property
+    def horizon(self) -> int | None: ...
+    @property
+    def discount(self) -> float | None: ...
+    @property
+    def goal(self) -> Goal: ...
+    @property
+    def target(self) -> npt.NDArray[np.float32]:
+        """The target planned for (imprinted or raw)."""
+
+    @property
+    def costs(self) -> npt.NDArray[np.float64]:
+        """``c(s)`` for every unit, shape (n_units,)."""
+
+    @property
+    def values(self) -> npt.NDArray[np.float64]:
+        """``V(s)`` for every unit (the full horizon to go), shape (n_units,)."""
+
+    @property
+    def q_values(self) -> npt.NDArray[np.float64]:
+        """``Q(s, a)``, shape (n_actions, n_units) (the full horizon to go)."""
+
+    @property
+    def policy(self) -> npt.NDArray[np.int64]:
+        """The first action from every unit, shape (n_units,)."""
+
+    @property
+    def iterations(self) -> int:
+        """Backups made: the horizon, or the value iterations to convergence."""
+
+    def act(self, state: npt.ArrayLike) -> int:
+        """The first action from ``state``: ``policy[s*(state)]``."""
+
+    def act_batch(self, states: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
+    def plan(self, state: npt.ArrayLike, *, steps: int | None = None) -> Plan:
+        """The planner's actions from ``state`` walked on the mode table for
+        ``steps`` steps (default and at most the horizon; the value planner
+        without a horizon takes any ``steps``, which it then needs)."""
+
+    def control_cartpole(
+        self,
+        seeds: npt.ArrayLike,
+        *,
+        max_steps: int = 200,
+        initial_states: npt.ArrayLike | None = None,
+    ) -> ControlResult:
+        """Control episodes on the native CartPole, one per reset seed (see
+        :meth:`SapSom.control_cartpole`)."""
 
 @final
 class ControlResult:
@@ -178,7 +264,14 @@ class SapSom:
         som_learning_rate: float = 0.05,
         transition_learning_rate: float = 0.05,
         support_threshold: float = 1e-6,
-    ) -> SapSom: ...
+        recognition_weights: npt.ArrayLike | None = None,
+    ) -> SapSom:
+        """``recognition_weights`` (``dim`` numbers >= 0, not all 0) replace
+        the paper's Euclidean distance by ``sum_i lambda_i (u_i - w_j,i)^2`` in
+        every distance the map computes (winner, adaptive width, quality
+        measures); every component still learns, so a component of weight 0
+        is carried along but not recognised. ``None`` (or all ones) is the
+        paper's distance."""
 
     # -- hyperparameters and counters ------------------------------------
     @property
@@ -203,6 +296,8 @@ class SapSom:
     def transition_learning_rate(self) -> float: ...
     @property
     def support_threshold(self) -> float: ...
+    @property
+    def recognition_weights(self) -> npt.NDArray[np.float64] | None: ...
     @property
     def episodes_pretrained(self) -> int: ...
     @property
@@ -283,20 +378,65 @@ class SapSom:
         """Mode rollout as units, and whether each step's prediction was known."""
 
     # -- planning -----------------------------------------------------------
-    def act(self, state: npt.ArrayLike, goal: Goal, *, horizon: int = 1) -> int: ...
+    def planner(
+        self,
+        goal: Goal,
+        *,
+        planner: _PlannerName = "search",
+        horizon: int | None = None,
+        discount: float | None = None,
+    ) -> Planner:
+        """``goal`` compiled for ``planner`` (see :class:`Planner` for the
+        planners and their defaults). The model keeps the last one, so that
+        ``act`` with the same arguments compiles once."""
+
+    def act(
+        self,
+        state: npt.ArrayLike,
+        goal: Goal,
+        *,
+        planner: _PlannerName = "search",
+        horizon: int | None = None,
+        discount: float | None = None,
+    ) -> int:
+        """The first action of the plan towards ``goal`` from ``state``; the
+        defaults are the paper's one-step greedy search."""
+
     def act_batch(
-        self, states: npt.ArrayLike, goal: Goal, *, horizon: int = 1
+        self,
+        states: npt.ArrayLike,
+        goal: Goal,
+        *,
+        planner: _PlannerName = "search",
+        horizon: int | None = None,
+        discount: float | None = None,
     ) -> npt.NDArray[np.int64]: ...
-    def plan(self, state: npt.ArrayLike, goal: Goal, *, horizon: int = 1) -> Plan: ...
+    def plan(
+        self,
+        state: npt.ArrayLike,
+        goal: Goal,
+        *,
+        planner: _PlannerName = "search",
+        horizon: int | None = None,
+        discount: float | None = None,
+        steps: int | None = None,
+    ) -> Plan:
+        """``self.planner(goal, ...).plan(state, steps=steps)``."""
+
     def control_cartpole(
         self,
         goal: Goal,
         seeds: npt.ArrayLike,
         *,
-        horizon: int = 1,
+        planner: _PlannerName = "search",
+        horizon: int | None = None,
+        discount: float | None = None,
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
-    ) -> ControlResult: ...
+    ) -> ControlResult:
+        """Control episodes on the native CartPole towards ``goal`` (compiled
+        once for ``planner``), one per reset seed or start state, each capped
+        at ``max_steps``; runs in Rust, in parallel across cores."""
 
     # -- files --------------------------------------------------------------
     def save(self, path: str | PathLike[str]) -> None: ...

@@ -1,0 +1,148 @@
+//! Goals (paper 3.3.2): a target `u_g` with a precision vector `pi_g`, and
+//! the distance `d(u, u_g) = sum_i pi_i (u_i - u_g,i)^2` every planner scores.
+
+use crate::error::{Result, check_finite, check_rows, value_error};
+
+/// A target state `u_g` and precision `pi_g`; `imprint` replaces the target by
+/// the codebook vector of its winner, `w_{s*(u_g)}`, when a model plans.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Goal {
+    target: Vec<f32>,
+    precision: Vec<f32>,
+    imprint: bool,
+}
+
+impl Goal {
+    /// A goal from a target and a precision of the same length, finite, with
+    /// nonnegative precisions.
+    pub fn new(target: Vec<f32>, precision: Vec<f32>, imprint: bool) -> Result<Self> {
+        if target.is_empty() || target.len() != precision.len() {
+            return Err(value_error!(
+                "target and precision must be non-empty and of one length, got {} and {}",
+                target.len(),
+                precision.len()
+            ));
+        }
+        check_finite("target", &target)?;
+        check_finite("precision", &precision)?;
+        if let Some(i) = precision.iter().position(|&p| p < 0.0) {
+            return Err(value_error!(
+                "precision must be >= 0, but entry {i} is {}",
+                precision[i]
+            ));
+        }
+        Ok(Self {
+            target,
+            precision,
+            imprint,
+        })
+    }
+
+    /// The one-shot goal of a demonstration (`states`: rows of `dim`):
+    /// `u_g` = the mean, `pi_g` = the inverse (population) variance capped at
+    /// `max_precision`, and precisions below `min_precision` set to 0.
+    pub fn from_demonstration(
+        states: &[f32],
+        dim: usize,
+        imprint: bool,
+        max_precision: f32,
+        min_precision: f32,
+    ) -> Result<Self> {
+        let rows = check_rows("demonstration", states, dim)?;
+        if !(max_precision.is_finite() && max_precision > 0.0) {
+            return Err(value_error!(
+                "max_precision must be finite and > 0, got {max_precision}"
+            ));
+        }
+        if !(0.0..=max_precision).contains(&min_precision) {
+            return Err(value_error!(
+                "min_precision must be in [0, max_precision = {max_precision}], got {min_precision}"
+            ));
+        }
+        let n = rows.len() as f64;
+        let mut mean = vec![0.0f64; dim];
+        for row in rows.clone() {
+            for (m, &v) in mean.iter_mut().zip(row) {
+                *m += f64::from(v) / n;
+            }
+        }
+        let mut variance = vec![0.0f64; dim];
+        for row in rows {
+            for ((s, &v), &m) in variance.iter_mut().zip(row).zip(&mean) {
+                *s += (f64::from(v) - m).powi(2) / n;
+            }
+        }
+        let (max, min) = (f64::from(max_precision), f64::from(min_precision));
+        let precision = variance
+            .iter()
+            .map(|&var| {
+                let pi = if var > 0.0 { (1.0 / var).min(max) } else { max };
+                if pi < min { 0.0 } else { pi as f32 }
+            })
+            .collect();
+        let target = mean.iter().map(|&m| m as f32).collect();
+        Self::new(target, precision, imprint)
+    }
+
+    /// `u_g` as given.
+    pub fn target(&self) -> &[f32] {
+        &self.target
+    }
+
+    /// `pi_g`.
+    pub fn precision(&self) -> &[f32] {
+        &self.precision
+    }
+
+    /// Whether planning imprints the target onto the map.
+    pub fn imprint(&self) -> bool {
+        self.imprint
+    }
+
+    /// Dimension of the goal.
+    pub fn dim(&self) -> usize {
+        self.target.len()
+    }
+
+    /// `d(u, u_g)` against the raw target; `u` must have [`Self::dim`] entries.
+    pub fn distance(&self, u: &[f32]) -> f64 {
+        weighted_distance(u, &self.target, &self.precision)
+    }
+}
+
+/// `sum_i pi_i (u_i - g_i)^2`, in f64.
+pub(crate) fn weighted_distance(u: &[f32], target: &[f32], precision: &[f32]) -> f64 {
+    u.iter()
+        .zip(target)
+        .zip(precision)
+        .map(|((&u, &g), &pi)| f64::from(pi) * (f64::from(u) - f64::from(g)).powi(2))
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn goal_validation() {
+        assert!(Goal::new(vec![0.0; 4], vec![0.0, 0.0, 1.0, 1.0], true).is_ok());
+        assert!(Goal::new(vec![0.0; 4], vec![1.0; 3], true).is_err());
+        assert!(Goal::new(vec![], vec![], true).is_err());
+        assert!(Goal::new(vec![f32::NAN], vec![1.0], true).is_err());
+        let err = Goal::new(vec![0.0, 0.0], vec![1.0, -1.0], true).unwrap_err();
+        assert!(err.to_string().contains("entry 1 is -1"));
+    }
+
+    #[test]
+    fn demonstration_gives_mean_and_capped_inverse_variance() {
+        // x varies widely (var 16 -> precision 1/16 < 0.1 -> 0), theta is fixed
+        // (var 0 -> capped 1), theta_dot has var 4 -> 0.25.
+        let states = [-4.0, 0.2, -2.0, 4.0, 0.2, 2.0];
+        let goal = Goal::from_demonstration(&states, 3, true, 1.0, 0.1).unwrap();
+        assert_eq!(goal.target(), &[0.0, 0.2, 0.0]);
+        assert_eq!(goal.precision(), &[0.0, 1.0, 0.25]);
+        assert!((goal.distance(&[9.0, 0.2, 1.0]) - 0.25).abs() < 1e-12);
+        assert!(Goal::from_demonstration(&states, 4, true, 1.0, 0.1).is_err());
+        assert!(Goal::from_demonstration(&states, 3, true, 1.0, 2.0).is_err());
+    }
+}

@@ -1,0 +1,484 @@
+//! Planning on the learned model: a goal compiled once into a table, so that a
+//! decision is a winner search and a look-up.
+//!
+//! Every planner scores map units by the goal distance of their codebook
+//! vector, the per-unit cost
+//!
+//! ```text
+//! c(s) = d(w_s, g) = sum_i pi_i (w_s,i - g_i)^2
+//! ```
+//!
+//! with `g` the goal's target, imprinted onto `w_{s*(u_g)}` when the goal asks
+//! for it (the paper's default). They differ in what they know of the future:
+//!
+//! - [`PlannerKind::Search`], the paper's tau-step search (3.3.2): the best
+//!   action sequence of length `tau` on the mode walk `s -> next_a(s)`,
+//!   scored by the cost of its *final* state only;
+//! - [`PlannerKind::Path`]: the same walk scored by the discounted cost of
+//!   *every* predicted state, `sum_{k=1..H} beta^(k-1) c(s_k)`;
+//! - [`PlannerKind::Value`]: the expected discounted cost on the learned
+//!   Markov chain `P_a(s' | s)` (the paper's "natural link with model-based
+//!   RL"), by value iteration or, with a horizon, finite-horizon dynamic
+//!   programming.
+//!
+//! Each compiles to the action values `Q(s, a)`, the values
+//! `V(s) = min_a Q(s, a)` and the policy `argmin_a Q(s, a)` (ties to the
+//! lowest action), the tables a [`Planner`] answers from.
+
+mod goal;
+mod search;
+mod value;
+
+pub use goal::Goal;
+pub(crate) use goal::weighted_distance;
+
+use crate::error::{Result, check_rows, check_vector, value_error};
+use crate::som::Som;
+use crate::transitions::{MarkovChain, NextUnits};
+
+/// Largest horizon accepted (the tables take `horizon * N` bytes).
+pub const MAX_HORIZON: usize = 1000;
+
+/// The discount of [`PlannerKind::Value`] when none is given.
+pub const DEFAULT_VALUE_DISCOUNT: f64 = 0.95;
+
+/// Value iteration stops when no value changes by more than this fraction of
+/// the largest value (or after [`MAX_VALUE_ITERATIONS`] backups).
+pub const VALUE_TOLERANCE: f64 = 1e-5;
+
+/// Most backups value iteration makes without a horizon.
+pub const MAX_VALUE_ITERATIONS: usize = 100_000;
+
+/// Which planner, with its parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlannerKind {
+    /// The paper's search: the first action of the `horizon`-step mode walk
+    /// whose final state is closest to the goal.
+    Search {
+        /// `tau`, in `1..=MAX_HORIZON`.
+        horizon: usize,
+    },
+    /// The mode walk scored along the way: `sum_{k=1..H} beta^(k-1) c(s_k)`.
+    Path {
+        /// `H`, in `1..=MAX_HORIZON`.
+        horizon: usize,
+        /// `beta`, in (0, 1].
+        discount: f64,
+    },
+    /// Expected discounted cost on the learned chain:
+    /// `Q(s, a) = sum_s' P_a(s' | s) (c(s') + beta V(s'))`.
+    Value {
+        /// `beta`: in (0, 1) without a horizon, (0, 1] with one.
+        discount: f64,
+        /// `None`: value iteration to convergence; `Some(H)`: H backups from
+        /// `V = 0` (finite-horizon dynamic programming).
+        horizon: Option<usize>,
+    },
+}
+
+impl PlannerKind {
+    /// The paper's planner: [`Self::Search`] with horizon `tau`.
+    pub fn search(horizon: usize) -> Self {
+        Self::Search { horizon }
+    }
+
+    /// A planner by name (`"search"`, `"path"`, `"value"`) with the
+    /// parameters given and the defaults for the rest: the search looks
+    /// 1 step ahead unless told otherwise, the path search needs a horizon
+    /// and sums undiscounted costs by default, the value planner iterates to
+    /// convergence with discount [`DEFAULT_VALUE_DISCOUNT`] by default. The
+    /// search takes no discount.
+    pub fn from_name(name: &str, horizon: Option<usize>, discount: Option<f64>) -> Result<Self> {
+        let kind = match name {
+            "search" => {
+                if let Some(discount) = discount {
+                    return Err(value_error!(
+                        "the search planner scores the final state only and takes no \
+                         discount, got discount={discount}"
+                    ));
+                }
+                Self::Search {
+                    horizon: horizon.unwrap_or(1),
+                }
+            }
+            "path" => Self::Path {
+                horizon: horizon.ok_or_else(|| {
+                    value_error!("the path planner needs a horizon (the steps it sums over)")
+                })?,
+                discount: discount.unwrap_or(1.0),
+            },
+            "value" => Self::Value {
+                discount: discount.unwrap_or(DEFAULT_VALUE_DISCOUNT),
+                horizon,
+            },
+            other => {
+                return Err(value_error!(
+                    "planner must be \"search\", \"path\" or \"value\", got {other:?}"
+                ));
+            }
+        };
+        kind.check()?;
+        Ok(kind)
+    }
+
+    /// The discount, for the planners that have one.
+    pub fn discount(&self) -> Option<f64> {
+        match *self {
+            Self::Search { .. } => None,
+            Self::Path { discount, .. } | Self::Value { discount, .. } => Some(discount),
+        }
+    }
+
+    /// The planner's name, as Python spells it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Search { .. } => "search",
+            Self::Path { .. } => "path",
+            Self::Value { .. } => "value",
+        }
+    }
+
+    /// Steps of the plan a finite-horizon planner looks ahead.
+    pub fn horizon(&self) -> Option<usize> {
+        match *self {
+            Self::Search { horizon } | Self::Path { horizon, .. } => Some(horizon),
+            Self::Value { horizon, .. } => horizon,
+        }
+    }
+
+    /// Fails unless every parameter is in its range.
+    pub fn check(&self) -> Result<()> {
+        if let Some(horizon) = self.horizon() {
+            check_horizon(horizon)?;
+        }
+        match *self {
+            Self::Search { .. } => Ok(()),
+            Self::Path { discount, .. } => check_discount(discount, true),
+            Self::Value { discount, horizon } => check_discount(discount, horizon.is_some()),
+        }
+    }
+}
+
+/// The paper's search with this horizon: `model.act(&u, &goal, 1)` is the
+/// paper's one-step greedy plan.
+impl From<usize> for PlannerKind {
+    fn from(horizon: usize) -> Self {
+        Self::search(horizon)
+    }
+}
+
+/// Fails unless `horizon` is in `1..=MAX_HORIZON`.
+pub(crate) fn check_horizon(horizon: usize) -> Result<()> {
+    if (1..=MAX_HORIZON).contains(&horizon) {
+        Ok(())
+    } else {
+        Err(value_error!(
+            "horizon must be in 1..={MAX_HORIZON}, got {horizon}"
+        ))
+    }
+}
+
+fn check_discount(discount: f64, one_allowed: bool) -> Result<()> {
+    let ok = discount > 0.0 && (discount < 1.0 || (one_allowed && discount == 1.0));
+    if ok {
+        Ok(())
+    } else if one_allowed {
+        Err(value_error!("discount must be in (0, 1], got {discount}"))
+    } else {
+        Err(value_error!(
+            "discount must be in (0, 1) without a horizon (value iteration), got {discount}"
+        ))
+    }
+}
+
+/// A plan from one unit and what it predicts: the planner's actions walked
+/// on the mode table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// The unit planning started from, `s*(u_0)`.
+    pub start_unit: usize,
+    /// `a_1 .. a_H`.
+    pub actions: Vec<usize>,
+    /// The predicted unit after each action (the mode walk).
+    pub units: Vec<usize>,
+    /// `V(s_0)`: for the search, `d(w_{s_H}, g)`; for the path search, the
+    /// discounted cost summed along the walk; for the value planner, the
+    /// expected discounted cost.
+    pub cost: f64,
+}
+
+/// A goal compiled against a model for one planner: the tables a decision
+/// reads, with the copy of the map and of the mode table it was compiled on,
+/// so that it acts on its own (a model that goes on learning does not change
+/// it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Planner {
+    goal: Goal,
+    kind: PlannerKind,
+    som: Som,
+    table: NextUnits,
+    target: Vec<f32>,
+    n_units: usize,
+    costs: Vec<f64>,
+    /// `Q(s, a)` at `[a * N + s]`.
+    q: Vec<f64>,
+    values: Vec<f64>,
+    /// `choices[k * N + s]`: the best action with `k + 1` steps to go
+    /// (finite horizons; one row, the stationary policy, otherwise).
+    choices: Vec<u8>,
+    iterations: usize,
+}
+
+/// What a planner's compilation produced (before it is wrapped in a
+/// [`Planner`]).
+struct Tables {
+    q: Vec<f64>,
+    values: Vec<f64>,
+    choices: Vec<u8>,
+    iterations: usize,
+}
+
+impl Planner {
+    /// Compiles `goal` for `kind` on `som`, its mode `table` and its learned
+    /// `chain` (asked for by [`PlannerKind::Value`] only, so that the other
+    /// planners never build it). [`SapSom::planner`](crate::SapSom::planner)
+    /// is the public way in.
+    pub(crate) fn new<'c>(
+        som: &Som,
+        table: &NextUnits,
+        chain: impl FnOnce() -> &'c MarkovChain,
+        goal: &Goal,
+        kind: PlannerKind,
+    ) -> Result<Self> {
+        kind.check()?;
+        if goal.dim() != som.dim() {
+            return Err(value_error!(
+                "the goal has dimension {}, the model {}",
+                goal.dim(),
+                som.dim()
+            ));
+        }
+        let (target, costs) = unit_costs(som, goal);
+        let tables = match kind {
+            PlannerKind::Search { horizon } => search::final_cost(table, &costs, horizon),
+            PlannerKind::Path { horizon, discount } => {
+                search::path_cost(table, &costs, horizon, discount)
+            }
+            PlannerKind::Value { discount, horizon } => {
+                value::expected_cost(chain(), &costs, discount, horizon)
+            }
+        };
+        Ok(Self {
+            goal: goal.clone(),
+            kind,
+            som: som.clone(),
+            table: table.clone(),
+            target,
+            n_units: table.n_units(),
+            costs,
+            q: tables.q,
+            values: tables.values,
+            choices: tables.choices,
+            iterations: tables.iterations,
+        })
+    }
+
+    /// Whether this planner answers for `goal` with `kind`.
+    pub fn serves(&self, goal: &Goal, kind: PlannerKind) -> bool {
+        self.kind == kind && self.goal == *goal
+    }
+
+    /// The goal compiled.
+    pub fn goal(&self) -> &Goal {
+        &self.goal
+    }
+
+    /// The planner and its parameters.
+    pub fn kind(&self) -> PlannerKind {
+        self.kind
+    }
+
+    /// The target planned for (imprinted or raw).
+    pub fn target(&self) -> &[f32] {
+        &self.target
+    }
+
+    /// `c(s)` for every unit.
+    pub fn costs(&self) -> &[f64] {
+        &self.costs
+    }
+
+    /// `V(s)` for every unit (with the full horizon to go).
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// `Q(s, a)`, indexed `[a * N + s]` (with the full horizon to go).
+    pub fn q_values(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// Bellman backups made (the horizon, or value iteration's count).
+    pub fn iterations(&self) -> usize {
+        self.iterations
+    }
+
+    /// The map the planner recognises states with.
+    pub fn som(&self) -> &Som {
+        &self.som
+    }
+
+    /// The mode table plans are walked on.
+    pub fn next_units(&self) -> &NextUnits {
+        &self.table
+    }
+
+    /// The first action from unit `s0`: `argmin_a Q(s0, a)` (`s0 < N`).
+    #[inline]
+    pub fn act_from_unit(&self, s0: usize) -> usize {
+        let last = self.choices.len() - self.n_units;
+        usize::from(self.choices[last + s0])
+    }
+
+    /// The first action from state `u`: a winner search and a look-up.
+    pub fn act(&self, u: &[f32]) -> Result<usize> {
+        check_vector("state", u, self.som.dim())?;
+        Ok(self.act_from_unit(self.som.winner(u, &mut vec![0.0; self.n_units])))
+    }
+
+    /// [`Self::act`] for each row of `states`.
+    pub fn act_batch(&self, states: &[f32]) -> Result<Vec<usize>> {
+        let mut scratch = vec![0.0; self.n_units];
+        Ok(check_rows("states", states, self.som.dim())?
+            .map(|u| self.act_from_unit(self.som.winner(u, &mut scratch)))
+            .collect())
+    }
+
+    /// The plan from state `u` for `steps` steps (see [`Self::plan_from_unit`]).
+    pub fn plan(&self, u: &[f32], steps: usize) -> Result<Plan> {
+        check_vector("state", u, self.som.dim())?;
+        self.plan_from_unit(self.som.winner(u, &mut vec![0.0; self.n_units]), steps)
+    }
+
+    /// The planner's actions from unit `s0` walked on the mode table for
+    /// `steps` steps. Finite-horizon planners have one step fewer to go at
+    /// each step and need `steps <= horizon`; the stationary policy of value
+    /// iteration takes any number of steps up to [`MAX_HORIZON`].
+    pub fn plan_from_unit(&self, s0: usize, steps: usize) -> Result<Plan> {
+        let n = self.n_units;
+        let rows = self.choices.len() / n;
+        let stationary = self.kind.horizon().is_none();
+        let most = if stationary { MAX_HORIZON } else { rows };
+        if steps == 0 || steps > most {
+            return Err(value_error!(
+                "a plan of the {} planner takes 1..={most} steps, got {steps}",
+                self.kind.name(),
+            ));
+        }
+        if s0 >= n {
+            return Err(value_error!("unit must be in 0..{n}, got {s0}"));
+        }
+        let (mut actions, mut units) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
+        let mut s = s0;
+        for k in 0..steps {
+            let row = if stationary { 0 } else { rows - 1 - k };
+            let a = usize::from(self.choices[row * n + s]);
+            s = self.table.next(a, s);
+            actions.push(a);
+            units.push(s);
+        }
+        Ok(Plan {
+            start_unit: s0,
+            actions,
+            units,
+            cost: self.values[s0],
+        })
+    }
+}
+
+/// The target planned for and `c(s) = d(w_s, target)` for every unit.
+fn unit_costs(som: &Som, goal: &Goal) -> (Vec<f32>, Vec<f64>) {
+    let n = som.grid().len();
+    let mut target = goal.target().to_vec();
+    if goal.imprint() {
+        let mut scratch = vec![0.0; n];
+        som.unit_into(som.winner(goal.target(), &mut scratch), &mut target);
+    }
+    let mut unit = vec![0.0; som.dim()];
+    let costs = (0..n)
+        .map(|s| {
+            som.unit_into(s, &mut unit);
+            weighted_distance(&unit, &target, goal.precision())
+        })
+        .collect();
+    (target, costs)
+}
+
+/// `argmin_a q[a * N + s]` for every unit (ties to the lowest action) into
+/// `choice`, and the minimum into `values`.
+fn greedy(q: &[f64], n: usize, choice: &mut [u8], values: &mut [f64]) {
+    for s in 0..n {
+        let (mut best_a, mut best_v) = (0, q[s]);
+        for (a, row) in q.chunks_exact(n).enumerate().skip(1) {
+            if row[s] < best_v {
+                (best_a, best_v) = (a, row[s]);
+            }
+        }
+        choice[s] = best_a as u8;
+        values[s] = best_v;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kinds_check_their_parameters() {
+        assert!(PlannerKind::search(1).check().is_ok());
+        assert!(PlannerKind::search(0).check().is_err());
+        assert!(PlannerKind::search(MAX_HORIZON + 1).check().is_err());
+        let path = |discount| PlannerKind::Path {
+            horizon: 3,
+            discount,
+        };
+        assert!(path(1.0).check().is_ok() && path(0.5).check().is_ok());
+        assert!(path(0.0).check().is_err() && path(1.5).check().is_err());
+        assert!(path(f64::NAN).check().is_err());
+        let value = |discount, horizon| PlannerKind::Value { discount, horizon };
+        assert!(value(0.95, None).check().is_ok());
+        let err = value(1.0, None).check().unwrap_err().to_string();
+        assert!(err.contains("without a horizon"), "{err}");
+        assert!(value(1.0, Some(10)).check().is_ok());
+        assert!(value(0.9, Some(0)).check().is_err());
+        assert_eq!(PlannerKind::from(3), PlannerKind::Search { horizon: 3 });
+        assert_eq!(value(0.9, None).name(), "value");
+    }
+
+    #[test]
+    fn kinds_by_name_take_their_defaults() {
+        let by = PlannerKind::from_name;
+        assert_eq!(by("search", None, None).unwrap(), PlannerKind::search(1));
+        assert_eq!(by("search", Some(4), None).unwrap(), PlannerKind::search(4));
+        assert!(by("search", None, Some(0.9)).is_err());
+        assert!(by("path", None, None).is_err());
+        assert_eq!(
+            by("path", Some(5), None).unwrap(),
+            PlannerKind::Path {
+                horizon: 5,
+                discount: 1.0
+            }
+        );
+        assert_eq!(
+            by("value", None, None).unwrap(),
+            PlannerKind::Value {
+                discount: DEFAULT_VALUE_DISCOUNT,
+                horizon: None
+            }
+        );
+        assert!(by("value", None, Some(1.0)).is_err());
+        assert!(by("value", Some(0), None).is_err());
+        let err = by("greedy", None, None).unwrap_err().to_string();
+        assert!(err.contains("\"greedy\""), "{err}");
+    }
+}
