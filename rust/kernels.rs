@@ -75,10 +75,11 @@ dispatched! {
 }
 
 dispatched! {
-    /// `sum_j x[j] y[j]` over the common length, in 8 lanes that are summed
-    /// pairwise at the end (a fixed order, so both copies give the same bits).
+    /// `sum_j x[j] y[j]` over the common length, in 32 lanes (four vectors of
+    /// 8, so that the additions do not wait on each other) summed pairwise at
+    /// the end: a fixed order, so both copies give the same bits.
     fn dot(x: &[f32], y: &[f32]) -> f32 {
-        const LANES: usize = 8;
+        const LANES: usize = 32;
         let mut lanes = [0.0f32; LANES];
         let (x_chunks, y_chunks) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
         let mut tail = 0.0f32;
@@ -86,14 +87,22 @@ dispatched! {
             tail += a * b;
         }
         for (a, b) in x_chunks.zip(y_chunks) {
-            let (a, b): (&[f32; LANES], &[f32; LANES]) =
-                (a.try_into().expect("a chunk"), b.try_into().expect("a chunk"));
+            let (a, b): (&[f32; LANES], &[f32; LANES]) = (
+                a.try_into().expect("chunks of LANES"),
+                b.try_into().expect("chunks of LANES"),
+            );
             for lane in 0..LANES {
                 lanes[lane] += a[lane] * b[lane];
             }
         }
-        let [l0, l1, l2, l3, l4, l5, l6, l7] = lanes;
-        (((l0 + l1) + (l2 + l3)) + ((l4 + l5) + (l6 + l7))) + tail
+        let mut width = LANES;
+        while width > 1 {
+            width /= 2;
+            for lane in 0..width {
+                lanes[lane] += lanes[lane + width];
+            }
+        }
+        lanes[0] + tail
     }
 }
 

@@ -42,12 +42,12 @@ pub const MAX_HORIZON: usize = 1000;
 /// The discount of [`PlannerKind::Value`] when none is given.
 pub const DEFAULT_VALUE_DISCOUNT: f64 = 0.95;
 
-/// Value iteration stops when no value changes by more than this fraction of
-/// the largest value (or after [`MAX_VALUE_ITERATIONS`] backups).
+/// Value iteration stops when a sweep changes no value by more than this
+/// fraction of the largest value (or after [`MAX_VALUE_ITERATIONS`] sweeps).
 pub const VALUE_TOLERANCE: f64 = 1e-5;
 
-/// Most backups value iteration makes without a horizon.
-pub const MAX_VALUE_ITERATIONS: usize = 100_000;
+/// Most sweeps value iteration makes without a horizon.
+pub const MAX_VALUE_ITERATIONS: usize = 10_000;
 
 /// Which planner, with its parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -318,7 +318,7 @@ impl Planner {
         &self.q
     }
 
-    /// Bellman backups made (the horizon, or value iteration's count).
+    /// Backups made: the horizon, or the sweeps of value iteration.
     pub fn iterations(&self) -> usize {
         self.iterations
     }
