@@ -55,6 +55,47 @@ impl SapSom {
         self.planner(goal, kind)?
             .control_cartpole(seeds, initial_states, max_steps)
     }
+
+    /// Control with learning on: the episodes of
+    /// [`Self::control_cartpole`], one after the other, each streamed into
+    /// the model as it happens ([`Self::begin_episode`], one
+    /// [`Self::observe`] per step, [`Self::end_episode`]), every decision
+    /// taken by the planner refreshed on the model as it is at that step
+    /// ([`Self::planner`]: the next-unit table and the chain are kept
+    /// current column by column, value iteration restarts from the last
+    /// values).
+    pub fn control_cartpole_online(
+        &mut self,
+        goal: &Goal,
+        seeds: &[u64],
+        initial_states: Option<&[[f64; 4]]>,
+        kind: PlannerKind,
+        max_steps: usize,
+    ) -> Result<ControlRun> {
+        check_cartpole(self.params().dim(), self.params().n_actions())?;
+        self.refuse_open_episode("control with learning")?;
+        self.planner(goal, kind)?;
+        let mut run = ControlRun::new(seeds.len(), initial_states, max_steps)?;
+        let mut scratch = vec![0.0; self.params().n_units()];
+        for (episode, mut out) in run.rows().into_iter().enumerate() {
+            let mut pole = start(seeds[episode], initial_states.map(|s| s[episode]));
+            out.states[..4].copy_from_slice(&pole.state());
+            let mut obs = pole.observation();
+            self.begin_episode(&obs, true)?;
+            for t in 0..out.actions.len() {
+                let unit = self.som().winner(&obs, &mut scratch);
+                let action = self.planner(goal, kind)?.act_from_unit(unit);
+                let (next, fell) = pole.step(action).expect("the planner returns 0 or 1");
+                self.observe(action, &next)?;
+                if out.record(t, action, &pole, fell) {
+                    break;
+                }
+                obs = next;
+            }
+            self.end_episode()?;
+        }
+        Ok(run)
+    }
 }
 
 fn check_cartpole(dim: usize, n_actions: usize) -> Result<()> {
@@ -64,6 +105,79 @@ fn check_cartpole(dim: usize, n_actions: usize) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// A CartPole reset from `seed`'s stream, or set to `state`.
+fn start(seed: u64, state: Option<[f64; 4]>) -> CartPole {
+    let mut pole = CartPole::new(seed);
+    if let Some(state) = state {
+        pole.set_state(state)
+            .expect("checked finite by ControlRun::new");
+    }
+    pole
+}
+
+impl ControlRun {
+    /// Empty records for `episodes` episodes of at most `max_steps` steps,
+    /// after checking the arguments of a control call.
+    fn new(episodes: usize, initial_states: Option<&[[f64; 4]]>, max_steps: usize) -> Result<Self> {
+        if let Some(starts) = initial_states {
+            if starts.len() != episodes {
+                return Err(value_error!(
+                    "initial_states must have one row per seed ({episodes}), got {}",
+                    starts.len()
+                ));
+            }
+            if let Some(i) = starts.iter().position(|s| s.iter().any(|v| !v.is_finite())) {
+                return Err(value_error!(
+                    "initial_states must be finite, row {i} is not"
+                ));
+            }
+        }
+        let recorded = (max_steps.checked_add(1)).and_then(|m| m.checked_mul(episodes));
+        if max_steps == 0 || recorded.is_none_or(|r| r > MAX_RECORDED_STATES) {
+            return Err(value_error!(
+                "max_steps must be >= 1 and episodes * (max_steps + 1) at most \
+                 {MAX_RECORDED_STATES}, got {episodes} episodes of max_steps = {max_steps}"
+            ));
+        }
+        Ok(Self {
+            steps: vec![0; episodes],
+            terminated: vec![false; episodes],
+            states: vec![f64::NAN; episodes * (max_steps + 1) * 4],
+            actions: vec![-1; episodes * max_steps],
+            max_steps,
+        })
+    }
+
+    /// Each episode's rows of the output.
+    fn rows(&mut self) -> Vec<EpisodeRows<'_>> {
+        let m = self.max_steps;
+        self.steps
+            .iter_mut()
+            .zip(self.terminated.iter_mut())
+            .zip(self.states.chunks_exact_mut((m + 1) * 4))
+            .zip(self.actions.chunks_exact_mut(m))
+            .map(|(((steps, terminated), states), actions)| EpisodeRows {
+                steps,
+                terminated,
+                states,
+                actions,
+            })
+            .collect()
+    }
+}
+
+impl EpisodeRows<'_> {
+    /// Records step `t` (its action and the state it led to); true when the
+    /// pole fell.
+    fn record(&mut self, t: usize, action: usize, pole: &CartPole, fell: bool) -> bool {
+        self.actions[t] = action as i64;
+        self.states[(t + 1) * 4..(t + 2) * 4].copy_from_slice(&pole.state());
+        *self.steps = t + 1;
+        *self.terminated = fell;
+        fell
+    }
 }
 
 impl Planner {
@@ -77,60 +191,16 @@ impl Planner {
         max_steps: usize,
     ) -> Result<ControlRun> {
         check_cartpole(self.som().dim(), self.next_units().n_actions())?;
-        if let Some(starts) = initial_states {
-            if starts.len() != seeds.len() {
-                return Err(value_error!(
-                    "initial_states must have one row per seed ({}), got {}",
-                    seeds.len(),
-                    starts.len()
-                ));
-            }
-            if let Some(i) = starts.iter().position(|s| s.iter().any(|v| !v.is_finite())) {
-                return Err(value_error!(
-                    "initial_states must be finite, row {i} is not"
-                ));
-            }
-        }
-        let recorded = (max_steps.checked_add(1)).and_then(|m| m.checked_mul(seeds.len()));
-        if max_steps == 0 || recorded.is_none_or(|r| r > MAX_RECORDED_STATES) {
-            return Err(value_error!(
-                "max_steps must be >= 1 and episodes * (max_steps + 1) at most \
-                 {MAX_RECORDED_STATES}, got {} episodes of max_steps = {max_steps}",
-                seeds.len()
-            ));
-        }
         let n = seeds.len();
-        let mut run = ControlRun {
-            steps: vec![0; n],
-            terminated: vec![false; n],
-            states: vec![f64::NAN; n * (max_steps + 1) * 4],
-            actions: vec![-1; n * max_steps],
-            max_steps,
-        };
-        let rows: Vec<EpisodeRows<'_>> = run
-            .steps
-            .iter_mut()
-            .zip(run.terminated.iter_mut())
-            .zip(run.states.chunks_exact_mut((max_steps + 1) * 4))
-            .zip(run.actions.chunks_exact_mut(max_steps))
-            .map(|(((steps, terminated), states), actions)| EpisodeRows {
-                steps,
-                terminated,
-                states,
-                actions,
-            })
-            .collect();
+        let mut run = ControlRun::new(n, initial_states, max_steps)?;
+        let rows = run.rows();
         let threads = std::thread::available_parallelism().map_or(1, NonZeroUsize::get);
         let block = n.div_ceil(threads).max(1);
         let run_block = |first: usize, block: Vec<EpisodeRows<'_>>| {
             let mut scratch = vec![0.0; self.som().grid().len()];
             for (i, out) in block.into_iter().enumerate() {
                 let episode = first + i;
-                let mut pole = CartPole::new(seeds[episode]);
-                if let Some(starts) = initial_states {
-                    pole.set_state(starts[episode])
-                        .expect("checked finite above");
-                }
+                let mut pole = start(seeds[episode], initial_states.map(|s| s[episode]));
                 self.run_episode(&mut pole, &mut scratch, out);
             }
         };
@@ -153,17 +223,13 @@ impl Planner {
         Ok(run)
     }
 
-    fn run_episode(&self, pole: &mut CartPole, scratch: &mut [f32], out: EpisodeRows<'_>) {
+    fn run_episode(&self, pole: &mut CartPole, scratch: &mut [f32], mut out: EpisodeRows<'_>) {
         out.states[..4].copy_from_slice(&pole.state());
         let mut obs = pole.observation();
         for t in 0..out.actions.len() {
             let action = self.act_from_unit(self.som().winner(&obs, scratch));
             let (next, fell) = pole.step(action).expect("the planner returns 0 or 1");
-            out.actions[t] = action as i64;
-            out.states[(t + 1) * 4..(t + 2) * 4].copy_from_slice(&pole.state());
-            *out.steps = t + 1;
-            if fell {
-                *out.terminated = true;
+            if out.record(t, action, pole, fell) {
                 return;
             }
             obs = next;

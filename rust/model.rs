@@ -122,10 +122,18 @@ impl Workspace {
 }
 
 /// The planner of the last goal and planner asked for, so that repeated
-/// decisions for one goal compile it once. Cleared whenever the model learns;
-/// a clone starts empty.
+/// decisions for one goal compile it once. When the model learns it is
+/// marked stale, and the next request for the same goal refreshes it
+/// (value iteration starts from its values) instead of compiling anew; a
+/// clone starts empty.
 #[derive(Debug, Default)]
-struct PlannerCache(Mutex<Option<Arc<Planner>>>);
+struct PlannerCache(Mutex<Option<CachedPlanner>>);
+
+#[derive(Debug)]
+struct CachedPlanner {
+    planner: Arc<Planner>,
+    current: bool,
+}
 
 impl Clone for PlannerCache {
     fn clone(&self) -> Self {
@@ -216,7 +224,7 @@ impl SapSom {
         self.episode.is_some()
     }
 
-    fn refuse_open_episode(&self, what: &str) -> Result<()> {
+    pub(crate) fn refuse_open_episode(&self, what: &str) -> Result<()> {
         if self.episode.is_some() {
             Err(value_error!(
                 "cannot {what} while a streamed episode is open; call end_episode first"
@@ -257,18 +265,25 @@ impl SapSom {
         self.transitions = transitions;
         self.next_units.take();
         self.chain.take();
-        self.changed();
-        Ok(())
-    }
-
-    /// Forgets the compiled planner (it depends on the codebook and the
-    /// transitions).
-    fn changed(&mut self) {
         *self
             .planner
             .0
             .get_mut()
             .unwrap_or_else(PoisonError::into_inner) = None;
+        Ok(())
+    }
+
+    /// Marks the compiled planner stale (it depends on the codebook and the
+    /// transitions).
+    fn changed(&mut self) {
+        if let Some(cached) = self
+            .planner
+            .0
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner)
+        {
+            cached.current = false;
+        }
     }
 
     fn adaptive_width(&self) -> Width {
@@ -423,14 +438,18 @@ impl SapSom {
             episode.tally.transition_error +=
                 self.transitions.learn(action, prev, next, gamma, error);
             self.counters.transitions_trained += 1;
-            // Only the columns of prev's support changed: keep the table
-            // current; the chain is rebuilt when a value planner next asks.
+            // Only the columns of prev's support changed: keep what was
+            // compiled from them current.
             if let Some(table) = self.next_units.get_mut() {
                 for &s in prev.support() {
                     table.refresh(&self.transitions, action, s);
                 }
             }
-            self.chain.take();
+            if let Some(chain) = self.chain.get_mut() {
+                for &s in prev.support() {
+                    chain.refresh(&self.transitions, action, s);
+                }
+            }
             self.changed();
         } else {
             self.transitions.predict_density(action, prev, error);
@@ -544,19 +563,28 @@ impl SapSom {
 
     // -- planning ---------------------------------------------------------
 
-    /// `goal` compiled for `kind` on this model (see [`PlannerKind`]); the
-    /// last one is kept, so repeated decisions for one goal compile it once.
+    /// `goal` compiled for `kind` on this model (see [`PlannerKind`]). The
+    /// last one is kept, so repeated decisions for one goal compile it once;
+    /// after the model learned, the same request refreshes it (see
+    /// [`Planner::refreshed`]): learning online stays cheap.
     pub fn planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Arc<Planner>> {
         let mut cache = self
             .planner
             .0
             .lock()
             .unwrap_or_else(PoisonError::into_inner);
-        if let Some(planner) = cache.as_ref().filter(|p| p.serves(goal, kind)) {
-            return Ok(Arc::clone(planner));
-        }
-        let planner = Arc::new(self.compile_planner(goal, kind)?);
-        *cache = Some(Arc::clone(&planner));
+        let planner = match cache.as_ref().filter(|c| c.planner.serves(goal, kind)) {
+            Some(cached) if cached.current => return Ok(Arc::clone(&cached.planner)),
+            Some(stale) => stale
+                .planner
+                .refreshed(&self.som, self.next_units(), || self.chain()),
+            None => self.compile_planner(goal, kind)?,
+        };
+        let planner = Arc::new(planner);
+        *cache = Some(CachedPlanner {
+            planner: Arc::clone(&planner),
+            current: true,
+        });
         Ok(planner)
     }
 

@@ -324,6 +324,48 @@ fn seed_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<u64>> {
         .collect())
 }
 
+/// The arguments every CartPole control call takes, converted and checked.
+struct ControlArgs {
+    kind: PlannerKind,
+    max_steps: usize,
+    seeds: Vec<u64>,
+    starts: Option<Vec<[f64; 4]>>,
+}
+
+impl ControlArgs {
+    fn new(
+        planner: &str,
+        horizon: Option<Count>,
+        discount: Option<f64>,
+        seeds: &Bound<'_, PyAny>,
+        max_steps: Count,
+        initial_states: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let kind = planner_kind(planner, horizon, discount)?;
+        let max_steps = max_steps.usize("max_steps")?;
+        let seeds = seed_list(seeds)?;
+        let starts = cartpole_starts(initial_states, seeds.len())?;
+        Ok(Self {
+            kind,
+            max_steps,
+            seeds,
+            starts,
+        })
+    }
+
+    fn run<T>(
+        &self,
+        control: impl FnOnce(&[u64], Option<&[[f64; 4]]>, PlannerKind, usize) -> T,
+    ) -> T {
+        control(
+            &self.seeds,
+            self.starts.as_deref(),
+            self.kind,
+            self.max_steps,
+        )
+    }
+}
+
 // -- numpy out ----------------------------------------------------------------
 
 fn matrix<'py>(py: Python<'py>, values: Vec<f32>, cols: usize) -> Bound<'py, PyArray2<f32>> {
@@ -1156,13 +1198,46 @@ impl PySapSom {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let kind = planner_kind(planner, horizon, discount)?;
-        let max_steps = max_steps.usize("max_steps")?;
-        let seeds = seed_list(seeds)?;
-        let starts = cartpole_starts(initial_states, seeds.len())?;
+        let args = ControlArgs::new(planner, horizon, discount, seeds, max_steps, initial_states)?;
         let (model, goal) = (&self.0, &goal.get().0);
         let run = py
-            .detach(|| model.control_cartpole(goal, &seeds, starts.as_deref(), kind, max_steps))
+            .detach(|| {
+                args.run(|seeds, starts, kind, max| {
+                    model.control_cartpole(goal, seeds, starts, kind, max)
+                })
+            })
+            .map_err(to_py)?;
+        Ok(PyControlResult::new(py, run))
+    }
+
+    #[pyo3(
+        signature = (
+            goal, seeds, *, planner = "search", horizon = None, discount = None,
+            max_steps = Count::of(200), initial_states = None
+        ),
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, \
+                          max_steps=200, initial_states=None)"
+    )]
+    #[allow(clippy::too_many_arguments)]
+    fn control_cartpole_online(
+        &mut self,
+        py: Python<'_>,
+        goal: &Bound<'_, PyGoal>,
+        seeds: &Bound<'_, PyAny>,
+        planner: &str,
+        horizon: Option<Count>,
+        discount: Option<f64>,
+        max_steps: Count,
+        initial_states: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyControlResult> {
+        let args = ControlArgs::new(planner, horizon, discount, seeds, max_steps, initial_states)?;
+        let (model, goal) = (&mut self.0, &goal.get().0);
+        let run = py
+            .detach(|| {
+                args.run(|seeds, starts, kind, max| {
+                    model.control_cartpole_online(goal, seeds, starts, kind, max)
+                })
+            })
             .map_err(to_py)?;
         Ok(PyControlResult::new(py, run))
     }

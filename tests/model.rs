@@ -3,7 +3,7 @@
 
 use std::fmt::Debug;
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use nalgebra::DMatrix;
 use sapsom_rs::{CartPole, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
@@ -773,4 +773,104 @@ fn control_is_deterministic_and_well_formed() {
         .control_cartpole(&goal, &[], None, PlannerKind::search(1), 10)
         .unwrap();
     assert!(empty.steps.is_empty() && empty.states.is_empty() && empty.actions.is_empty());
+}
+
+// -- planners on a learning model ------------------------------------------------
+
+fn value_planner() -> PlannerKind {
+    PlannerKind::Value {
+        discount: 0.95,
+        horizon: None,
+    }
+}
+
+#[test]
+fn a_refreshed_planner_is_a_fresh_compilation_of_the_learned_model() {
+    let mut model = trained_model().clone();
+    let goal = balance();
+    for kind in [PlannerKind::search(3), value_planner()] {
+        let before = model.planner(&goal, kind).unwrap();
+        // Learn a little: the cached planner goes stale and is refreshed on request.
+        let mut pole = CartPole::new(5);
+        let mut obs = pole.reset(Some(5));
+        model.begin_episode(&obs, true).unwrap();
+        for t in 0..30 {
+            let (next, fell) = pole.step(t % 2).unwrap();
+            model.observe(t % 2, &next).unwrap();
+            obs = next;
+            if fell {
+                break;
+            }
+        }
+        model.end_episode().unwrap();
+        let _ = obs;
+        let refreshed = model.planner(&goal, kind).unwrap();
+        assert!(!Arc::ptr_eq(&before, &refreshed), "{kind:?}: not refreshed");
+        let fresh = model.compile_planner(&goal, kind).unwrap();
+        assert_eq!(refreshed.som(), fresh.som());
+        assert_eq!(refreshed.next_units(), fresh.next_units());
+        assert_eq!(refreshed.costs(), fresh.costs());
+        let scale = fresh.values().iter().fold(0.0f64, |m, v| m.max(*v));
+        for (s, (a, b)) in refreshed.values().iter().zip(fresh.values()).enumerate() {
+            assert!((a - b).abs() <= 2e-4 * scale, "{kind:?} V({s}): {a} vs {b}");
+        }
+        if let PlannerKind::Search { .. } = kind {
+            assert_eq!(*refreshed, fresh, "the search is recomputed exactly");
+        } else {
+            assert!(refreshed.iterations() < fresh.iterations(), "warm start");
+        }
+        // The tables kept current column by column equal a recompilation.
+        assert_eq!(model.next_units(), &model.transitions().next_units());
+        assert_eq!(model.chain(), &model.transitions().chain());
+    }
+}
+
+#[test]
+fn online_control_is_the_streaming_form_with_a_planner_per_step() {
+    let goal = balance();
+    let kind = value_planner();
+    let seeds = [3u64, 4];
+    let mut online = trained_model().clone();
+    let run = online
+        .control_cartpole_online(&goal, &seeds, None, kind, 60)
+        .unwrap();
+    // By hand: the same episodes, streamed, with the planner asked at each step.
+    let mut by_hand = trained_model().clone();
+    let mut scratch = vec![0.0; by_hand.params().n_units()];
+    for (i, &seed) in seeds.iter().enumerate() {
+        let mut pole = CartPole::new(seed);
+        let mut obs = pole.observation();
+        by_hand.begin_episode(&obs, true).unwrap();
+        for t in 0..run.steps[i] {
+            let unit = by_hand.som().winner(&obs, &mut scratch);
+            let action = by_hand.planner(&goal, kind).unwrap().act_from_unit(unit);
+            assert_eq!(
+                run.actions[i * 60 + t],
+                action as i64,
+                "episode {i}, step {t}"
+            );
+            let (next, fell) = pole.step(action).unwrap();
+            by_hand.observe(action, &next).unwrap();
+            obs = next;
+            if fell {
+                break;
+            }
+        }
+        by_hand.end_episode().unwrap();
+    }
+    assert!(online == by_hand, "the learned models differ");
+    assert_eq!(
+        online.counters().episodes_trained,
+        trained_model().counters().episodes_trained + 2
+    );
+    assert!(
+        online != *trained_model(),
+        "control with learning learned nothing"
+    );
+    let mut open = trained_model().clone();
+    open.begin_episode(&[0.0; 4], true).unwrap();
+    assert!(
+        open.control_cartpole_online(&goal, &seeds, None, kind, 10)
+            .is_err()
+    );
 }

@@ -388,7 +388,9 @@ class SapSom:
     ) -> Planner:
         """``goal`` compiled for ``planner`` (see :class:`Planner` for the
         planners and their defaults). The model keeps the last one, so that
-        ``act`` with the same arguments compiles once."""
+        ``act`` with the same arguments compiles once; after the model learned,
+        the same request refreshes it (value iteration restarts from its
+        values)."""
 
     def act(
         self,
@@ -437,6 +439,25 @@ class SapSom:
         """Control episodes on the native CartPole towards ``goal`` (compiled
         once for ``planner``), one per reset seed or start state, each capped
         at ``max_steps``; runs in Rust, in parallel across cores."""
+
+    def control_cartpole_online(
+        self,
+        goal: Goal,
+        seeds: npt.ArrayLike,
+        *,
+        planner: _PlannerName = "search",
+        horizon: int | None = None,
+        discount: float | None = None,
+        max_steps: int = 200,
+        initial_states: npt.ArrayLike | None = None,
+    ) -> ControlResult:
+        """Control with learning on: the episodes of ``control_cartpole`` one
+        after the other, each learned as it happens (the streaming form:
+        ``begin_episode``, one ``observe`` per step, ``end_episode``), every
+        decision taken by the planner refreshed on the model as it is at that
+        step. The next-unit table and the chain are kept current column by
+        column and value iteration restarts from the last values, so a step
+        costs a few sweeps, not a compilation."""
 
     # -- files --------------------------------------------------------------
     def save(self, path: str | PathLike[str]) -> None: ...

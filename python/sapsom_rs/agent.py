@@ -31,6 +31,7 @@ from sapsom_rs.env import (
     BACKENDS,
     Backend,
     Episode,
+    Planning,
     control_episodes,
     make_environment,
     random_episode,
@@ -62,8 +63,10 @@ class SapSomAgent:
 
     ``backend="gymnasium"`` explores ``gymnasium.make(env_id).unwrapped``;
     ``backend="native"`` uses the Rust CartPole (the same dynamics, its own
-    random streams, and greedy control entirely in Rust). Hyperparameters
-    are those of :class:`sapsom_rs.SapSom`.
+    random streams, and control entirely in Rust). ``planning`` is the
+    planner :meth:`predict` and :meth:`control` use unless told otherwise
+    (default: the paper's one-step search). Hyperparameters are those of
+    :class:`sapsom_rs.SapSom`.
     """
 
     def __init__(
@@ -75,12 +78,14 @@ class SapSomAgent:
         seed: int = 0,
         backend: Backend = "gymnasium",
         progress: bool | None = None,
+        planning: Planning = Planning(),
         **hyperparameters: Any,
     ) -> None:
         if backend not in BACKENDS:
             raise SapSomError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.env_id = env_id
         self.backend: Backend = backend
+        self.planning = planning
         self.seed = seed
         self.progress = progress
         self.model = SapSom(rows=rows, cols=cols, seed=seed, **hyperparameters)
@@ -96,6 +101,7 @@ class SapSomAgent:
         env_id: str = "CartPole-v1",
         backend: Backend = "gymnasium",
         progress: bool | None = None,
+        planning: Planning = Planning(),
     ) -> SapSomAgent:
         """An agent around an existing (e.g. loaded) model."""
         agent = cls(
@@ -105,6 +111,7 @@ class SapSomAgent:
             seed=model.seed,
             backend=backend,
             progress=progress,
+            planning=planning,
             dim=model.dim,
             n_actions=model.n_actions,
         )
@@ -149,10 +156,10 @@ class SapSomAgent:
                 callback(k, stats)
         return self
 
-    def predict(self, obs: npt.ArrayLike, goal: Goal, *, horizon: int = 1) -> int:
+    def predict(self, obs: npt.ArrayLike, goal: Goal, *, planning: Planning | None = None) -> int:
         """The action to take now (the gymnasium convention): the first of the
-        best ``horizon``-step plan towards ``goal``."""
-        return self.model.act(obs, goal, horizon=horizon)
+        plan towards ``goal`` (by ``planning``, default the agent's)."""
+        return self.model.act(obs, goal, **(planning or self.planning).as_dict())
 
     def imagine(
         self,
@@ -170,17 +177,18 @@ class SapSomAgent:
         goal: Goal,
         seeds: Sequence[int],
         *,
-        horizon: int = 1,
+        planning: Planning | None = None,
         max_steps: int = 200,
     ) -> list[Episode]:
-        """Greedy-control episodes towards ``goal``, one per reset seed."""
+        """Control episodes towards ``goal``, one per reset seed, planned by
+        ``planning`` (default the agent's)."""
         return control_episodes(
             self.model,
             goal,
             seeds,
             backend=self.backend,
             env_id=self.env_id,
-            horizon=horizon,
+            planning=planning or self.planning,
             max_steps=max_steps,
         )
 

@@ -15,7 +15,7 @@ paper's ``CartPole-v0`` setting).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, Literal, Protocol
 
 import gymnasium
@@ -30,6 +30,23 @@ BACKENDS: tuple[Backend, ...] = ("gymnasium", "native")
 #: Guard against an exploration episode that never terminates (a random
 #: CartPole episode lasts about 22 steps).
 MAX_EXPLORATION_STEPS = 100_000
+
+
+PlannerName = Literal["search", "path", "value"]
+
+
+@dataclass(frozen=True)
+class Planning:
+    """The planner an agent controls with (see :class:`sapsom_rs.Planner`).
+
+    The default is the paper's one-step greedy search."""
+
+    planner: PlannerName = "search"
+    horizon: int | None = None
+    discount: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -178,16 +195,19 @@ def control_episodes(
     *,
     backend: Backend,
     env_id: str = "CartPole-v1",
-    horizon: int = 1,
+    planning: Planning = Planning(),
     max_steps: int = 200,
 ) -> list[Episode]:
-    """Greedy control towards ``goal``, one episode per reset seed.
+    """Control towards ``goal`` (compiled once for ``planning``), one episode
+    per reset seed.
 
-    The gymnasium backend steps gymnasium in Python, calling ``model.act`` on
-    each observation; the native backend runs every episode in one Rust call.
+    The gymnasium backend steps gymnasium in Python, asking the compiled
+    planner for each action; the native backend runs every episode in one
+    Rust call.
     """
+    planner = model.planner(goal, **planning.as_dict())
     if backend == "native":
-        run = model.control_cartpole(goal, seeds, horizon=horizon, max_steps=max_steps)
+        run = planner.control_cartpole(seeds, max_steps=max_steps)
         return [
             Episode(
                 run.states[i, : steps + 1].astype(np.float32),
@@ -200,9 +220,7 @@ def control_episodes(
     episodes = []
     for seed in seeds:
         first = env.reset(int(seed))
-        episodes.append(
-            rollout(env, first, lambda obs: model.act(obs, goal, horizon=horizon), max_steps)
-        )
+        episodes.append(rollout(env, first, planner.act, max_steps))
     return episodes
 
 

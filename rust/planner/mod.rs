@@ -42,9 +42,11 @@ pub const MAX_HORIZON: usize = 1000;
 /// The discount of [`PlannerKind::Value`] when none is given.
 pub const DEFAULT_VALUE_DISCOUNT: f64 = 0.95;
 
-/// Value iteration stops when a sweep changes no value by more than this
-/// fraction of the largest value (or after [`MAX_VALUE_ITERATIONS`] sweeps).
-pub const VALUE_TOLERANCE: f64 = 1e-5;
+/// Value iteration stops once every value is within this fraction of the
+/// largest value of the fixed point, by the contraction bound
+/// `|V - V*| <= beta / (1 - beta) * (change of the last sweep)` (or after
+/// [`MAX_VALUE_ITERATIONS`] sweeps).
+pub const VALUE_TOLERANCE: f64 = 1e-4;
 
 /// Most sweeps value iteration makes without a horizon.
 pub const MAX_VALUE_ITERATIONS: usize = 10_000;
@@ -258,6 +260,31 @@ impl Planner {
                 som.dim()
             ));
         }
+        Ok(Self::tables(som, table, chain, goal, kind, None))
+    }
+
+    /// This planner's goal and kind compiled again on `som`, its `table` and
+    /// `chain` after the model learned: value iteration starts from this
+    /// planner's values, so a small change in the model takes a few sweeps
+    /// instead of a full solve (the result is the same fixed point, to
+    /// [`VALUE_TOLERANCE`]). The searches and finite horizons are recomputed.
+    pub fn refreshed<'c>(
+        &self,
+        som: &Som,
+        table: &NextUnits,
+        chain: impl FnOnce() -> &'c MarkovChain,
+    ) -> Self {
+        Self::tables(som, table, chain, &self.goal, self.kind, Some(&self.values))
+    }
+
+    fn tables<'c>(
+        som: &Som,
+        table: &NextUnits,
+        chain: impl FnOnce() -> &'c MarkovChain,
+        goal: &Goal,
+        kind: PlannerKind,
+        start: Option<&[f64]>,
+    ) -> Self {
         let (target, costs) = unit_costs(som, goal);
         let tables = match kind {
             PlannerKind::Search { horizon } => search::final_cost(table, &costs, horizon),
@@ -265,10 +292,10 @@ impl Planner {
                 search::path_cost(table, &costs, horizon, discount)
             }
             PlannerKind::Value { discount, horizon } => {
-                value::expected_cost(chain(), &costs, discount, horizon)
+                value::expected_cost(chain(), &costs, discount, horizon, start)
             }
         };
-        Ok(Self {
+        Self {
             goal: goal.clone(),
             kind,
             som: som.clone(),
@@ -280,7 +307,7 @@ impl Planner {
             values: tables.values,
             choices: tables.choices,
             iterations: tables.iterations,
-        })
+        }
     }
 
     /// Whether this planner answers for `goal` with `kind`.

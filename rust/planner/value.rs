@@ -12,7 +12,8 @@
 //! `V_0 = 0` (backward induction) and keeps the best action of every step to
 //! go, a time-varying policy.
 //!
-//! Without one it finds the fixed point by Gauss-Seidel sweeps that solve
+//! Without one it finds the fixed point, from `V = 0` or from the values of
+//! the planner it refreshes, by Gauss-Seidel sweeps that solve
 //! each unit's self-transition exactly. A unit persists for several steps
 //! (`p = P_a(s | s)` is large), so plain backups would crawl; but at the
 //! fixed point `V(s) = min_a (p_a c(s) + r_a) / (1 - beta p_a)`, with
@@ -20,7 +21,7 @@
 //! minimum, `Q(s, a) - V(s) = (1 - beta p_a) (f_a - V(s)) >= 0` for every `a`,
 //! with equality at `a*`). Sweeping units in order with that update and the
 //! values already updated converges to the same fixed point in far fewer
-//! sweeps; they stop when no value changes by more than
+//! sweeps; they stop when the contraction bound puts every value within
 //! [`VALUE_TOLERANCE`](super::VALUE_TOLERANCE) of the largest. A last sweep
 //! computes `Q` from the converged `V`, and the policy and values from `Q`.
 //!
@@ -31,15 +32,18 @@ use super::{MAX_VALUE_ITERATIONS, Tables, VALUE_TOLERANCE, greedy};
 use crate::kernels;
 use crate::transitions::MarkovChain;
 
+/// The value planner's tables; value iteration starts from `start` when
+/// given (a refresh), from `V = 0` otherwise.
 pub(super) fn expected_cost(
     chain: &MarkovChain,
     costs: &[f64],
     discount: f64,
     horizon: Option<usize>,
+    start: Option<&[f64]>,
 ) -> Tables {
     match horizon {
         Some(horizon) => backward_induction(chain, costs, discount, horizon),
-        None => fixed_point(chain, costs, discount),
+        None => fixed_point(chain, costs, discount, start),
     }
 }
 
@@ -79,9 +83,9 @@ fn backward_induction(chain: &MarkovChain, costs: &[f64], discount: f64, horizon
     }
 }
 
-fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64) -> Tables {
+fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64, start: Option<&[f64]>) -> Tables {
     let (n, k) = (chain.n_units(), chain.n_actions());
-    let mut values = vec![0.0; n];
+    let mut values = start.map_or_else(|| vec![0.0; n], <[f64]>::to_vec);
     let mut z = vec![0.0f32; n];
     lookahead(costs, discount, &values, &mut z);
     let mut sweeps = 0;
@@ -101,7 +105,7 @@ fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64) -> Tables {
             z[s] = (costs[s] + discount * best) as f32;
         }
         let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if change <= VALUE_TOLERANCE * scale {
+        if change * discount / (1.0 - discount) <= VALUE_TOLERANCE * scale {
             break;
         }
     }

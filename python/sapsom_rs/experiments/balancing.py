@@ -26,7 +26,6 @@ BALANCE_PRECISION = (0.0, 0.0, 1.0, 1.0)
 class BalancingConfig:
     episodes: int = 100
     max_steps: int = 200
-    horizon: int = 1
     imprint: bool = True
     traces: int = 5
 
@@ -69,7 +68,7 @@ class BalancingResult:
 def run(agent: SapSomAgent, config: BalancingConfig, *, seed: int) -> BalancingResult:
     goal = Goal(BALANCE_TARGET, BALANCE_PRECISION, imprint=config.imprint)
     seeds = seeds_for(seed, "balancing", config.episodes)
-    episodes = agent.control(goal, seeds, horizon=config.horizon, max_steps=config.max_steps)
+    episodes = agent.control(goal, seeds, max_steps=config.max_steps)
     return BalancingResult(
         [e.steps for e in episodes],
         config.max_steps,

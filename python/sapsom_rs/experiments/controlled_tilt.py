@@ -34,7 +34,6 @@ class ControlledTiltConfig:
     theta_dot_goals: tuple[float, ...] = field(default_factory=lambda: tuple(goal_grid(0, 5, 0.25)))
     runs: int = 20
     max_steps: int = 200
-    horizon: int = 1
     imprint: bool = True
     #: The paper's fast tilt to the left, (theta_g, theta_dot_g) = (-0.2, -5), and its runs.
     fast_goal: tuple[float, float] = (-0.2, -5.0)
@@ -133,7 +132,7 @@ def run(agent: SapSomAgent, config: ControlledTiltConfig, *, seed: int) -> Contr
 
     def episodes(theta: float, theta_dot: float, seeds: list[int]) -> list[Episode]:
         goal = Goal((0.0, 0.0, theta, theta_dot), PRECISION, imprint=config.imprint)
-        return agent.control(goal, seeds, horizon=config.horizon, max_steps=config.max_steps)
+        return agent.control(goal, seeds, max_steps=config.max_steps)
 
     rows, moderate = [], []
     for goal_theta_dot in config.theta_dot_goals:

@@ -32,7 +32,6 @@ class TiltedBalancingConfig:
     runs: int = 20
     window: tuple[int, int] = (50, 100)
     max_steps: int = 200
-    horizon: int = 1
     imprint: bool = True
     trace_goal: float = 0.15
     traces: int = 10
@@ -103,7 +102,7 @@ def run(agent: SapSomAgent, config: TiltedBalancingConfig, *, seed: int) -> Tilt
 
     def episodes(theta: float, seeds: list[int]) -> list[Episode]:
         goal = Goal((0.0, 0.0, theta, 0.0), PRECISION, imprint=config.imprint)
-        return agent.control(goal, seeds, horizon=config.horizon, max_steps=config.max_steps)
+        return agent.control(goal, seeds, max_steps=config.max_steps)
 
     rows, traces = [], []
     for goal_theta in config.theta_goals:
