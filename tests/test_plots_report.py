@@ -34,6 +34,7 @@ BASE_STEMS = {
     "fig4_traces",
     "fig5a_controlled_tilt",
     "fig5b_tilted_balancing",
+    "fig_beyond",
 }
 
 #: Units each figure's axis labels must name.
@@ -45,6 +46,7 @@ UNITS = {
     "fig4_traces": ["(m)", "(rad)", "time (steps)"],
     "fig5a_controlled_tilt": ["(rad/s)", "(steps)"],
     "fig5b_tilted_balancing": ["(rad)", "(steps)"],
+    "fig_beyond": ["(m)", "(rad)", "time (steps)"],
 }
 
 SECTIONS = [
@@ -58,6 +60,7 @@ SECTIONS = [
     "## Controlled tilt (Fig 4, 5a)",
     "## Tilted balancing (Fig 4c, d, 5b)",
     "## Tabular Q-learning baseline",
+    "## Beyond the paper: the improved agent",
     "## Versions",
     "## Wall time",
 ]
@@ -167,7 +170,7 @@ def test_axes_are_labelled_with_units(figs: dict[str, Figure], stem: str) -> Non
     fig = figs[stem]
     title = fig.get_suptitle()
     assert title, f"{stem} has no title"
-    assert any(word in title for word in ("Fig", "Table", "Training"))
+    assert any(word in title for word in ("Fig", "Table", "Training", "Beyond"))
     labels = []
     for ax in fig.axes:
         assert ax.get_title() or ax.get_ylabel(), f"{stem}: an axes without title or label"
@@ -203,7 +206,8 @@ def test_controlled_tilt_draws_the_results(
     figs: dict[str, Figure], results: dict[str, Any]
 ) -> None:
     fig = figs["fig5a_controlled_tilt"]
-    assert len([ax for ax in fig.axes if ax.get_title()]) == 2, "imprinted and raw-goal panels"
+    titled = [ax for ax in fig.axes if ax.get_title()]
+    assert len(titled) == 3, "imprinted, raw-goal and improved-agent panels"
     panel = fig.axes[0]
     means = [row["final_theta_dot_mean"] for row in results["controlled_tilt"]]
     excess = [row["action_excess_mean"] for row in results["controlled_tilt"]]
@@ -366,7 +370,7 @@ def test_a_subset_of_experiments(results: dict[str, Any], tmp_path: Path) -> Non
     text = report.write_report(subset, tmp_path, paths).read_text(encoding="utf-8")
     for heading in SECTIONS:
         assert heading in text, heading
-    assert text.count("Not run (not in the results).") == 6
+    assert text.count("Not run (not in the results).") == 7
     balancing = section(text, "## Balancing")
     assert table_row(balancing, "episodes reaching")[-1] == report.fmt_percent(
         results["balancing"]["success_rate"]
@@ -384,3 +388,98 @@ def test_number_formats() -> None:
     assert report.fmt_percent(0.61) == "61 %"
     assert report.fmt_pm(0.43, 0.134) == "0.430 ± 0.134"
     assert report.fmt_pm(float("nan"), float("nan")) == "n/a"
+
+
+# -- beyond the paper -------------------------------------------------------------------------
+
+
+def test_beyond_tables_read_the_results(results: dict[str, Any], report_text: str) -> None:
+    b = results["beyond"]
+    text = section(report_text, "## Beyond the paper")
+    for key in ("balancing", "balancing_long"):
+        cap = report.fmt(b[key]["max_steps"])
+        cells = table_row(text, f"balancing: reach {cap} steps")
+        assert cells[2] == report.fmt_percent(b["faithful"][key]["success_rate"])
+        assert cells[3] == report.fmt_percent(b[key]["success_rate"])
+        exits = table_row(text, f"balancing {cap}: cart left the track")
+        assert exits[3] == report.fmt(b[key]["cart_exits"])
+    for row in b["controlled_tilt"]:
+        goal = row["goal_theta_dot"]
+        cells = table_row(text, f"controlled tilt, goal {report.fmt_value(goal)}:")
+        assert cells[3] == report.fmt(row["final_theta_dot_mean"])
+        close = abs(row["final_theta_dot_mean"] - goal) <= 0.15
+        assert cells[4] == ("yes" if close else "no")
+    cells = table_row(text, "tilted balancing, goal 0.15: mean tilt")
+    tilted = {r["goal_theta"]: r for r in b["tilted_balancing"]}[0.15]
+    assert cells[3].startswith(report.fmt(tilted["mean_tilt_mean"]))
+    assert len(b["ablation"]) == 4
+    for row in b["ablation"]:
+        cells = table_row(text, row["name"])
+        assert cells[1] == report.fmt_percent(row["balancing_success_rate"])
+        assert cells[4] == report.fmt(row["env_steps"])
+    assert "recognition metric: weights 0.0001, 0.0001, 100, 1" in text
+    assert "planner: value (discount 0.95)" in text
+
+
+def test_beyond_results_hold_what_the_issue_asks(results: dict[str, Any]) -> None:
+    b = results["beyond"]
+    assert set(b) >= {
+        "config",
+        "training",
+        "balancing",
+        "balancing_long",
+        "controlled_tilt",
+        "tilted_balancing",
+        "ablation",
+    }
+    assert b["config"]["name"] == "improved"
+    assert b["config"]["planning"]["planner"] == "value"
+    assert b["training"]["env_steps"] > 0
+    assert b["training"]["episodes"] == 160  # the quick budget: 40 + 120
+    assert b["balancing"]["max_steps"] == 500
+    assert b["balancing_long"]["max_steps"] == 2000
+    for key in ("balancing", "balancing_long"):
+        steps = np.asarray(b[key]["steps"])
+        assert b[key]["success_rate"] == np.mean(steps >= b[key]["max_steps"])
+        assert b[key]["cart_exits"] == sum(b[key]["exits"])
+        assert b[key]["cart_exits"] <= np.sum(steps < b[key]["max_steps"])
+    paper_keys = set(results["controlled_tilt"][0])
+    assert set(b["controlled_tilt"][0]) == paper_keys
+    assert set(b["tilted_balancing"][0]) == set(results["tilted_balancing"][0])
+    for row in b["ablation"]:
+        assert set(row) == {
+            "name",
+            "balancing_success_rate",
+            "balancing_mean_steps",
+            "cart_exits",
+            "env_steps",
+        }
+    learning = {r["name"]: r for r in b["ablation"]}["plus learning during control"]
+    assert learning["env_steps"] > b["training"]["env_steps"], "control steps were learned from"
+
+
+def test_fig5_has_a_panel_of_the_improved_agent(
+    figs: dict[str, Figure], results: dict[str, Any]
+) -> None:
+    b = results["beyond"]
+    for stem, key, value in (
+        ("fig5a_controlled_tilt", "controlled_tilt", "final_theta_dot_mean"),
+        ("fig5b_tilted_balancing", "tilted_balancing", "mean_tilt_mean"),
+    ):
+        (panel,) = [ax for ax in figs[stem].axes if "improved agent" in ax.get_title()]
+        means = np.asarray([row[value] for row in b[key]], dtype=float)
+        ydata = [np.asarray(line.get_ydata(), dtype=float) for line in panel.get_lines()]
+        assert any(len(y) == len(means) and np.allclose(y, means, equal_nan=True) for y in ydata)
+
+
+def test_fig_beyond_draws_the_long_runs(figs: dict[str, Figure], results: dict[str, Any]) -> None:
+    b = results["beyond"]
+    axes = figs["fig_beyond"].axes
+    for panel, result in (
+        (axes[0], b["faithful"]["balancing_long"]),
+        (axes[2], b["balancing_long"]),
+    ):
+        xs = [np.asarray(t, dtype=float)[:, 0] for t in result["traces"]]
+        ydata = [np.asarray(line.get_ydata(), dtype=float) for line in panel.get_lines()]
+        for x in xs:
+            assert any(len(y) == len(x) and np.allclose(y, x) for y in ydata)

@@ -10,10 +10,12 @@
 True
 
 Training collects each episode in Python (random pushes, the paper's
-"playful exploration") and hands it to the Rust core in one call. One seed
-fixes the whole run: the codebook initialisation, the exploration
-environment's resets (seeded once, on the first episode, as gymnasium
-intends) and the action draws.
+"playful exploration", or goal babbling: control towards goals drawn at
+random, see :meth:`SapSomAgent.babble`) and hands it to the Rust core in one
+call. One seed fixes the whole run: the codebook initialisation, the
+exploration environment's resets (seeded once, on the first episode, as
+gymnasium intends) and the action draws. ``env_steps`` counts every
+environment step the agent learned from.
 """
 
 from __future__ import annotations
@@ -29,16 +31,22 @@ import numpy.typing as npt
 from sapsom_rs._core import EpisodeStats, Goal, SapSom, SapSomError, exponential_schedule
 from sapsom_rs.env import (
     BACKENDS,
+    MAX_EXPLORATION_STEPS,
+    PAPER_PLANNING,
     Backend,
     Episode,
     Planning,
     control_episodes,
     make_environment,
     random_episode,
+    rollout,
 )
 
 #: A callback receiving ``(episode index, statistics)`` after each training episode.
 Callback = Callable[[int, EpisodeStats], None]
+
+#: Draws the goal of one goal-babbling episode from the agent's generator.
+GoalSampler = Callable[[np.random.Generator], Goal]
 
 
 def _progress(
@@ -65,8 +73,9 @@ class SapSomAgent:
     ``backend="native"`` uses the Rust CartPole (the same dynamics, its own
     random streams, and control entirely in Rust). ``planning`` is the
     planner :meth:`predict` and :meth:`control` use unless told otherwise
-    (default: the paper's one-step search). Hyperparameters are those of
-    :class:`sapsom_rs.SapSom`.
+    (default: the paper's one-step search), ``learn_during_control`` whether
+    :meth:`control` keeps learning (default: no, as in the paper).
+    Hyperparameters are those of :class:`sapsom_rs.SapSom`.
     """
 
     def __init__(
@@ -78,7 +87,8 @@ class SapSomAgent:
         seed: int = 0,
         backend: Backend = "gymnasium",
         progress: bool | None = None,
-        planning: Planning = Planning(),
+        planning: Planning = PAPER_PLANNING,
+        learn_during_control: bool = False,
         **hyperparameters: Any,
     ) -> None:
         if backend not in BACKENDS:
@@ -86,12 +96,15 @@ class SapSomAgent:
         self.env_id = env_id
         self.backend: Backend = backend
         self.planning = planning
+        self.learn_during_control = learn_during_control
         self.seed = seed
         self.progress = progress
         self.model = SapSom(rows=rows, cols=cols, seed=seed, **hyperparameters)
         self.env = make_environment(backend, env_id, seed)
         self._rng = np.random.default_rng(seed)
         self._episodes = 0
+        #: Environment steps learned from (exploration and control with learning).
+        self.env_steps = 0
 
     @classmethod
     def from_model(
@@ -101,7 +114,7 @@ class SapSomAgent:
         env_id: str = "CartPole-v1",
         backend: Backend = "gymnasium",
         progress: bool | None = None,
-        planning: Planning = Planning(),
+        planning: Planning = PAPER_PLANNING,
     ) -> SapSomAgent:
         """An agent around an existing (e.g. loaded) model."""
         agent = cls(
@@ -118,10 +131,16 @@ class SapSomAgent:
         agent.model = model
         return agent
 
-    def _explore(self) -> Episode:
+    def _reset_seed(self) -> int | None:
+        """The agent's seed for its environment's first reset, then None."""
         seed = self.seed if self._episodes == 0 else None
         self._episodes += 1
-        return random_episode(self.env, self._rng, seed=seed)
+        return seed
+
+    def _explore(self) -> Episode:
+        episode = random_episode(self.env, self._rng, seed=self._reset_seed())
+        self.env_steps += episode.steps
+        return episode
 
     def pretrain(
         self,
@@ -156,6 +175,50 @@ class SapSomAgent:
                 callback(k, stats)
         return self
 
+    def babble(
+        self,
+        env_steps: int,
+        goals: GoalSampler,
+        *,
+        epsilon: float = 0.1,
+        max_steps: int = 1000,
+        planning: Planning | None = None,
+        callback: Callback | None = None,
+    ) -> SapSomAgent:
+        """Goal babbling: exploration that reaches the states control visits.
+
+        Episode after episode, until ``env_steps`` environment steps are
+        spent: draw a goal with ``goals(rng)``, compile it on the model as it
+        is (``planning``, default the agent's), act on it with probability
+        ``1 - epsilon`` and at random otherwise, until the episode terminates
+        or ``max_steps`` steps; then learn the episode (map and transitions).
+        """
+        if env_steps < 1 or max_steps < 1 or not 0.0 <= epsilon <= 1.0:
+            raise SapSomError(
+                f"env_steps and max_steps must be >= 1 and epsilon in [0, 1], got "
+                f"env_steps={env_steps}, max_steps={max_steps}, epsilon={epsilon}"
+            )
+        max_steps = min(max_steps, MAX_EXPLORATION_STEPS)
+        settings = (planning or self.planning).as_dict()
+        spent, k = 0, 0
+        while spent < env_steps:
+            planner = self.model.planner(goals(self._rng), **settings)
+
+            def choose(obs: npt.NDArray[np.float32], act: Callable[..., int] = planner.act) -> int:
+                if self._rng.random() < epsilon:
+                    return int(self._rng.integers(self.model.n_actions))
+                return act(obs)
+
+            first = self.env.reset(self._reset_seed())
+            episode = rollout(self.env, first, choose, min(max_steps, env_steps - spent))
+            stats = self.model.train_episode(episode.states, episode.actions)
+            spent += episode.steps
+            self.env_steps += episode.steps
+            if callback is not None:
+                callback(k, stats)
+            k += 1
+        return self
+
     def predict(self, obs: npt.ArrayLike, goal: Goal, *, planning: Planning | None = None) -> int:
         """The action to take now (the gymnasium convention): the first of the
         plan towards ``goal`` (by ``planning``, default the agent's)."""
@@ -179,10 +242,16 @@ class SapSomAgent:
         *,
         planning: Planning | None = None,
         max_steps: int = 200,
+        learn: bool | None = None,
     ) -> list[Episode]:
         """Control episodes towards ``goal``, one per reset seed, planned by
-        ``planning`` (default the agent's)."""
-        return control_episodes(
+        ``planning`` (default the agent's). With ``learn=True`` (default the
+        agent's ``learn_during_control``) learning stays on: each episode is
+        learned as it happens and every decision uses the planner refreshed
+        on the model as it is (the steps count in ``env_steps``)."""
+        if learn is None:
+            learn = self.learn_during_control
+        episodes = control_episodes(
             self.model,
             goal,
             seeds,
@@ -190,7 +259,11 @@ class SapSomAgent:
             env_id=self.env_id,
             planning=planning or self.planning,
             max_steps=max_steps,
+            learn=learn,
         )
+        if learn:
+            self.env_steps += sum(e.steps for e in episodes)
+        return episodes
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Save the model (safetensors; the exploration state is not saved)."""

@@ -49,6 +49,10 @@ class Planning:
         return asdict(self)
 
 
+#: The paper's planning, the default of agents and control loops.
+PAPER_PLANNING = Planning()
+
+
 @dataclass(frozen=True)
 class Episode:
     """One episode: ``states`` (T + 1, 4) float32 observations, ``actions`` (T,)."""
@@ -195,19 +199,24 @@ def control_episodes(
     *,
     backend: Backend,
     env_id: str = "CartPole-v1",
-    planning: Planning = Planning(),
+    planning: Planning = PAPER_PLANNING,
     max_steps: int = 200,
+    learn: bool = False,
 ) -> list[Episode]:
-    """Control towards ``goal`` (compiled once for ``planning``), one episode
-    per reset seed.
+    """Control towards ``goal``, one episode per reset seed: compiled once
+    for ``planning``, or, with ``learn=True``, learning on (each episode
+    streamed into the model, each decision by the planner refreshed on the
+    model as it is then).
 
-    The gymnasium backend steps gymnasium in Python, asking the compiled
-    planner for each action; the native backend runs every episode in one
-    Rust call.
+    The gymnasium backend steps gymnasium in Python, asking the planner for
+    each action; the native backend runs every episode in one Rust call.
     """
-    planner = model.planner(goal, **planning.as_dict())
+    settings = planning.as_dict()
     if backend == "native":
-        run = planner.control_cartpole(seeds, max_steps=max_steps)
+        if learn:
+            run = model.control_cartpole_online(goal, seeds, max_steps=max_steps, **settings)
+        else:
+            run = model.planner(goal, **settings).control_cartpole(seeds, max_steps=max_steps)
         return [
             Episode(
                 run.states[i, : steps + 1].astype(np.float32),
@@ -220,8 +229,37 @@ def control_episodes(
     episodes = []
     for seed in seeds:
         first = env.reset(int(seed))
-        episodes.append(rollout(env, first, planner.act, max_steps))
+        if learn:
+            episodes.append(_learning_rollout(model, env, first, goal, settings, max_steps))
+        else:
+            planner = model.planner(goal, **settings)
+            episodes.append(rollout(env, first, planner.act, max_steps))
     return episodes
+
+
+def _learning_rollout(
+    model: SapSom,
+    env: Environment,
+    first: npt.NDArray[np.float32],
+    goal: Goal,
+    settings: dict[str, Any],
+    max_steps: int,
+) -> Episode:
+    """One control episode streamed into ``model`` as it happens (what
+    ``SapSom.control_cartpole_online`` does natively)."""
+    model.begin_episode(first)
+    last: list[int] = []
+
+    def choose(obs: npt.NDArray[np.float32]) -> int:
+        if last:
+            model.observe(last[-1], obs)
+        last.append(model.act(obs, goal, **settings))
+        return last[-1]
+
+    episode = rollout(env, first, choose, max_steps)
+    model.observe(last[-1], episode.states[-1])
+    model.end_episode()
+    return episode
 
 
 def seeds_for(seed: int, purpose: str, count: int) -> list[int]:

@@ -3,7 +3,9 @@
 :func:`figures` turns the results of :func:`sapsom_rs.reproduce.run_all` (or
 the dict loaded back from ``results.json``, the ``sapsom plot`` path) into one
 matplotlib :class:`~matplotlib.figure.Figure` per panel group of the paper
-(Fig 2, 3, 3a, Table 1, Fig 4, 5a, 5b and the training curves);
+(Fig 2, 3, 3a, Table 1, Fig 4, 5a, 5b and the training curves; Fig 5a and 5b
+with a panel of the improved agent, and ``fig_beyond``, its long balancing
+runs beside the faithful agent's, when the results have ``beyond``);
 :func:`save_figures` writes them as PNGs. Nothing here touches a model or an
 environment: every figure is drawn from the experiments' result dataclasses,
 rebuilt with their ``from_dict``.
@@ -65,6 +67,7 @@ STEMS = (
     "fig4_traces",
     "fig5a_controlled_tilt",
     "fig5b_tilted_balancing",
+    "fig_beyond",
 )
 
 X = 0
@@ -96,6 +99,11 @@ class _Results:
     tilt_raw: ControlledTiltResult | None
     tilted: TiltedBalancingResult | None
     tilted_raw: TiltedBalancingResult | None
+    #: The improved agent's sweeps and the long balancing runs of both agents.
+    beyond_tilt: ControlledTiltResult | None
+    beyond_tilted: TiltedBalancingResult | None
+    faithful_long: BalancingResult | None
+    beyond_long: BalancingResult | None
 
     @property
     def max_steps(self) -> int:
@@ -113,13 +121,17 @@ def _with_rows(results: dict[str, Any], key: str) -> dict[str, Any] | None:
 
 
 def _load(results: dict[str, Any]) -> _Results:
-    def tilt(key: str) -> ControlledTiltResult | None:
-        d = _with_rows(results, key)
+    def tilt(key: str, source: dict[str, Any] = results) -> ControlledTiltResult | None:
+        d = _with_rows(source, key)
         return None if d is None else ControlledTiltResult.from_dict(d)
 
-    def tilted(key: str) -> TiltedBalancingResult | None:
-        d = _with_rows(results, key)
+    def tilted(key: str, source: dict[str, Any] = results) -> TiltedBalancingResult | None:
+        d = _with_rows(source, key)
         return None if d is None else TiltedBalancingResult.from_dict(d)
+
+    beyond = results.get("beyond", {})
+    faithful_long = beyond.get("faithful", {}).get("balancing_long")
+    beyond_long = beyond.get("balancing_long")
 
     ip, ve = results.get("intuitive_physics"), results.get("virtual_episodes")
     rmse, balancing = results.get("rmse_theta"), results.get("balancing")
@@ -133,6 +145,10 @@ def _load(results: dict[str, Any]) -> _Results:
         tilt_raw=tilt("controlled_tilt_raw_goal"),
         tilted=tilted("tilted_balancing"),
         tilted_raw=tilted("tilted_balancing_raw_goal"),
+        beyond_tilt=tilt("controlled_tilt", beyond),
+        beyond_tilted=tilted("tilted_balancing", beyond),
+        faithful_long=None if faithful_long is None else BalancingResult.from_dict(faithful_long),
+        beyond_long=None if beyond_long is None else BalancingResult.from_dict(beyond_long),
     )
 
 
@@ -712,12 +728,19 @@ def _sweep_figure(
     return fig
 
 
-def _fig5a(tilt: ControlledTiltResult, raw: ControlledTiltResult | None, max_steps: int) -> Figure:
+def _fig5a(
+    tilt: ControlledTiltResult,
+    raw: ControlledTiltResult | None,
+    improved: ControlledTiltResult | None,
+    max_steps: int,
+) -> Figure:
     panels: list[tuple[ControlledTiltResult, bool, str]] = [
         (tilt, True, "(a) imprinted goal (the paper's protocol)")
     ]
     if raw is not None:
         panels.append((raw, False, "(a') raw goal (no imprinting)"))
+    if improved is not None:
+        panels.append((improved, False, "(a'') the improved agent"))
 
     def draw(ax: Axes, result: ControlledTiltResult, paper: bool, title: str) -> Axes:
         twin = _tilt_panel(ax, result, max_steps, paper)
@@ -786,13 +809,18 @@ def _tilted_panel(ax: Axes, tilted: TiltedBalancingResult, max_steps: int, paper
 
 
 def _fig5b(
-    tilted: TiltedBalancingResult, raw: TiltedBalancingResult | None, max_steps: int
+    tilted: TiltedBalancingResult,
+    raw: TiltedBalancingResult | None,
+    improved: TiltedBalancingResult | None,
+    max_steps: int,
 ) -> Figure:
     panels: list[tuple[TiltedBalancingResult, bool, str]] = [
         (tilted, True, "(b) imprinted goal (the paper's protocol)")
     ]
     if raw is not None:
         panels.append((raw, False, "(b') raw goal (no imprinting)"))
+    if improved is not None:
+        panels.append((improved, False, "(b'') the improved agent"))
 
     def draw(ax: Axes, result: TiltedBalancingResult, paper: bool, title: str) -> Axes:
         twin = _tilted_panel(ax, result, max_steps, paper)
@@ -806,6 +834,38 @@ def _fig5b(
         panels,
         draw,
     )
+
+
+# -- beyond the paper -----------------------------------------------------------------------
+
+
+def _fig_beyond(faithful: BalancingResult, improved: BalancingResult) -> Figure:
+    """Long balancing runs: cart position and pole angle, faithful vs improved."""
+    cap = improved.max_steps
+    fig, axes = _figure(
+        2, 2, f"Beyond the paper: balancing for up to {cap} steps, faithful vs improved agent"
+    )
+    for row, (result, name) in enumerate(((faithful, "faithful"), (improved, "improved"))):
+        x_ax, theta_ax = axes[2 * row], axes[2 * row + 1]
+        _traces(x_ax, result.traces, X, None)
+        _traces(theta_ax, result.traces, THETA, None)
+        summary = (
+            f"{name}: {result.success_rate:.0%} reach {result.max_steps}, "
+            f"{result.cart_exits} of {result.episodes} left the track"
+        )
+        x_ax.set_title(f"$x$, {summary}", fontsize="medium")
+        theta_ax.set_title(rf"$\theta$, {name} ({len(result.traces)} runs)", fontsize="medium")
+        x_ax.set_ylabel(X_LABEL)
+        theta_ax.set_ylabel(THETA_LABEL)
+        _style_legend(x_ax, handles=[_borders(x_ax, X_BORDER, "cart border")], loc="best")
+        _style_legend(
+            theta_ax, handles=[_borders(theta_ax, THETA_BORDER, "pole-fall border")], loc="best"
+        )
+    for ax in axes:
+        ax.set_xlabel(TIME_LABEL)
+    _share_limits(axes[0::2])
+    _share_limits(axes[1::2])
+    return fig
 
 
 # -- entry points ---------------------------------------------------------------------------
@@ -845,9 +905,11 @@ def figures(
     if r.balancing is not None or r.tilt is not None or r.tilted is not None:
         out["fig4_traces"] = _fig4(r.balancing, r.tilt, r.tilted)
     if r.tilt is not None:
-        out["fig5a_controlled_tilt"] = _fig5a(r.tilt, r.tilt_raw, r.max_steps)
+        out["fig5a_controlled_tilt"] = _fig5a(r.tilt, r.tilt_raw, r.beyond_tilt, r.max_steps)
     if r.tilted is not None:
-        out["fig5b_tilted_balancing"] = _fig5b(r.tilted, r.tilted_raw, r.max_steps)
+        out["fig5b_tilted_balancing"] = _fig5b(r.tilted, r.tilted_raw, r.beyond_tilted, r.max_steps)
+    if r.faithful_long is not None and r.beyond_long is not None:
+        out["fig_beyond"] = _fig_beyond(r.faithful_long, r.beyond_long)
     return out
 
 

@@ -203,6 +203,7 @@ CAPTIONS = {
     "fig4_traces": "Fig 4: traces of balancing, controlled tilt and tilted balancing",
     "fig5a_controlled_tilt": "Fig 5a: controlled tilt, final theta_dot vs goal",
     "fig5b_tilted_balancing": "Fig 5b: tilted balancing, achieved vs goal tilt",
+    "fig_beyond": "Beyond the paper: faithful vs improved agent",
 }
 
 
@@ -726,6 +727,173 @@ def _qlearning(results: dict[str, Any]) -> list[str]:
     return lines + _table(("measure", "paper", "reference (median of 10 seeds)", "ours"), rows)
 
 
+def _recipe_text(config: dict[str, Any]) -> str:
+    planning = config["planning"]
+    planner = planning["planner"]
+    if planning.get("discount") is not None:
+        planner += f" (discount {fmt_value(planning['discount'])})"
+    if planning.get("horizon") is not None:
+        planner += f", horizon {planning['horizon']}"
+    weights = config.get("recognition_weights")
+    metric = (
+        "Euclidean" if weights is None else "weights " + ", ".join(fmt_value(w) for w in weights)
+    )
+    babbling = config.get("babbling")
+    explore = "random pushes" + (
+        f", then {fmt(babbling['env_steps'])} steps of goal babbling" if babbling else ""
+    )
+    return (
+        f"{config['rows']} x {config['cols']} map; recognition metric: {metric} on "
+        f"(x, x_dot, theta, theta_dot); exploration: {config['pretrain_episodes']} + "
+        f"{config['train_episodes']} episodes of {explore}; planner: {planner}; goals "
+        f"{'imprinted' if config['imprint'] else 'raw (not imprinted)'}; learning during "
+        f"control {'on' if config['learn_during_control'] else 'off'}"
+    )
+
+
+def _beyond_balancing_rows(b: dict[str, Any]) -> list[tuple[str, ...]]:
+    a = ANCHORS
+    faithful = b["faithful"]
+    rows: list[tuple[str, ...]] = []
+    for key in ("balancing", "balancing_long"):
+        f, ours = faithful[key], b[key]
+        cap = fmt(ours["max_steps"])
+        paper = (
+            f"{fmt_percent(a.balancing_paper_success)} at {fmt(a.max_steps)}"
+            if key == "balancing"
+            else ""
+        )
+        rows += [
+            (
+                f"balancing: reach {cap} steps",
+                paper,
+                fmt_percent(f["success_rate"]),
+                fmt_percent(ours["success_rate"]),
+            ),
+            (f"balancing {cap}: mean steps", "", fmt(f["mean_steps"]), fmt(ours["mean_steps"])),
+            (
+                f"balancing {cap}: cart left the track",
+                "",
+                fmt(f["cart_exits"]),
+                fmt(ours["cart_exits"]),
+            ),
+        ]
+    return rows
+
+
+def _beyond_tilt_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
+    b = results["beyond"]
+    imprinted = _by_goal(results.get("controlled_tilt", []), "goal_theta_dot")
+    raw = _by_goal(results.get("controlled_tilt_raw_goal", []), "goal_theta_dot")
+    rows: list[tuple[str, ...]] = []
+    for r in b["controlled_tilt"]:
+        goal = float(r["goal_theta_dot"])
+        if not 0.25 <= goal <= 2.0:
+            continue
+        cells = [
+            fmt(row["final_theta_dot_mean"]) if row else ""
+            for row in (imprinted.get(round(goal, 9)), raw.get(round(goal, 9)), r)
+        ]
+        error = abs(float(r["final_theta_dot_mean"]) - goal)
+        rows.append(
+            (
+                f"controlled tilt, goal {fmt_value(goal)}: final theta_dot",
+                *cells,
+                "yes" if error <= 0.15 else "no",
+            )
+        )
+    return rows
+
+
+def _beyond_tilted_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
+    b = results["beyond"]
+    rows: list[tuple[str, ...]] = []
+    sweeps = (
+        results.get("tilted_balancing", []),
+        results.get("tilted_balancing_raw_goal", []),
+        b["tilted_balancing"],
+    )
+    for goal in (-0.15, 0.15):
+        cells = []
+        for rs in sweeps:
+            row = _by_goal(rs, "goal_theta").get(round(goal, 9))
+            cells.append(
+                ""
+                if row is None
+                else f"{fmt(row['mean_tilt_mean'])} ({fmt(row['steps_mean'])} steps)"
+            )
+        rows.append((f"tilted balancing, goal {fmt_value(goal)}: mean tilt", *cells))
+    slopes = [
+        fmt(_slope([r["goal_theta"] for r in rs], [r["mean_tilt_mean"] for r in rs])) if rs else ""
+        for rs in sweeps
+    ]
+    rows.append(("tilted balancing: slope of achieved vs goal", *slopes))
+    return rows
+
+
+def _beyond(results: dict[str, Any], figs: _Figures) -> list[str]:
+    b = results["beyond"]
+    training = b["training"]
+    faithful_steps = results.get("training", {}).get("steps")
+    lines = [
+        "The same seed and backend, an agent trained by this project's improved recipe, "
+        "on the paper's control experiments and beyond them (gymnasium's CartPole-v1 cap "
+        "of 500 steps, and 2000 steps where the cart must stay on the track). "
+        "*Faithful* is the paper's agent above; *improved* is:",
+        "",
+        f"{_recipe_text(b['config'])}. It learned from {fmt(training['env_steps'])} "
+        f"environment steps in {fmt(training['episodes'])} episodes"
+        + (f" (the faithful agent: {fmt(faithful_steps)} states)." if faithful_steps else "."),
+        "",
+    ]
+    lines += _table(("measure", "paper", "faithful", "improved"), _beyond_balancing_rows(b))
+    lines += _table(
+        ("measure", "faithful imprinted", "faithful raw goal", "improved", "within 0.15"),
+        _beyond_tilt_rows(results),
+    )
+    lines += _table(
+        ("measure", "faithful imprinted", "faithful raw goal", "improved"),
+        _beyond_tilted_rows(results),
+    )
+    if b["ablation"]:
+        cap = fmt(b["balancing"]["max_steps"])
+        rows = [
+            (
+                "improved (the recipe)",
+                fmt_percent(b["balancing"]["success_rate"]),
+                fmt(b["balancing"]["mean_steps"]),
+                fmt(b["balancing"]["cart_exits"]),
+                fmt(training["env_steps"]),
+            )
+        ]
+        rows += [
+            (
+                r["name"],
+                fmt_percent(r["balancing_success_rate"]),
+                fmt(r["balancing_mean_steps"]),
+                fmt(r["cart_exits"]),
+                fmt(r["env_steps"]),
+            )
+            for r in b["ablation"]
+        ]
+        lines += [
+            f"Ablation: the recipe with one ingredient taken out (or put in) at a time, each "
+            f"trained anew on the same seed, balancing at {cap} steps:",
+            "",
+        ]
+        lines += _table(
+            (
+                "variant",
+                f"reach {cap} steps",
+                "mean steps",
+                "cart left the track",
+                "environment steps",
+            ),
+            rows,
+        )
+    return lines + figs.embed("fig_beyond")
+
+
 def _versions(results: dict[str, Any]) -> list[str]:
     versions = results.get("versions", {})
     rows = [(k, str(v)) for k, v in versions.items()]
@@ -762,6 +930,7 @@ def render_report(results: dict[str, Any], figure_files: list[Path]) -> str:
         ("controlled_tilt", "## Controlled tilt (Fig 4, 5a)", _controlled_tilt),
         ("tilted_balancing", "## Tilted balancing (Fig 4c, d, 5b)", _tilted_balancing),
         ("qlearning", "## Tabular Q-learning baseline", lambda r, _: _qlearning(r)),
+        ("beyond", "## Beyond the paper: the improved agent", _beyond),
     ):
         lines += [heading, ""]
         if key in results:

@@ -18,7 +18,9 @@ drawn from, so ``sapsom plot`` can redraw them without rerunning:
 - ``tilted_balancing``: a list of rows (``goal_theta``, ``mean_tilt_mean``,
   ``mean_tilt_std``, ``steps_mean``) and ``tilted_balancing_details`` (Fig 4c,
   d, 5b); the same for the raw goal;
-- ``qlearning``: ``episodes``, ``last1000_success_rate``, ``last1000_mean_steps``.
+- ``qlearning``: ``episodes``, ``last1000_success_rate``, ``last1000_mean_steps``;
+- ``beyond``: the improved recipe beside the faithful agent, with its
+  ablation (see :mod:`sapsom_rs.beyond`).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from sapsom_rs import __version__
+from sapsom_rs import __version__, beyond
 from sapsom_rs._core import EpisodeStats, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.baselines import QLearningConfig, run_qlearning
@@ -50,6 +52,7 @@ from sapsom_rs.experiments import (
     tilted_balancing,
     virtual_episodes,
 )
+from sapsom_rs.recipes import IMPROVED, PAPER, train_agent
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,7 @@ class ReproduceConfig:
         default_factory=tilted_balancing.TiltedBalancingConfig
     )
     qlearning: QLearningConfig = field(default_factory=QLearningConfig)
+    beyond: beyond.BeyondConfig = field(default_factory=beyond.BeyondConfig)
 
     @classmethod
     def quick_config(cls, seed: int = 0, backend: Backend = "gymnasium") -> ReproduceConfig:
@@ -106,6 +110,19 @@ class ReproduceConfig:
                 theta_goals=(-0.1, 0.0, 0.15), runs=3, traces=2
             ),
             qlearning=replace(QLearningConfig(), episodes=300, score_last=100),
+            beyond=beyond.BeyondConfig(
+                recipe=replace(IMPROVED, rows=8, cols=8).scaled(
+                    pretrain_episodes=40, train_episodes=120
+                ),
+                balancing=balancing.BalancingConfig(episodes=10, max_steps=500),
+                balancing_long=balancing.BalancingConfig(episodes=4, max_steps=2000),
+                controlled_tilt=controlled_tilt.ControlledTiltConfig(
+                    theta_dot_goals=(0.5, 1.0), runs=3, fast_runs=2, traces=2
+                ),
+                tilted_balancing=tilted_balancing.TiltedBalancingConfig(
+                    theta_goals=(-0.15, 0.15), runs=3, traces=2
+                ),
+            ),
         )
 
 
@@ -135,12 +152,12 @@ def train(
     config: ReproduceConfig, progress: bool | None = None
 ) -> tuple[SapSomAgent, dict[str, Any]]:
     """The paper's schedule: pretraining, then joint learning, random actions."""
-    agent = SapSomAgent(
+    recipe = replace(
+        PAPER,
         rows=config.rows,
         cols=config.cols,
-        seed=config.seed,
-        backend=config.backend,
-        progress=progress,
+        pretrain_episodes=config.pretrain_episodes,
+        train_episodes=config.train_episodes,
     )
     curves: dict[str, list[float]] = {"quantization_error": [], "sigma": [], "transition_error": []}
 
@@ -150,8 +167,9 @@ def train(
         if not math.isnan(stats.transition_error):
             curves["transition_error"].append(stats.transition_error)
 
-    agent.pretrain(config.pretrain_episodes, callback=record)
-    agent.learn(config.train_episodes, callback=record)
+    agent = train_agent(
+        recipe, seed=config.seed, backend=config.backend, progress=progress, callback=record
+    )
     env = make_environment(config.backend, agent.env_id, config.seed)
     rng = np.random.default_rng(seeds_for(config.seed, "quality-actions", 1)[0])
     seeds = seeds_for(config.seed, "quality", config.quality_episodes)
@@ -261,6 +279,15 @@ def run_all(
         results["qlearning"] = run_qlearning(
             config.qlearning, seed=config.seed, backend=config.backend
         ).to_dict()
+    with _timed(timings, "beyond", log):
+        results["beyond"] = beyond.run(
+            agent,
+            config.beyond,
+            seed=config.seed,
+            backend=config.backend,
+            progress=progress,
+            log=log,
+        )
     timings["total"] = time.perf_counter() - wall
     extras["model"] = agent.model
     return results, extras

@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 #: CartPole observation components, in order.
 STATE_NAMES = ("x", "x_dot", "theta", "theta_dot")
-THETA, THETA_DOT = 2, 3
+X, THETA, THETA_DOT = 0, 2, 3
 
 
 def array_to_json(a: npt.ArrayLike) -> Any:

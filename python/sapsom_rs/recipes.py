@@ -1,0 +1,172 @@
+"""Named agent configurations ("recipes"): the paper's, and the improved one.
+
+A recipe fixes everything an agent learns and plans with: the map, its
+recognition metric, the exploration (the paper's random pushes, optionally
+followed by goal babbling), the planner, how goals are given to it (imprinted
+or raw) and whether learning stays on during control. :data:`PAPER` is the
+paper's protocol, what ``sapsom reproduce`` measures first; :data:`IMPROVED`
+is this project's best configuration, and :func:`ablations` removes (or adds)
+one ingredient at a time so a reader sees what each buys.
+
+Why :data:`IMPROVED` looks as it does (measured, see the issue notes and
+``BENCHMARKS.md``):
+
+- **Recognition weights** ``(1e-4, 1e-4, 100, 1)`` on ``(x, x_dot, theta,
+  theta_dot)``: CartPole's angular acceleration does not depend on the cart,
+  so ``(theta, theta_dot)`` is Markov on its own; weighting theta 100 (its
+  range is ten times smaller) puts both on one scale, and the near-zero cart
+  weights keep the cart's drift from deciding which unit is recognised. With
+  the paper's Euclidean metric the pole falls; with this one it does not.
+- **Value planner** (expected discounted cost on the learned chain, discount
+  0.95), **raw goals**: the one-step search and the path search barely use
+  what the matrices know; imprinting replaces a goal by the codebook vector
+  of its winner.
+- Goal babbling and learning during control were measured and are *not* in
+  the recipe: both made results worse or more seed-dependent (the ablation
+  shows them as additions).
+
+The recipes' seeds are the run's seed: one seed fixes everything.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from sapsom_rs._core import Goal
+from sapsom_rs.agent import Callback, SapSomAgent
+from sapsom_rs.env import Backend, Planning
+
+#: CartPole's balance goal (paper 4.3.1).
+BALANCE_TARGET = (0.0, 0.0, 0.0, 0.0)
+BALANCE_PRECISION = (0.0, 0.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Babbling:
+    """Goal babbling after the random-push schedule (see
+    :meth:`SapSomAgent.babble`): ``env_steps`` steps of control episodes,
+    each towards the balance goal with probability ``balance_share`` and
+    otherwise towards a raw goal ``(0, 0, theta, theta_dot)`` drawn uniformly
+    from ``theta_range`` x ``theta_dot_range`` with precision (0, 0, 1, 1);
+    ``epsilon`` of the actions random, episodes capped at ``max_steps``."""
+
+    env_steps: int = 100_000
+    epsilon: float = 0.1
+    max_steps: int = 1000
+    balance_share: float = 0.5
+    theta_range: float = 0.2
+    theta_dot_range: float = 2.0
+
+    def goals(self, rng: np.random.Generator) -> Goal:
+        """One episode's goal."""
+        if rng.random() < self.balance_share:
+            return Goal(BALANCE_TARGET, BALANCE_PRECISION, imprint=False)
+        theta = rng.uniform(-self.theta_range, self.theta_range)
+        theta_dot = rng.uniform(-self.theta_dot_range, self.theta_dot_range)
+        return Goal((0.0, 0.0, theta, theta_dot), BALANCE_PRECISION, imprint=False)
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """Everything an agent learns and plans with (the paper's by default)."""
+
+    name: str = "paper"
+    rows: int = 16
+    cols: int = 16
+    #: ``lambda`` of the recognition metric; None is the paper's Euclidean one.
+    recognition_weights: tuple[float, ...] | None = None
+    pretrain_episodes: int = 1000
+    train_episodes: int = 3000
+    babbling: Babbling | None = None
+    planning: Planning = field(default_factory=Planning)
+    #: Whether goals are imprinted onto their winner's codebook vector (the paper's).
+    imprint: bool = True
+    #: Whether learning stays on while the agent controls.
+    learn_during_control: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        if self.recognition_weights is not None:
+            d["recognition_weights"] = list(self.recognition_weights)
+        return d
+
+    def scaled(self, *, pretrain_episodes: int, train_episodes: int) -> Recipe:
+        """The same recipe with smaller budgets (quick runs), babbling shrunk
+        in proportion."""
+        factor = train_episodes / self.train_episodes
+        babbling = self.babbling
+        if babbling is not None:
+            babbling = replace(babbling, env_steps=max(1, round(babbling.env_steps * factor)))
+        return replace(
+            self,
+            pretrain_episodes=pretrain_episodes,
+            train_episodes=train_episodes,
+            babbling=babbling,
+        )
+
+
+PAPER = Recipe()
+
+IMPROVED = Recipe(
+    name="improved",
+    recognition_weights=(1e-4, 1e-4, 100.0, 1.0),
+    planning=Planning("value", discount=0.95),
+    imprint=False,
+)
+
+
+def ablations(recipe: Recipe = IMPROVED) -> list[Recipe]:
+    """``recipe`` with each ingredient taken out (or, for those it does not
+    use, put in) in turn: the planner, the recognition metric, the
+    exploration, learning during control."""
+    out = [
+        replace(recipe, name="paper's search planner", planning=Planning()),
+        replace(recipe, name="paper's Euclidean metric", recognition_weights=None),
+    ]
+    if recipe.babbling is None:
+        out.append(replace(recipe, name="plus goal babbling", babbling=Babbling()))
+    else:
+        out.append(replace(recipe, name="random exploration only", babbling=None))
+    out.append(
+        replace(
+            recipe,
+            name=("without" if recipe.learn_during_control else "plus")
+            + " learning during control",
+            learn_during_control=not recipe.learn_during_control,
+        )
+    )
+    return out
+
+
+def train_agent(
+    recipe: Recipe,
+    *,
+    seed: int,
+    backend: Backend = "gymnasium",
+    progress: bool | None = None,
+    callback: Callback | None = None,
+) -> SapSomAgent:
+    """An agent trained by ``recipe``: the paper's pretraining and joint
+    learning on random pushes, then goal babbling if the recipe has it."""
+    hyperparameters: dict[str, Any] = {}
+    if recipe.recognition_weights is not None:
+        hyperparameters["recognition_weights"] = list(recipe.recognition_weights)
+    agent = SapSomAgent(
+        rows=recipe.rows,
+        cols=recipe.cols,
+        seed=seed,
+        backend=backend,
+        progress=progress,
+        planning=recipe.planning,
+        learn_during_control=recipe.learn_during_control,
+        **hyperparameters,
+    )
+    agent.pretrain(recipe.pretrain_episodes, callback=callback)
+    agent.learn(recipe.train_episodes, callback=callback)
+    if recipe.babbling is not None:
+        b = recipe.babbling
+        agent.babble(b.env_steps, b.goals, epsilon=b.epsilon, max_steps=b.max_steps)
+    return agent
