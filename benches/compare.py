@@ -12,7 +12,8 @@ on a noisy machine):
     MiniSom's ``update`` + ``winner`` (optional) and the reference's
     ``pretrain_episode``;
 (c) one greedy decision: ``act`` from Python and ``act_batch`` per state against
-    the reference's ``act`` (horizons 1 and 6);
+    the reference's ``act`` (horizons 1 and 6); a compiled value planner's
+    ``act`` from Python, and compiling it;
 (d) one CartPole step: ``sapsom_rs.CartPole`` against gymnasium's unwrapped and
     wrapped ``CartPole-v1``;
 (e) the paper's full training schedule (1000 + 3000 episodes) with the agent on
@@ -463,6 +464,36 @@ def decision(report: Report, budget: Budget, ref: Any, model: SapSom) -> None:
             f"(c) horizon {horizon}: the reference chose the same action on {agree:.1%} "
             f"of {len(ref_states)} states"
         )
+    planner = model.planner(goal, planner="value")
+    other_goal = Goal([0.0, 0.0, 0.1, 0.0], [0.0, 0.0, 1.0, 1.0])
+
+    def planner_calls() -> None:
+        for u in rows_states:
+            planner.act(u)
+
+    report.add(
+        Row(
+            "c",
+            "Planner.act (value planner, compiled) from Python, per call",
+            median_time(planner_calls, repeats) / len(states),
+        )
+    )
+    report.add(
+        Row(
+            "c",
+            "compiling the value planner (discount 0.95, to convergence) from Python",
+            # Two goals in turn: the model caches one planner, so each call compiles.
+            median_time(
+                lambda: (
+                    model.planner(goal, planner="value"),
+                    model.planner(other_goal, planner="value"),
+                ),
+                repeats,
+            )
+            / 2,
+            note=f"{planner.iterations} sweeps",
+        )
+    )
 
 
 def cartpole_step(report: Report, budget: Budget) -> None:

@@ -692,7 +692,7 @@ def _fast_note(tilt: ControlledTiltResult) -> str:
     fast = tilt.fast.to_dict()
     return (
         rf"fast goal ($\theta^g$, $\dot\theta^g$) = ({tilt.fast_goal_theta:g}, "
-        rf"{tilt.fast.goal_theta_dot:g}): final $\dot\theta$ = "
+        rf"{tilt.fast.goal_theta_dot:g}):" + "\n" + r"final $\dot\theta$ = "
         f"{fast['final_theta_dot_mean']:.2f} ± {fast['final_theta_dot_std']:.2f} rad/s"
     )
 
