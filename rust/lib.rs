@@ -56,6 +56,7 @@
 pub mod cartpole;
 pub mod control;
 pub mod error;
+pub mod explore;
 pub mod file;
 pub mod grid;
 mod kernels;

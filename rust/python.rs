@@ -1015,6 +1015,21 @@ impl PySapSom {
         Ok(usizes(py, &units))
     }
 
+    fn novelty<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        let novelty = self.0.novelty(&u).map_err(to_py)?;
+        Ok(PyArray1::from_vec(py, novelty))
+    }
+
+    fn curious_action(&self, state: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let u = vector(state, "state", self.0.params().dim())?;
+        self.0.curious_action(&u).map_err(to_py)
+    }
+
     fn recognition_density<'py>(
         &self,
         py: Python<'py>,

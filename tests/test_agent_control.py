@@ -51,6 +51,7 @@ def test_ablations_change_one_ingredient_each() -> None:
     assert [v.name for v in variants] == [
         "paper's search planner",
         "paper's Euclidean metric",
+        "plus curious exploration",
         "plus goal babbling",
         "plus learning during control",
     ]
@@ -61,9 +62,13 @@ def test_ablations_change_one_ingredient_each() -> None:
             if f.name != "name" and getattr(variant, f.name) != getattr(IMPROVED, f.name)
         ]
         assert len(changed) == 1, (variant.name, changed)
-    with_babbling = replace(IMPROVED, babbling=Babbling(), learn_during_control=True)
-    names = [v.name for v in ablations(with_babbling)]
-    assert names[2:] == ["random exploration only", "without learning during control"]
+    everything = replace(IMPROVED, curiosity=0.5, babbling=Babbling(), learn_during_control=True)
+    names = [v.name for v in ablations(everything)]
+    assert names[2:] == [
+        "random pushes only",
+        "without goal babbling",
+        "without learning during control",
+    ]
 
 
 def test_control_with_learning_in_python_is_the_native_loop(trained: SapSomAgent) -> None:
@@ -163,3 +168,33 @@ def test_bad_babbling_arguments_are_refused(
 ) -> None:
     with pytest.raises(SapSomError, match=message):
         trained.babble(goals=Babbling().goals, **kwargs)  # type: ignore[arg-type]
+
+
+def test_curious_exploration_picks_the_most_novel_action() -> None:
+    model = SapSom(rows=4, cols=4, seed=0)
+    state = np.zeros(4, dtype=np.float32)
+    np.testing.assert_array_equal(model.novelty(state), [1.0, 1.0])
+    assert model.curious_action(state) == 0
+    pushes_left = np.array([[0, 0, 0, 0], [0, -0.2, 0, 0.3]], dtype=np.float32)
+    for _ in range(30):
+        model.train_episode(pushes_left, [0])
+    novelty = model.novelty(state)
+    column = model.transitions[:, :, model.winner(state)]
+    n = model.n_units
+    expected = 1 - (column.max(axis=1) - np.float32(1 / n)) / (1 - np.float32(1 / n))
+    np.testing.assert_allclose(novelty, np.clip(expected, 0, 1), rtol=1e-6)
+    assert novelty[0] < novelty[1] == 1.0
+    assert model.curious_action(state) == 1
+
+
+def test_curiosity_zero_is_the_papers_exploration_and_one_is_all_curious() -> None:
+    paper = SapSomAgent(rows=5, cols=5, seed=1, backend="native").pretrain(5).learn(10)
+    zero = SapSomAgent(rows=5, cols=5, seed=1, backend="native").pretrain(5)
+    zero.learn(10, curiosity=0.0)
+    assert zero.model.to_bytes() == paper.model.to_bytes()
+    curious = SapSomAgent(rows=5, cols=5, seed=1, backend="native").pretrain(5)
+    curious.learn(10, curiosity=0.5)
+    assert curious.model.to_bytes() != paper.model.to_bytes()
+    assert curious.env_steps == curious.model.steps_trained - 15
+    with pytest.raises(SapSomError, match="curiosity"):
+        curious.learn(1, curiosity=1.5)

@@ -351,6 +351,14 @@ class SapSom:
     # -- inspection ---------------------------------------------------------
     def winner(self, state: npt.ArrayLike) -> int: ...
     def winners(self, states: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
+    def novelty(self, state: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """How little the transitions know of each action's outcome from the
+        unit of ``state``: ``1 - (max_j T_a[j, s] - 1/N) / (1 - 1/N)``, clipped to
+        [0, 1] (1 untrained, 0 certain), shape (n_actions,)."""
+
+    def curious_action(self, state: npt.ArrayLike) -> int:
+        """The most novel action from ``state`` (the lowest on ties)."""
+
     def recognition_density(self, state: npt.ArrayLike) -> npt.NDArray[np.float32]:
         """``p(s | u)`` with the adaptive sigma (paper eq. 4), shape (n_units,)."""
 

@@ -37,6 +37,7 @@ from sapsom_rs.env import (
     Episode,
     Planning,
     control_episodes,
+    exploration_episode,
     make_environment,
     random_episode,
     rollout,
@@ -164,16 +165,39 @@ class SapSomAgent:
                 callback(k, stats)
         return self
 
-    def learn(self, episodes: int = 3000, *, callback: Callback | None = None) -> SapSomAgent:
-        """Joint SOM and transition learning on random episodes."""
-        if episodes < 1:
-            raise SapSomError(f"episodes must be >= 1, got {episodes}")
+    def learn(
+        self,
+        episodes: int = 3000,
+        *,
+        curiosity: float = 0.0,
+        callback: Callback | None = None,
+    ) -> SapSomAgent:
+        """Joint SOM and transition learning on exploration episodes: random
+        pushes (the paper's), or, with ``curiosity`` > 0, each action with that
+        probability the model's most novel one (``SapSom.curious_action``: the
+        action whose outcome from the current unit the transitions know
+        least, as they were when the episode began)."""
+        if episodes < 1 or not 0.0 <= curiosity <= 1.0:
+            raise SapSomError(
+                f"episodes must be >= 1 and curiosity in [0, 1], got episodes={episodes}, "
+                f"curiosity={curiosity}"
+            )
         for k in _progress(range(episodes), total=episodes, label="learn", show=self.progress):
-            episode = self._explore()
+            episode = self._explore() if curiosity == 0.0 else self._explore_curious(curiosity)
             stats = self.model.train_episode(episode.states, episode.actions)
             if callback is not None:
                 callback(k, stats)
         return self
+
+    def _explore_curious(self, curiosity: float) -> Episode:
+        def choose(obs: npt.NDArray[np.float32]) -> int:
+            if self._rng.random() < curiosity:
+                return self.model.curious_action(obs)
+            return int(self._rng.integers(self.model.n_actions))
+
+        episode = exploration_episode(self.env, choose, seed=self._reset_seed())
+        self.env_steps += episode.steps
+        return episode
 
     def babble(
         self,

@@ -172,15 +172,22 @@ def rollout(
     return Episode(np.asarray(states, dtype=np.float32), np.asarray(actions, np.int64), terminated)
 
 
+def exploration_episode(
+    env: Environment, choose: Callable[[npt.NDArray[np.float32]], int], *, seed: int | None = None
+) -> Episode:
+    """An exploration episode: ``choose(obs)`` from a reset until the pole falls."""
+    first = env.reset(seed)
+    episode = rollout(env, first, choose, MAX_EXPLORATION_STEPS)
+    if not episode.terminated:
+        raise SapSomError(f"an exploration episode lasted {MAX_EXPLORATION_STEPS} steps")
+    return episode
+
+
 def random_episode(
     env: Environment, rng: np.random.Generator, *, seed: int | None = None
 ) -> Episode:
     """Playful exploration: uniformly random pushes until the pole falls."""
-    first = env.reset(seed)
-    episode = rollout(env, first, lambda _: int(rng.integers(2)), MAX_EXPLORATION_STEPS)
-    if not episode.terminated:
-        raise SapSomError(f"an exploration episode lasted {MAX_EXPLORATION_STEPS} steps")
-    return episode
+    return exploration_episode(env, lambda _: int(rng.integers(2)), seed=seed)
 
 
 def replay(env: Environment, start: npt.ArrayLike, actions: Sequence[int]) -> Episode:

@@ -21,9 +21,10 @@ Why :data:`IMPROVED` looks as it does (measured, see the issue notes and
   0.95), **raw goals**: the one-step search and the path search barely use
   what the matrices know; imprinting replaces a goal by the codebook vector
   of its winner.
-- Goal babbling and learning during control were measured and are *not* in
-  the recipe: both made results worse or more seed-dependent (the ablation
-  shows them as additions).
+- Curious exploration, goal babbling and learning during control were
+  measured and are *not* in the recipe: none helped on both sets of tuning
+  seeds, or they made results more seed-dependent (the ablation shows them as
+  additions).
 
 The recipes' seeds are the run's seed: one seed fixes everything.
 """
@@ -80,6 +81,9 @@ class Recipe:
     recognition_weights: tuple[float, ...] | None = None
     pretrain_episodes: int = 1000
     train_episodes: int = 3000
+    #: Probability that an action of joint learning is the curious one
+    #: (``SapSom.curious_action``) instead of a random push; 0 is the paper's.
+    curiosity: float = 0.0
     babbling: Babbling | None = None
     planning: Planning = field(default_factory=Planning)
     #: Whether goals are imprinted onto their winner's codebook vector (the paper's).
@@ -110,6 +114,9 @@ class Recipe:
 
 PAPER = Recipe()
 
+#: The share of curious actions the ablation tries.
+CURIOSITY = 0.25
+
 IMPROVED = Recipe(
     name="improved",
     recognition_weights=(1e-4, 1e-4, 100.0, 1.0),
@@ -120,16 +127,20 @@ IMPROVED = Recipe(
 
 def ablations(recipe: Recipe = IMPROVED) -> list[Recipe]:
     """``recipe`` with each ingredient taken out (or, for those it does not
-    use, put in) in turn: the planner, the recognition metric, the
-    exploration, learning during control."""
+    use, put in) in turn: the planner, the recognition metric, the two
+    exploration remedies (curiosity, goal babbling), learning during control."""
     out = [
         replace(recipe, name="paper's search planner", planning=Planning()),
         replace(recipe, name="paper's Euclidean metric", recognition_weights=None),
     ]
+    if recipe.curiosity == 0.0:
+        out.append(replace(recipe, name="plus curious exploration", curiosity=CURIOSITY))
+    else:
+        out.append(replace(recipe, name="random pushes only", curiosity=0.0))
     if recipe.babbling is None:
         out.append(replace(recipe, name="plus goal babbling", babbling=Babbling()))
     else:
-        out.append(replace(recipe, name="random exploration only", babbling=None))
+        out.append(replace(recipe, name="without goal babbling", babbling=None))
     out.append(
         replace(
             recipe,
@@ -165,7 +176,7 @@ def train_agent(
         **hyperparameters,
     )
     agent.pretrain(recipe.pretrain_episodes, callback=callback)
-    agent.learn(recipe.train_episodes, callback=callback)
+    agent.learn(recipe.train_episodes, curiosity=recipe.curiosity, callback=callback)
     if recipe.babbling is not None:
         b = recipe.babbling
         agent.babble(b.env_steps, b.goals, epsilon=b.epsilon, max_steps=b.max_steps)

@@ -1,0 +1,135 @@
+"""The tuning sweeps behind the improved recipe (issue 8), on tuning seeds only.
+
+Each sweep trains an agent per (setting, seed) with the paper's schedule on
+the native CartPole and scores balancing at 500 and 2000 steps (100 episodes,
+the value planner on raw goals unless the sweep varies it), in a process pool:
+
+- ``metric``: x and x_dot recognition weights x discounts x goal precision on x, x_dot;
+- ``size``: map sizes 16 .. 24 with the recipe's weights;
+- ``online``: learning during control, with and without the map learning.
+
+    python benches/control_sweeps.py metric --seeds 100-109 --out metric.jsonl
+    python benches/control_sweeps.py size --seeds 100-109 --out size.jsonl
+    python benches/control_sweeps.py online --seeds 100-104 --out online.jsonl
+
+Prints the mean and minimum over seeds per setting. Tune on these seeds, then
+measure the chosen recipe once on others (``control_seeds.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from control_seeds import seeds
+from sapsom_rs import ControlResult, Goal, SapSom
+from sapsom_rs.agent import SapSomAgent
+
+WEIGHTS = (1e-4, 1e-4, 100.0, 1.0)
+EVAL_SEEDS = list(range(1000, 1100))
+
+
+def scores(run: ControlResult, cap: int) -> dict[str, float]:
+    steps = run.steps
+    final_x = np.array([run.states[i, s, 0] for i, s in enumerate(steps)])
+    return {
+        "s500": float(np.mean(steps >= min(500, cap))),
+        f"s{cap}": float(np.mean(steps >= cap)),
+        "exits": int(np.sum((np.abs(final_x) > 2.4 - 1e-5) & run.terminated)),
+    }
+
+
+def trained(seed: int, size: int = 16, weights: tuple[float, ...] = WEIGHTS) -> SapSomAgent:
+    agent = SapSomAgent(
+        rows=size,
+        cols=size,
+        seed=seed,
+        backend="native",
+        progress=False,
+        recognition_weights=list(weights),
+    )
+    return agent.pretrain(1000).learn(3000)
+
+
+def metric_job(args: tuple[int, float, float]) -> list[dict[str, Any]]:
+    seed, wx, wxd = args
+    model = trained(seed, weights=(wx, wxd, 100.0, 1.0)).model
+    out = []
+    for discount, precision in itertools.product(
+        (0.95, 0.98), ((0, 0), (0, 0.5), (0.1, 0.5), (0, 2))
+    ):
+        goal = Goal([0, 0, 0, 0], [*precision, 1, 1], imprint=False)
+        run = model.control_cartpole(
+            goal, EVAL_SEEDS, planner="value", discount=discount, max_steps=2000
+        )
+        setting = {"weights": [wx, wxd], "discount": discount, "precision": list(precision)}
+        out.append({"seed": seed, "setting": setting, **scores(run, 2000)})
+    return out
+
+
+def size_job(args: tuple[int, int]) -> list[dict[str, Any]]:
+    seed, size = args
+    model = trained(seed, size=size).model
+    goal = Goal([0, 0, 0, 0], [0, 0, 1, 1], imprint=False)
+    run = model.control_cartpole(goal, EVAL_SEEDS, planner="value", max_steps=2000)
+    return [{"seed": seed, "setting": {"size": size}, **scores(run, 2000)}]
+
+
+def online_job(args: tuple[int]) -> list[dict[str, Any]]:
+    (seed,) = args
+    model = trained(seed).model
+    goal = Goal([0, 0, 0, 0], [0, 0, 1, 1], imprint=False)
+    out = []
+    offline = model.control_cartpole(goal, EVAL_SEEDS, planner="value", max_steps=500)
+    out.append({"seed": seed, "setting": {"learning": "off"}, **scores(offline, 500)})
+    for learn_map in (True, False):
+        learner = SapSom(
+            seed=seed, recognition_weights=list(WEIGHTS), som_learning_rate=0.05 if learn_map else 0
+        )
+        learner.codebook, learner.transitions = model.codebook, model.transitions
+        run = learner.control_cartpole_online(goal, EVAL_SEEDS, planner="value", max_steps=500)
+        setting = {"learning": "map and transitions" if learn_map else "transitions only"}
+        out.append({"seed": seed, "setting": setting, **scores(run, 500)})
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep", choices=("metric", "size", "online"))
+    parser.add_argument("--seeds", type=seeds, default=seeds("100-109"))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    jobs: list[Any]
+    if args.sweep == "metric":
+        grid = itertools.product((1e-4, 0.01, 0.1), (1e-4, 0.01, 0.1, 0.3, 1.0))
+        jobs, run = [(s, wx, wxd) for wx, wxd in grid for s in args.seeds], metric_job
+    elif args.sweep == "size":
+        jobs, run = [(s, n) for n in (16, 18, 20, 22, 24) for s in args.seeds], size_job
+    else:
+        jobs, run = [(s,) for s in args.seeds], online_job
+    rows = []
+    with ProcessPoolExecutor(args.workers) as pool, args.out.open("w") as out:
+        for result in pool.map(run, jobs):
+            for row in result:
+                out.write(json.dumps(row) + "\n")
+                rows.append(row)
+    by_setting: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        by_setting[json.dumps(row["setting"])].append(row)
+    for setting, group in by_setting.items():
+        cells = []
+        for key in sorted({k for r in group for k in r if k[0] == "s" and k[1:].isdigit()}):
+            v = np.array([r[key] for r in group])
+            cells.append(f"{key} {v.mean():.2f} (min {v.min():.2f})")
+        print(setting, f"{len(group)} seeds", *cells, "exits", sum(r["exits"] for r in group))
+
+
+if __name__ == "__main__":
+    main()
