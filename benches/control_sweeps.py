@@ -6,11 +6,13 @@ the value planner on raw goals unless the sweep varies it), in a process pool:
 
 - ``metric``: x and x_dot recognition weights x discounts x goal precision on x, x_dot;
 - ``size``: map sizes 16 .. 24 with the recipe's weights;
-- ``online``: learning during control, with and without the map learning.
+- ``online``: learning during control, with and without the map learning;
+- ``curiosity``: the improved recipe with a share of curious exploring actions.
 
     python benches/control_sweeps.py metric --seeds 100-109 --out metric.jsonl
     python benches/control_sweeps.py size --seeds 100-109 --out size.jsonl
     python benches/control_sweeps.py online --seeds 100-104 --out online.jsonl
+    python benches/control_sweeps.py curiosity --seeds 100-109 --out curiosity.jsonl
 
 Prints the mean and minimum over seeds per setting. Tune on these seeds, then
 measure the chosen recipe once on others (``control_seeds.py``).
@@ -23,6 +25,7 @@ import itertools
 import json
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +33,7 @@ import numpy as np
 from control_seeds import seeds
 from sapsom_rs import ControlResult, Goal, SapSom
 from sapsom_rs.agent import SapSomAgent
+from sapsom_rs.recipes import IMPROVED, train_agent
 
 WEIGHTS = (1e-4, 1e-4, 100.0, 1.0)
 EVAL_SEEDS = list(range(1000, 1100))
@@ -99,9 +103,18 @@ def online_job(args: tuple[int]) -> list[dict[str, Any]]:
     return out
 
 
+def curiosity_job(args: tuple[int, float]) -> list[dict[str, Any]]:
+    seed, curiosity = args
+    agent = train_agent(replace(IMPROVED, curiosity=curiosity), seed=seed, backend="native")
+    goal = Goal([0, 0, 0, 0], [0, 0, 1, 1], imprint=False)
+    run = agent.model.control_cartpole(goal, EVAL_SEEDS, planner="value", max_steps=2000)
+    setting = {"curiosity": curiosity, "env_steps": agent.env_steps}
+    return [{"seed": seed, "setting": {"curiosity": curiosity}, **scores(run, 2000), **setting}]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", choices=("metric", "size", "online"))
+    parser.add_argument("sweep", choices=("metric", "size", "online", "curiosity"))
     parser.add_argument("--seeds", type=seeds, default=seeds("100-109"))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, required=True)
@@ -112,8 +125,11 @@ def main() -> None:
         jobs, run = [(s, wx, wxd) for wx, wxd in grid for s in args.seeds], metric_job
     elif args.sweep == "size":
         jobs, run = [(s, n) for n in (16, 18, 20, 22, 24) for s in args.seeds], size_job
-    else:
+    elif args.sweep == "online":
         jobs, run = [(s,) for s in args.seeds], online_job
+    else:
+        grid = (0.0, 0.25, 0.5, 1.0)
+        jobs, run = [(s, c) for c in grid for s in args.seeds], curiosity_job
     rows = []
     with ProcessPoolExecutor(args.workers) as pool, args.out.open("w") as out:
         for result in pool.map(run, jobs):
