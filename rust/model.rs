@@ -565,8 +565,9 @@ impl SapSom {
 
     /// `goal` compiled for `kind` on this model (see [`PlannerKind`]). The
     /// last one is kept, so repeated decisions for one goal compile it once;
-    /// after the model learned, the same request refreshes it (see
-    /// [`Planner::refreshed`]): learning online stays cheap.
+    /// after the model learned, the same request refreshes it instead of
+    /// compiling anew (value iteration restarts from its last values, the
+    /// searches are recomputed): learning online stays cheap.
     pub fn planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Arc<Planner>> {
         let mut cache = self
             .planner

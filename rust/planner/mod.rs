@@ -260,7 +260,7 @@ impl Planner {
                 som.dim()
             ));
         }
-        Ok(Self::tables(som, table, chain, goal, kind, None))
+        Ok(Self::build(som, table, chain, goal, kind, None))
     }
 
     /// This planner's goal and kind compiled again on `som`, its `table` and
@@ -268,16 +268,18 @@ impl Planner {
     /// planner's values, so a small change in the model takes a few sweeps
     /// instead of a full solve (the result is the same fixed point, to
     /// [`VALUE_TOLERANCE`]). The searches and finite horizons are recomputed.
-    pub fn refreshed<'c>(
+    /// [`SapSom::planner`](crate::SapSom::planner) refreshes a stale planner.
+    pub(crate) fn refreshed<'c>(
         &self,
         som: &Som,
         table: &NextUnits,
         chain: impl FnOnce() -> &'c MarkovChain,
     ) -> Self {
-        Self::tables(som, table, chain, &self.goal, self.kind, Some(&self.values))
+        Self::build(som, table, chain, &self.goal, self.kind, Some(&self.values))
     }
 
-    fn tables<'c>(
+    /// The tables of `kind` for `goal`, value iteration starting from `start`.
+    fn build<'c>(
         som: &Som,
         table: &NextUnits,
         chain: impl FnOnce() -> &'c MarkovChain,
