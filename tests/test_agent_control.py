@@ -10,9 +10,16 @@ from dataclasses import fields, replace
 
 import numpy as np
 import pytest
-from sapsom_rs import Goal, SapSom, SapSomError
+from sapsom_rs import Goal, SapSom, SapSomError, exponential_schedule
 from sapsom_rs.agent import SapSomAgent
-from sapsom_rs.env import NativeEnvironment, Planning, _learning_rollout, control_episodes
+from sapsom_rs.env import (
+    CARTPOLE_MIRROR,
+    NativeEnvironment,
+    Planning,
+    Symmetry,
+    _learning_rollout,
+    control_episodes,
+)
 from sapsom_rs.recipes import IMPROVED, PAPER, Babbling, ablations, train_agent
 
 BALANCE = Goal([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0], imprint=False)
@@ -33,6 +40,7 @@ def trained() -> SapSomAgent:
 def test_train_agent_is_the_papers_schedule() -> None:
     agent = train_agent(small(), seed=2, backend="native")
     by_hand = SapSomAgent(rows=6, cols=6, seed=2, backend="native").pretrain(20).learn(60)
+    assert PAPER.symmetry is None
     assert agent.model.to_bytes() == by_hand.model.to_bytes()
     assert agent.env_steps == by_hand.env_steps
     assert agent.env_steps == agent.model.steps_trained - 80, "one state more than steps"
@@ -51,6 +59,7 @@ def test_ablations_change_one_ingredient_each() -> None:
     assert [v.name for v in variants] == [
         "paper's search planner",
         "paper's Euclidean metric",
+        "without the mirror symmetry",
         "plus curious exploration",
         "plus goal babbling",
         "plus learning during control",
@@ -64,7 +73,7 @@ def test_ablations_change_one_ingredient_each() -> None:
         assert len(changed) == 1, (variant.name, changed)
     everything = replace(IMPROVED, curiosity=0.5, babbling=Babbling(), learn_during_control=True)
     names = [v.name for v in ablations(everything)]
-    assert names[2:] == [
+    assert names[3:] == [
         "random pushes only",
         "without goal babbling",
         "without learning during control",
@@ -122,7 +131,7 @@ def test_goal_babbling_spends_its_budget_and_is_seeded() -> None:
     babbling = Babbling(env_steps=700, max_steps=90, epsilon=0.2)
     runs = []
     for _ in range(2):
-        agent = train_agent(small(IMPROVED, babbling=None), seed=4, backend="native")
+        agent = train_agent(small(IMPROVED, symmetry=None), seed=4, backend="native")
         before_steps, before_states = agent.env_steps, agent.model.steps_trained
         episodes_before = agent.model.episodes_trained
         lengths: list[int] = []
@@ -198,3 +207,30 @@ def test_curiosity_zero_is_the_papers_exploration_and_one_is_all_curious() -> No
     assert curious.env_steps == curious.model.steps_trained - 15
     with pytest.raises(SapSomError, match="curiosity"):
         curious.learn(1, curiosity=1.5)
+
+
+def test_a_symmetry_learns_each_episode_and_its_mirror_image() -> None:
+    mirrored = SapSomAgent(rows=5, cols=5, seed=3, backend="native", symmetry=CARTPOLE_MIRROR)
+    mirrored.pretrain(4).learn(6)
+    # By hand: the same random episodes (the same seed), each followed by its mirror.
+    plain = SapSomAgent(rows=5, cols=5, seed=3, backend="native")
+    by_hand = SapSom(rows=5, cols=5, seed=3)
+    sigmas, etas = exponential_schedule(8.0, 0.1, 4), exponential_schedule(0.3, 0.01, 4)
+    for k in range(4):
+        e = plain._explore()
+        by_hand.pretrain_episode(e.states, sigma=sigmas[k], eta=etas[k])
+        by_hand.pretrain_episode(-e.states, sigma=sigmas[k], eta=etas[k])
+    for _ in range(6):
+        e = plain._explore()
+        by_hand.train_episode(e.states, e.actions)
+        by_hand.train_episode(-e.states, 1 - e.actions)
+    assert mirrored.model.to_bytes() == by_hand.to_bytes()
+    assert mirrored.env_steps == plain.env_steps, "mirror images are not environment steps"
+    assert mirrored.model.episodes_trained == 12
+
+
+def test_a_symmetry_must_fit_the_model() -> None:
+    with pytest.raises(SapSomError, match="permutation of the 2 actions"):
+        SapSomAgent(rows=4, cols=4, backend="native", symmetry=Symmetry((-1.0,) * 4, (0, 0)))
+    with pytest.raises(SapSomError, match="4 signs"):
+        SapSomAgent(rows=4, cols=4, backend="native", symmetry=Symmetry((-1.0,) * 3, (1, 0)))

@@ -412,7 +412,7 @@ def test_beyond_tables_read_the_results(results: dict[str, Any], report_text: st
     cells = table_row(text, "tilted balancing, goal 0.15: mean tilt")
     tilted = {r["goal_theta"]: r for r in b["tilted_balancing"]}[0.15]
     assert cells[3].startswith(report.fmt(tilted["mean_tilt_mean"]))
-    assert len(b["ablation"]) == 5
+    assert len(b["ablation"]) == 6
     for row in b["ablation"]:
         cells = table_row(text, row["name"])
         assert cells[1] == report.fmt_percent(row["balancing_success_rate"])
@@ -435,7 +435,8 @@ def test_beyond_results_hold_what_the_issue_asks(results: dict[str, Any]) -> Non
     assert b["config"]["name"] == "improved"
     assert b["config"]["planning"]["planner"] == "value"
     assert b["training"]["env_steps"] > 0
-    assert b["training"]["episodes"] == 160  # the quick budget: 40 + 120
+    # The quick budget, 40 + 120 episodes, each learned again mirrored.
+    assert b["training"]["episodes"] == 2 * 160
     assert b["balancing"]["max_steps"] == 500
     assert b["balancing_long"]["max_steps"] == 2000
     for key in ("balancing", "balancing_long"):

@@ -36,6 +36,7 @@ from sapsom_rs.env import (
     Backend,
     Episode,
     Planning,
+    Symmetry,
     control_episodes,
     exploration_episode,
     make_environment,
@@ -75,8 +76,11 @@ class SapSomAgent:
     random streams, and control entirely in Rust). ``planning`` is the
     planner :meth:`predict` and :meth:`control` use unless told otherwise
     (default: the paper's one-step search), ``learn_during_control`` whether
-    :meth:`control` keeps learning (default: no, as in the paper).
-    Hyperparameters are those of :class:`sapsom_rs.SapSom`.
+    :meth:`control` keeps learning (default: no, as in the paper), and
+    ``symmetry`` a reflection of the environment (for CartPole
+    :data:`sapsom_rs.env.CARTPOLE_MIRROR`) under which every exploration
+    episode is learned a second time, mirrored (default: none, as in the
+    paper). Hyperparameters are those of :class:`sapsom_rs.SapSom`.
     """
 
     def __init__(
@@ -90,6 +94,7 @@ class SapSomAgent:
         progress: bool | None = None,
         planning: Planning = PAPER_PLANNING,
         learn_during_control: bool = False,
+        symmetry: Symmetry | None = None,
         **hyperparameters: Any,
     ) -> None:
         if backend not in BACKENDS:
@@ -101,6 +106,9 @@ class SapSomAgent:
         self.seed = seed
         self.progress = progress
         self.model = SapSom(rows=rows, cols=cols, seed=seed, **hyperparameters)
+        if symmetry is not None:
+            symmetry.check(self.model.dim, self.model.n_actions)
+        self.symmetry = symmetry
         self.env = make_environment(backend, env_id, seed)
         self._rng = np.random.default_rng(seed)
         self._episodes = 0
@@ -138,6 +146,12 @@ class SapSomAgent:
         self._episodes += 1
         return seed
 
+    def _learned(self, episode: Episode) -> list[Episode]:
+        """``episode`` and, with a symmetry, its mirror image: what is learned."""
+        if self.symmetry is None:
+            return [episode]
+        return [episode, self.symmetry.mirror(episode)]
+
     def _explore(self) -> Episode:
         episode = random_episode(self.env, self._rng, seed=self._reset_seed())
         self.env_steps += episode.steps
@@ -160,7 +174,10 @@ class SapSomAgent:
         etas = exponential_schedule(eta[0], eta[1], episodes)
         for k in _progress(range(episodes), total=episodes, label="pretrain", show=self.progress):
             episode = self._explore()
-            stats = self.model.pretrain_episode(episode.states, sigma=sigmas[k], eta=etas[k])
+            stats, *_ = [
+                self.model.pretrain_episode(e.states, sigma=sigmas[k], eta=etas[k])
+                for e in self._learned(episode)
+            ]
             if callback is not None:
                 callback(k, stats)
         return self
@@ -184,7 +201,9 @@ class SapSomAgent:
             )
         for k in _progress(range(episodes), total=episodes, label="learn", show=self.progress):
             episode = self._explore() if curiosity == 0.0 else self._explore_curious(curiosity)
-            stats = self.model.train_episode(episode.states, episode.actions)
+            stats, *_ = [
+                self.model.train_episode(e.states, e.actions) for e in self._learned(episode)
+            ]
             if callback is not None:
                 callback(k, stats)
         return self
@@ -235,7 +254,9 @@ class SapSomAgent:
 
             first = self.env.reset(self._reset_seed())
             episode = rollout(self.env, first, choose, min(max_steps, env_steps - spent))
-            stats = self.model.train_episode(episode.states, episode.actions)
+            stats, *_ = [
+                self.model.train_episode(e.states, e.actions) for e in self._learned(episode)
+            ]
             spent += episode.steps
             self.env_steps += episode.steps
             if callback is not None:

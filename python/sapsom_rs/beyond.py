@@ -45,7 +45,8 @@ class BeyondConfig:
 
 
 def training_record(agent: SapSomAgent) -> dict[str, int]:
-    """Everything the agent learned from."""
+    """Everything the agent learned from: environment steps, and episodes
+    learned (mirrored ones included)."""
     model = agent.model
     return {
         "env_steps": agent.env_steps,

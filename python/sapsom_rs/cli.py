@@ -22,8 +22,9 @@ State-action-prediction self-organizing maps (Stetter & Lang) on CartPole.
 
   reproduce  train with the paper's schedule and run every experiment of the paper
              (intuitive physics, virtual episodes, Table 1, balancing, controlled tilt,
-             tilted balancing, the Q-learning baseline); writes results.json, report.md,
-             one PNG per figure and the trained model into --out
+             tilted balancing, the Q-learning baseline), then the control experiments
+             with the improved agent beside the faithful one and its ablation; writes
+             results.json, report.md, one PNG per figure and the trained model into --out
   train      train a model with the paper's schedule and save it
   evaluate   run experiments on a saved model
   plot       redraw the figures and the report from an existing results.json

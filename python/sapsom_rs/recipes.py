@@ -21,6 +21,12 @@ Why :data:`IMPROVED` looks as it does (measured, see the issue notes and
   0.95), **raw goals**: the one-step search and the path search barely use
   what the matrices know; imprinting replaces a goal by the codebook vector
   of its winner.
+- **The mirror symmetry**: CartPole's dynamics are unchanged when every state
+  component changes sign and the pushes swap, so each exploration episode is
+  learned a second time, mirrored (no extra environment steps). A map and
+  matrices learned from one-sided random episodes carry a small left/right
+  bias; under balancing that bias is a steady mean tilt that pushes the cart
+  off the track, and the mirror removes most of it.
 - Curious exploration, goal babbling and learning during control were
   measured and are *not* in the recipe: none helped on both sets of tuning
   seeds, or they made results more seed-dependent (the ablation shows them as
@@ -38,7 +44,7 @@ import numpy as np
 
 from sapsom_rs._core import Goal
 from sapsom_rs.agent import Callback, SapSomAgent
-from sapsom_rs.env import Backend, Planning
+from sapsom_rs.env import CARTPOLE_MIRROR, Backend, Planning, Symmetry
 
 #: CartPole's balance goal (paper 4.3.1).
 BALANCE_TARGET = (0.0, 0.0, 0.0, 0.0)
@@ -84,6 +90,8 @@ class Recipe:
     #: Probability that an action of joint learning is the curious one
     #: (``SapSom.curious_action``) instead of a random push; 0 is the paper's.
     curiosity: float = 0.0
+    #: A reflection under which every exploration episode is learned twice.
+    symmetry: Symmetry | None = None
     babbling: Babbling | None = None
     planning: Planning = field(default_factory=Planning)
     #: Whether goals are imprinted onto their winner's codebook vector (the paper's).
@@ -120,6 +128,7 @@ CURIOSITY = 0.25
 IMPROVED = Recipe(
     name="improved",
     recognition_weights=(1e-4, 1e-4, 100.0, 1.0),
+    symmetry=CARTPOLE_MIRROR,
     planning=Planning("value", discount=0.95),
     imprint=False,
 )
@@ -132,6 +141,11 @@ def ablations(recipe: Recipe = IMPROVED) -> list[Recipe]:
     out = [
         replace(recipe, name="paper's search planner", planning=Planning()),
         replace(recipe, name="paper's Euclidean metric", recognition_weights=None),
+        replace(
+            recipe,
+            name="without the mirror symmetry" if recipe.symmetry else "plus the mirror symmetry",
+            symmetry=None if recipe.symmetry else CARTPOLE_MIRROR,
+        ),
     ]
     if recipe.curiosity == 0.0:
         out.append(replace(recipe, name="plus curious exploration", curiosity=CURIOSITY))
@@ -173,6 +187,7 @@ def train_agent(
         progress=progress,
         planning=recipe.planning,
         learn_during_control=recipe.learn_during_control,
+        symmetry=recipe.symmetry,
         **hyperparameters,
     )
     agent.pretrain(recipe.pretrain_episodes, callback=callback)

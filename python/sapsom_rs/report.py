@@ -742,6 +742,10 @@ def _recipe_text(config: dict[str, Any]) -> str:
     explore = "random pushes" + (
         f", then {fmt(babbling['env_steps'])} steps of goal babbling" if babbling else ""
     )
+    if config.get("curiosity"):
+        explore += f" ({fmt_percent(config['curiosity'])} of them curious)"
+    if config.get("symmetry"):
+        explore += ", each also learned mirrored (the environment's symmetry)"
     return (
         f"{config['rows']} x {config['cols']} map; recognition metric: {metric} on "
         f"(x, x_dot, theta, theta_dot); exploration: {config['pretrain_episodes']} + "
