@@ -7,12 +7,14 @@ the value planner on raw goals unless the sweep varies it), in a process pool:
 - ``metric``: x and x_dot recognition weights x discounts x goal precision on x, x_dot;
 - ``size``: map sizes 16 .. 24 with the recipe's weights;
 - ``online``: learning during control, with and without the map learning;
-- ``curiosity``: the improved recipe with a share of curious exploring actions.
+- ``curiosity``: the improved recipe with a share of curious exploring actions;
+- ``mirror``: the improved recipe with and without CartPole's mirror symmetry.
 
     python benches/control_sweeps.py metric --seeds 100-109 --out metric.jsonl
     python benches/control_sweeps.py size --seeds 100-109 --out size.jsonl
     python benches/control_sweeps.py online --seeds 100-104 --out online.jsonl
     python benches/control_sweeps.py curiosity --seeds 100-109 --out curiosity.jsonl
+    python benches/control_sweeps.py mirror --seeds 100-109 --out mirror.jsonl
 
 Prints the mean and minimum over seeds per setting. Tune on these seeds, then
 measure the chosen recipe once on others (``control_seeds.py``).
@@ -33,6 +35,7 @@ import numpy as np
 from control_seeds import seeds
 from sapsom_rs import ControlResult, Goal, SapSom
 from sapsom_rs.agent import SapSomAgent
+from sapsom_rs.env import CARTPOLE_MIRROR
 from sapsom_rs.recipes import IMPROVED, train_agent
 
 WEIGHTS = (1e-4, 1e-4, 100.0, 1.0)
@@ -103,18 +106,19 @@ def online_job(args: tuple[int]) -> list[dict[str, Any]]:
     return out
 
 
-def curiosity_job(args: tuple[int, float]) -> list[dict[str, Any]]:
-    seed, curiosity = args
-    agent = train_agent(replace(IMPROVED, curiosity=curiosity), seed=seed, backend="native")
+def recipe_job(args: tuple[int, str, Any]) -> list[dict[str, Any]]:
+    """The improved recipe with one field changed."""
+    seed, field, value = args
+    agent = train_agent(replace(IMPROVED, **{field: value}), seed=seed, backend="native")
     goal = Goal([0, 0, 0, 0], [0, 0, 1, 1], imprint=False)
     run = agent.model.control_cartpole(goal, EVAL_SEEDS, planner="value", max_steps=2000)
-    setting = {"curiosity": curiosity, "env_steps": agent.env_steps}
-    return [{"seed": seed, "setting": {"curiosity": curiosity}, **scores(run, 2000), **setting}]
+    setting = {field: value is not None if field == "symmetry" else value}
+    return [{"seed": seed, "setting": setting, **scores(run, 2000), "env_steps": agent.env_steps}]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", choices=("metric", "size", "online", "curiosity"))
+    parser.add_argument("sweep", choices=("metric", "size", "online", "curiosity", "mirror"))
     parser.add_argument("--seeds", type=seeds, default=seeds("100-109"))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, required=True)
@@ -127,9 +131,12 @@ def main() -> None:
         jobs, run = [(s, n) for n in (16, 18, 20, 22, 24) for s in args.seeds], size_job
     elif args.sweep == "online":
         jobs, run = [(s,) for s in args.seeds], online_job
-    else:
+    elif args.sweep == "curiosity":
         grid = (0.0, 0.25, 0.5, 1.0)
-        jobs, run = [(s, c) for c in grid for s in args.seeds], curiosity_job
+        jobs, run = [(s, "curiosity", c) for c in grid for s in args.seeds], recipe_job
+    else:
+        mirrors = (None, CARTPOLE_MIRROR)
+        jobs, run = [(s, "symmetry", m) for m in mirrors for s in args.seeds], recipe_job
     rows = []
     with ProcessPoolExecutor(args.workers) as pool, args.out.open("w") as out:
         for result in pool.map(run, jobs):
