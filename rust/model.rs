@@ -162,7 +162,7 @@ pub struct SapSom {
     counters: Counters,
     /// `next_a(s)`, compiled on first use and kept current as `T` learns.
     next_units: OnceLock<NextUnits>,
-    /// `P_a(s' | s)`, compiled on first use after the transitions last changed.
+    /// `P_a(s' | s)`, compiled on first use and kept current as `T` learns.
     chain: OnceLock<MarkovChain>,
     planner: PlannerCache,
     episode: Option<OpenEpisode>,
@@ -496,8 +496,8 @@ impl SapSom {
             .get_or_init(|| self.transitions.next_units())
     }
 
-    /// The learned chain `P_a(s' | s)` the value planner reads (compiled on
-    /// first use after the transitions last changed).
+    /// The learned chain `P_a(s' | s)` the value planner reads: compiled on
+    /// first use, then kept current column by column as the transitions learn.
     pub fn chain(&self) -> &MarkovChain {
         self.chain.get_or_init(|| self.transitions.chain())
     }
