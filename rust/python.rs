@@ -503,6 +503,11 @@ impl PyGoal {
         self.0.dim()
     }
 
+    fn in_metric(&self, weights: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let weights = vector(weights, "weights", self.0.dim())?;
+        self.0.in_metric(&weights).map(Self).map_err(to_py)
+    }
+
     fn distance(&self, state: &Bound<'_, PyAny>) -> PyResult<f64> {
         let u = vector(state, "state", self.0.dim())?;
         crate::error::check_finite("state", &u).map_err(to_py)?;

@@ -49,9 +49,18 @@ def test_train_agent_is_the_papers_schedule() -> None:
 def test_the_improved_recipe_reaches_the_model_and_the_agent(trained: SapSomAgent) -> None:
     np.testing.assert_array_equal(trained.model.recognition_weights, IMPROVED.recognition_weights)
     assert trained.planning == IMPROVED.planning
+    assert trained.goals_in_metric
+    planned = trained.planned(BALANCE)
+    np.testing.assert_array_equal(planned.precision, [0, 0, 100, 1])
+    np.testing.assert_array_equal(planned.target, BALANCE.target)
     state = np.array([0.01, 0.0, 0.02, -0.1], dtype=np.float32)
-    assert trained.predict(state, BALANCE) == trained.model.act(state, BALANCE, **VALUE.as_dict())
-    assert trained.predict(state, BALANCE, planning=Planning()) == trained.model.act(state, BALANCE)
+    improved = IMPROVED.planning.as_dict()
+    assert trained.predict(state, BALANCE) == trained.model.act(state, planned, **improved)
+    paper = trained.predict(state, BALANCE, planning=Planning())
+    assert paper == trained.model.act(state, planned)
+    trained.goals_in_metric = False
+    assert trained.planned(BALANCE) is BALANCE
+    trained.goals_in_metric = True
 
 
 def test_ablations_change_one_ingredient_each() -> None:
@@ -60,6 +69,7 @@ def test_ablations_change_one_ingredient_each() -> None:
         "paper's search planner",
         "paper's Euclidean metric",
         "without the mirror symmetry",
+        "goal precision in raw units",
         "plus curious exploration",
         "plus goal babbling",
         "plus learning during control",
@@ -73,7 +83,7 @@ def test_ablations_change_one_ingredient_each() -> None:
         assert len(changed) == 1, (variant.name, changed)
     everything = replace(IMPROVED, curiosity=0.5, babbling=Babbling(), learn_during_control=True)
     names = [v.name for v in ablations(everything)]
-    assert names[3:] == [
+    assert names[4:] == [
         "random pushes only",
         "without goal babbling",
         "without learning during control",
@@ -97,6 +107,13 @@ def test_control_with_learning_in_python_is_the_native_loop(trained: SapSomAgent
         np.testing.assert_array_equal(episode.actions, run.actions[i, : run.steps[i]])
     assert python_model.to_bytes() == native_model.to_bytes()
     assert python_model.episodes_trained == trained.model.episodes_trained + 2
+
+
+def test_control_plans_for_the_goal_in_the_metric(trained: SapSomAgent) -> None:
+    episodes = trained.control(BALANCE, [8, 9], max_steps=40)
+    planner = trained.model.planner(trained.planned(BALANCE), **IMPROVED.planning.as_dict())
+    for e in episodes:
+        np.testing.assert_array_equal(e.actions, planner.act_batch(e.states[:-1]))
 
 
 def test_agent_control_learns_only_when_asked(trained: SapSomAgent) -> None:

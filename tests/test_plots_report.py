@@ -412,7 +412,7 @@ def test_beyond_tables_read_the_results(results: dict[str, Any], report_text: st
     cells = table_row(text, "tilted balancing, goal 0.15: mean tilt")
     tilted = {r["goal_theta"]: r for r in b["tilted_balancing"]}[0.15]
     assert cells[3].startswith(report.fmt(tilted["mean_tilt_mean"]))
-    assert len(b["ablation"]) == 6
+    assert len(b["ablation"]) == 7
     for row in b["ablation"]:
         cells = table_row(text, row["name"])
         assert cells[1] == report.fmt_percent(row["balancing_success_rate"])

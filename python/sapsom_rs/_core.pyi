@@ -109,6 +109,10 @@ class Goal:
     def imprint(self) -> bool: ...
     @property
     def dim(self) -> int: ...
+    def in_metric(self, weights: npt.ArrayLike) -> Goal:
+        """The same goal with precision ``pi_i * weights_i``: its distance then
+        weighs each component as a map with these recognition weights does."""
+
     def distance(self, state: npt.ArrayLike) -> float:
         """``sum_i pi_i (u_i - u_g,i)^2`` against the raw target."""
 

@@ -80,7 +80,10 @@ class SapSomAgent:
     ``symmetry`` a reflection of the environment (for CartPole
     :data:`sapsom_rs.env.CARTPOLE_MIRROR`) under which every exploration
     episode is learned a second time, mirrored (default: none, as in the
-    paper). Hyperparameters are those of :class:`sapsom_rs.SapSom`.
+    paper), and ``goals_in_metric`` whether a goal's precision is read in the
+    map's recognition metric (``goal.in_metric(recognition_weights)``: the
+    planner then weighs each component as recognition does; default: no, the
+    paper's raw units). Hyperparameters are those of :class:`sapsom_rs.SapSom`.
     """
 
     def __init__(
@@ -95,6 +98,7 @@ class SapSomAgent:
         planning: Planning = PAPER_PLANNING,
         learn_during_control: bool = False,
         symmetry: Symmetry | None = None,
+        goals_in_metric: bool = False,
         **hyperparameters: Any,
     ) -> None:
         if backend not in BACKENDS:
@@ -109,6 +113,7 @@ class SapSomAgent:
         if symmetry is not None:
             symmetry.check(self.model.dim, self.model.n_actions)
         self.symmetry = symmetry
+        self.goals_in_metric = goals_in_metric
         self.env = make_environment(backend, env_id, seed)
         self._rng = np.random.default_rng(seed)
         self._episodes = 0
@@ -145,6 +150,14 @@ class SapSomAgent:
         seed = self.seed if self._episodes == 0 else None
         self._episodes += 1
         return seed
+
+    def planned(self, goal: Goal) -> Goal:
+        """The goal the planner is given for ``goal``: its precision read in
+        the recognition metric when the agent was asked to, else as it is."""
+        weights = self.model.recognition_weights
+        if not self.goals_in_metric or weights is None:
+            return goal
+        return goal.in_metric(weights)
 
     def _learned(self, episode: Episode) -> list[Episode]:
         """``episode`` and, with a symmetry, its mirror image: what is learned."""
@@ -245,7 +258,7 @@ class SapSomAgent:
         settings = (planning or self.planning).as_dict()
         spent, k = 0, 0
         while spent < env_steps:
-            planner = self.model.planner(goals(self._rng), **settings)
+            planner = self.model.planner(self.planned(goals(self._rng)), **settings)
 
             def choose(obs: npt.NDArray[np.float32], act: Callable[..., int] = planner.act) -> int:
                 if self._rng.random() < epsilon:
@@ -267,7 +280,7 @@ class SapSomAgent:
     def predict(self, obs: npt.ArrayLike, goal: Goal, *, planning: Planning | None = None) -> int:
         """The action to take now (the gymnasium convention): the first of the
         plan towards ``goal`` (by ``planning``, default the agent's)."""
-        return self.model.act(obs, goal, **(planning or self.planning).as_dict())
+        return self.model.act(obs, self.planned(goal), **(planning or self.planning).as_dict())
 
     def imagine(
         self,
@@ -298,7 +311,7 @@ class SapSomAgent:
             learn = self.learn_during_control
         episodes = control_episodes(
             self.model,
-            goal,
+            self.planned(goal),
             seeds,
             backend=self.backend,
             env_id=self.env_id,

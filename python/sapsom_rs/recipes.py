@@ -27,6 +27,11 @@ Why :data:`IMPROVED` looks as it does (measured, see the issue notes and
   matrices learned from one-sided random episodes carry a small left/right
   bias; under balancing that bias is a steady mean tilt that pushes the cart
   off the track, and the mirror removes most of it.
+- **Goal precision in the metric**: a goal's precision is read in the units
+  the map recognises in (``Goal.in_metric``), so (0, 0, 1, 1) weighs theta
+  100 times as the metric does. In raw units a theta error of 0.15 costs less
+  than the theta_dot the pole needs to get there, so the planner prefers a
+  still pole to the goal.
 - Curious exploration, goal babbling and learning during control were
   measured and are *not* in the recipe: none helped on both sets of tuning
   seeds, or they made results more seed-dependent (the ablation shows them as
@@ -96,6 +101,9 @@ class Recipe:
     planning: Planning = field(default_factory=Planning)
     #: Whether goals are imprinted onto their winner's codebook vector (the paper's).
     imprint: bool = True
+    #: Whether a goal's precision is read in the recognition metric
+    #: (``Goal.in_metric``); the paper's raw units otherwise.
+    goals_in_metric: bool = False
     #: Whether learning stays on while the agent controls.
     learn_during_control: bool = False
 
@@ -131,6 +139,7 @@ IMPROVED = Recipe(
     symmetry=CARTPOLE_MIRROR,
     planning=Planning("value", discount=0.95),
     imprint=False,
+    goals_in_metric=True,
 )
 
 
@@ -145,6 +154,13 @@ def ablations(recipe: Recipe = IMPROVED) -> list[Recipe]:
             recipe,
             name="without the mirror symmetry" if recipe.symmetry else "plus the mirror symmetry",
             symmetry=None if recipe.symmetry else CARTPOLE_MIRROR,
+        ),
+        replace(
+            recipe,
+            name="goal precision in raw units"
+            if recipe.goals_in_metric
+            else "plus goal precision in the metric",
+            goals_in_metric=not recipe.goals_in_metric,
         ),
     ]
     if recipe.curiosity == 0.0:
@@ -188,6 +204,7 @@ def train_agent(
         planning=recipe.planning,
         learn_during_control=recipe.learn_during_control,
         symmetry=recipe.symmetry,
+        goals_in_metric=recipe.goals_in_metric,
         **hyperparameters,
     )
     agent.pretrain(recipe.pretrain_episodes, callback=callback)

@@ -750,7 +750,9 @@ def _recipe_text(config: dict[str, Any]) -> str:
         f"{config['rows']} x {config['cols']} map; recognition metric: {metric} on "
         f"(x, x_dot, theta, theta_dot); exploration: {config['pretrain_episodes']} + "
         f"{config['train_episodes']} episodes of {explore}; planner: {planner}; goals "
-        f"{'imprinted' if config['imprint'] else 'raw (not imprinted)'}; learning during "
+        f"{'imprinted' if config['imprint'] else 'raw (not imprinted)'}"
+        f"{', precision read in the metric' if config.get('goals_in_metric') else ''}; "
+        "learning during "
         f"control {'on' if config['learn_during_control'] else 'off'}"
     )
 

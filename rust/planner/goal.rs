@@ -104,6 +104,26 @@ impl Goal {
         self.target.len()
     }
 
+    /// The same goal with its precision measured in a map's metric:
+    /// `pi_i lambda_i`, so that its distance weighs each component as the
+    /// map's recognition weights `lambda` do (D entries, finite, >= 0).
+    pub fn in_metric(&self, lambda: &[f32]) -> Result<Self> {
+        if lambda.len() != self.dim() {
+            return Err(value_error!(
+                "the metric has {} weights, the goal dimension {}",
+                lambda.len(),
+                self.dim()
+            ));
+        }
+        let precision = self
+            .precision
+            .iter()
+            .zip(lambda)
+            .map(|(&p, &l)| p * l)
+            .collect();
+        Self::new(self.target.clone(), precision, self.imprint)
+    }
+
     /// `d(u, u_g)` against the raw target; `u` must have [`Self::dim`] entries.
     pub fn distance(&self, u: &[f32]) -> f64 {
         weighted_distance(u, &self.target, &self.precision)
@@ -131,6 +151,17 @@ mod tests {
         assert!(Goal::new(vec![f32::NAN], vec![1.0], true).is_err());
         let err = Goal::new(vec![0.0, 0.0], vec![1.0, -1.0], true).unwrap_err();
         assert!(err.to_string().contains("entry 1 is -1"));
+    }
+
+    #[test]
+    fn a_goal_in_a_metric_multiplies_its_precision() {
+        let goal = Goal::new(vec![0.0, 0.1], vec![0.5, 1.0], false).unwrap();
+        let weighted = goal.in_metric(&[4.0, 0.0]).unwrap();
+        assert_eq!(weighted.precision(), &[2.0, 0.0]);
+        assert_eq!(weighted.target(), goal.target());
+        assert!(!weighted.imprint());
+        assert!(goal.in_metric(&[1.0]).is_err());
+        assert!(goal.in_metric(&[-1.0, 1.0]).is_err());
     }
 
     #[test]
