@@ -7,14 +7,20 @@ the value planner on raw goals unless the sweep varies it), in a process pool:
 - ``metric``: x and x_dot recognition weights x discounts x goal precision on x, x_dot;
 - ``size``: map sizes 16 .. 24 with the recipe's weights;
 - ``online``: learning during control, with and without the map learning;
-- ``curiosity``: the improved recipe with a share of curious exploring actions;
-- ``mirror``: the improved recipe with and without CartPole's mirror symmetry.
+- ``curiosity``: the base recipe with a share of curious exploring actions;
+- ``mirror``: the base recipe with and without CartPole's mirror symmetry;
+- ``goal-metric``: the improved recipe with goal precisions in raw units or in
+  the metric, scored on balancing, tilted balancing and controlled tilt.
+
+The "base recipe" is the improved one as it stood when these sweeps chose its
+last two ingredients: no mirror, goal precision in raw units.
 
     python benches/control_sweeps.py metric --seeds 100-109 --out metric.jsonl
     python benches/control_sweeps.py size --seeds 100-109 --out size.jsonl
     python benches/control_sweeps.py online --seeds 100-104 --out online.jsonl
     python benches/control_sweeps.py curiosity --seeds 100-109 --out curiosity.jsonl
     python benches/control_sweeps.py mirror --seeds 100-109 --out mirror.jsonl
+    python benches/control_sweeps.py goal-metric --seeds 100-109 --out goal_metric.jsonl
 
 Prints the mean and minimum over seeds per setting. Tune on these seeds, then
 measure the chosen recipe once on others (``control_seeds.py``).
@@ -40,6 +46,7 @@ from sapsom_rs.recipes import IMPROVED, train_agent
 
 WEIGHTS = (1e-4, 1e-4, 100.0, 1.0)
 EVAL_SEEDS = list(range(1000, 1100))
+BASE = replace(IMPROVED, symmetry=None, goals_in_metric=False)
 
 
 def scores(run: ControlResult, cap: int) -> dict[str, float]:
@@ -107,18 +114,46 @@ def online_job(args: tuple[int]) -> list[dict[str, Any]]:
 
 
 def recipe_job(args: tuple[int, str, Any]) -> list[dict[str, Any]]:
-    """The improved recipe with one field changed."""
+    """The base recipe with one field changed."""
     seed, field, value = args
-    agent = train_agent(replace(IMPROVED, **{field: value}), seed=seed, backend="native")
+    agent = train_agent(replace(BASE, **{field: value}), seed=seed, backend="native")
     goal = Goal([0, 0, 0, 0], [0, 0, 1, 1], imprint=False)
     run = agent.model.control_cartpole(goal, EVAL_SEEDS, planner="value", max_steps=2000)
     setting = {field: value is not None if field == "symmetry" else value}
     return [{"seed": seed, "setting": setting, **scores(run, 2000), "env_steps": agent.env_steps}]
 
 
+def goal_metric_job(args: tuple[int, bool]) -> list[dict[str, Any]]:
+    seed, in_metric = args
+    agent = train_agent(replace(IMPROVED, goals_in_metric=in_metric), seed=seed, backend="native")
+    value = {"planning": IMPROVED.planning}
+    balance = Goal([0, 0, 0, 0], [0, 0, 1, 1], imprint=False)
+    episodes = agent.control(balance, EVAL_SEEDS, max_steps=2000, **value)
+    row: dict[str, Any] = {
+        "seed": seed,
+        "setting": {"goals_in_metric": in_metric},
+        "s500": float(np.mean([e.steps >= 500 for e in episodes])),
+        "s2000": float(np.mean([e.steps >= 2000 for e in episodes])),
+        "exits": 0,
+    }
+    for theta in (-0.15, 0.15):
+        goal = Goal([0, 0, theta, 0], [0, 0, 1, 1], imprint=False)
+        runs = agent.control(goal, list(range(2000, 2020)), max_steps=200, **value)
+        tilts = [float(np.mean(e.states[50:101, 2])) for e in runs if e.steps >= 50]
+        row[f"tilt{theta:+g}"] = float(np.mean(tilts)) if tilts else float("nan")
+        row[f"tilt{theta:+g}_steps"] = float(np.mean([e.steps for e in runs]))
+    for theta_dot in (0.25, 0.5, 1.0, 1.5, 2.0):
+        goal = Goal([0, 0, 0.2, theta_dot], [0, 0, 1, 1], imprint=False)
+        runs = agent.control(goal, list(range(3000, 3020)), max_steps=200, **value)
+        row[f"final{theta_dot:g}"] = float(np.mean([e.states[-1, 3] for e in runs]))
+    return [row]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", choices=("metric", "size", "online", "curiosity", "mirror"))
+    parser.add_argument(
+        "sweep", choices=("metric", "size", "online", "curiosity", "mirror", "goal-metric")
+    )
     parser.add_argument("--seeds", type=seeds, default=seeds("100-109"))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, required=True)
@@ -134,9 +169,11 @@ def main() -> None:
     elif args.sweep == "curiosity":
         grid = (0.0, 0.25, 0.5, 1.0)
         jobs, run = [(s, "curiosity", c) for c in grid for s in args.seeds], recipe_job
-    else:
+    elif args.sweep == "mirror":
         mirrors = (None, CARTPOLE_MIRROR)
         jobs, run = [(s, "symmetry", m) for m in mirrors for s in args.seeds], recipe_job
+    else:
+        jobs, run = [(s, m) for m in (False, True) for s in args.seeds], goal_metric_job
     rows = []
     with ProcessPoolExecutor(args.workers) as pool, args.out.open("w") as out:
         for result in pool.map(run, jobs):
@@ -148,9 +185,9 @@ def main() -> None:
         by_setting[json.dumps(row["setting"])].append(row)
     for setting, group in by_setting.items():
         cells = []
-        for key in sorted({k for r in group for k in r if k[0] == "s" and k[1:].isdigit()}):
-            v = np.array([r[key] for r in group])
-            cells.append(f"{key} {v.mean():.2f} (min {v.min():.2f})")
+        for key in sorted({k for r in group for k in r if k not in ("seed", "setting", "exits")}):
+            v = np.array([r[key] for r in group], dtype=float)
+            cells.append(f"{key} {np.nanmean(v):.2f} (min {np.nanmin(v):.2f})")
         print(setting, f"{len(group)} seeds", *cells, "exits", sum(r["exits"] for r in group))
 
 
