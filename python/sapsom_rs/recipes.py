@@ -32,8 +32,9 @@ Why :data:`IMPROVED` looks as it does (measured, see the issue notes and
   100 times as the metric does. In raw units a theta error of 0.15 costs less
   than the theta_dot the pole needs to get there, so the planner prefers a
   still pole to the goal. The price: balancing for 2000 steps held in about a
-  quarter of the episodes instead of about 60 % (the cart drifts off), which
-  ``ablations()`` shows as "goal precision in raw units".
+  quarter of the episodes instead of about 60 % (the cart drifts off); the
+  ablation's "goal precision in raw units" is that variant (BENCHMARKS.md,
+  section 7, has both figures).
 - Curious exploration, goal babbling and learning during control were
   measured and are *not* in the recipe: none helped on both sets of tuning
   seeds, or they made results more seed-dependent (the ablation shows them as
