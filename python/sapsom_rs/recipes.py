@@ -148,8 +148,9 @@ IMPROVED = Recipe(
 
 def ablations(recipe: Recipe = IMPROVED) -> list[Recipe]:
     """``recipe`` with each ingredient taken out (or, for those it does not
-    use, put in) in turn: the planner, the recognition metric, the two
-    exploration remedies (curiosity, goal babbling), learning during control."""
+    use, put in) in turn: the planner, the recognition metric, the mirror
+    symmetry, the units of goal precision, the two exploration remedies
+    (curiosity, goal babbling), learning during control."""
     out = [
         replace(recipe, name="paper's search planner", planning=Planning()),
         replace(recipe, name="paper's Euclidean metric", recognition_weights=None),
@@ -194,7 +195,9 @@ def train_agent(
     callback: Callback | None = None,
 ) -> SapSomAgent:
     """An agent trained by ``recipe``: the paper's pretraining and joint
-    learning on random pushes, then goal babbling if the recipe has it."""
+    learning on exploration episodes (random or curious pushes, each also
+    learned mirrored when the recipe has a symmetry), then goal babbling if
+    the recipe has it."""
     hyperparameters: dict[str, Any] = {}
     if recipe.recognition_weights is not None:
         hyperparameters["recognition_weights"] = list(recipe.recognition_weights)
