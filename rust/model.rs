@@ -612,7 +612,7 @@ impl SapSom {
     pub fn plan(&self, u: &[f32], goal: &Goal, horizon: usize) -> Result<(Plan, Vec<f32>)> {
         self.check_state("state", u)?;
         let planner = self.planner(goal, PlannerKind::search(horizon))?;
-        Ok((planner.plan(u, horizon)?, planner.target().to_vec()))
+        Ok((planner.plan(u, Some(horizon))?, planner.target().to_vec()))
     }
 }
 

@@ -324,45 +324,31 @@ fn seed_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<u64>> {
         .collect())
 }
 
-/// The arguments every CartPole control call takes, converted and checked.
+/// The episode arguments every CartPole control call takes, converted and checked.
 struct ControlArgs {
-    kind: PlannerKind,
-    max_steps: usize,
     seeds: Vec<u64>,
     starts: Option<Vec<[f64; 4]>>,
+    max_steps: usize,
 }
 
 impl ControlArgs {
     fn new(
-        planner: &str,
-        horizon: Option<Count>,
-        discount: Option<f64>,
         seeds: &Bound<'_, PyAny>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let kind = planner_kind(planner, horizon, discount)?;
         let max_steps = max_steps.usize("max_steps")?;
         let seeds = seed_list(seeds)?;
         let starts = cartpole_starts(initial_states, seeds.len())?;
         Ok(Self {
-            kind,
-            max_steps,
             seeds,
             starts,
+            max_steps,
         })
     }
 
-    fn run<T>(
-        &self,
-        control: impl FnOnce(&[u64], Option<&[[f64; 4]]>, PlannerKind, usize) -> T,
-    ) -> T {
-        control(
-            &self.seeds,
-            self.starts.as_deref(),
-            self.kind,
-            self.max_steps,
-        )
+    fn starts(&self) -> Option<&[[f64; 4]]> {
+        self.starts.as_deref()
     }
 }
 
@@ -665,16 +651,7 @@ impl PyPlanner {
     #[pyo3(signature = (state, *, steps = None))]
     fn plan(&self, state: &Bound<'_, PyAny>, steps: Option<Count>) -> PyResult<PyPlan> {
         let u = vector(state, "state", self.0.som().dim())?;
-        let steps = match steps {
-            Some(steps) => steps.usize("steps")?,
-            None => self.0.kind().horizon().ok_or_else(|| {
-                value_err(
-                    "the value planner without a horizon plans any number of steps; \
-                     give steps"
-                        .to_string(),
-                )
-            })?,
-        };
+        let steps = steps.map(|s| s.usize("steps")).transpose()?;
         let plan = self.0.plan(&u, steps).map_err(to_py)?;
         Ok(PyPlan::new(&self.0, plan))
     }
@@ -690,12 +667,10 @@ impl PyPlanner {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let max_steps = max_steps.usize("max_steps")?;
-        let seeds = seed_list(seeds)?;
-        let starts = cartpole_starts(initial_states, seeds.len())?;
+        let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let planner = &self.0;
         let run = py
-            .detach(|| planner.control_cartpole(&seeds, starts.as_deref(), max_steps))
+            .detach(|| planner.control_cartpole(&args.seeds, args.starts(), args.max_steps))
             .map_err(to_py)?;
         Ok(PyControlResult::new(py, run))
     }
@@ -1218,13 +1193,12 @@ impl PySapSom {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let args = ControlArgs::new(planner, horizon, discount, seeds, max_steps, initial_states)?;
+        let kind = planner_kind(planner, horizon, discount)?;
+        let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&self.0, &goal.get().0);
         let run = py
             .detach(|| {
-                args.run(|seeds, starts, kind, max| {
-                    model.control_cartpole(goal, seeds, starts, kind, max)
-                })
+                model.control_cartpole(goal, &args.seeds, args.starts(), kind, args.max_steps)
             })
             .map_err(to_py)?;
         Ok(PyControlResult::new(py, run))
@@ -1250,13 +1224,18 @@ impl PySapSom {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let args = ControlArgs::new(planner, horizon, discount, seeds, max_steps, initial_states)?;
+        let kind = planner_kind(planner, horizon, discount)?;
+        let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&mut self.0, &goal.get().0);
         let run = py
             .detach(|| {
-                args.run(|seeds, starts, kind, max| {
-                    model.control_cartpole_online(goal, seeds, starts, kind, max)
-                })
+                model.control_cartpole_online(
+                    goal,
+                    &args.seeds,
+                    args.starts(),
+                    kind,
+                    args.max_steps,
+                )
             })
             .map_err(to_py)?;
         Ok(PyControlResult::new(py, run))

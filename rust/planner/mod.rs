@@ -383,9 +383,19 @@ impl Planner {
             .collect())
     }
 
-    /// The plan from state `u` for `steps` steps (see [`Self::plan_from_unit`]).
-    pub fn plan(&self, u: &[f32], steps: usize) -> Result<Plan> {
+    /// The plan from state `u` for `steps` steps (see [`Self::plan_from_unit`]);
+    /// `None` is the planner's horizon, which the value planner without one
+    /// does not have.
+    pub fn plan(&self, u: &[f32], steps: Option<usize>) -> Result<Plan> {
         check_vector("state", u, self.som.dim())?;
+        let steps = match steps.or(self.kind.horizon()) {
+            Some(steps) => steps,
+            None => {
+                return Err(value_error!(
+                    "the value planner without a horizon plans any number of steps; give steps"
+                ));
+            }
+        };
         self.plan_from_unit(self.som.winner(u, &mut vec![0.0; self.n_units]), steps)
     }
 
