@@ -72,7 +72,7 @@ def run(
     recipe = config.recipe
     agent = train_agent(recipe, seed=seed, backend=backend, progress=progress)
     imprint = recipe.imprint
-    out: dict[str, Any] = {"config": recipe.to_dict(), "training": training_record(agent)}
+    out: dict[str, Any] = {"config": recipe.to_dict()}
     out["balancing"] = _balancing(agent, replace(config.balancing, imprint=imprint), seed)
     out["balancing_long"] = _balancing(agent, replace(config.balancing_long, imprint=imprint), seed)
     tilt = controlled_tilt.run(agent, replace(config.controlled_tilt, imprint=imprint), seed=seed)
@@ -83,7 +83,7 @@ def run(
     tilted = tilted_balancing.run(agent, tilted_config, seed=seed).to_dict()
     out["tilted_balancing"] = tilted.pop("rows")
     out["tilted_balancing_details"] = tilted
-    # Learning during control changed the agent: what it learned from so far.
+    # After the experiments: learning during control adds what it learned from.
     out["training"] = training_record(agent)
     out["faithful"] = {
         "balancing": _balancing(faithful, config.balancing, seed),
