@@ -1,0 +1,132 @@
+/*
+ * Decide with a SapSom policy artifact from C, through include/sapsom.h.
+ *
+ *   decide POLICY STATES [EXPECTED [REPEATS]]
+ *
+ * POLICY is an artifact written by Planner.save_policy (Python) or
+ * Planner::save_policy (Rust); STATES holds little-endian float32 states, D
+ * per row; EXPECTED (optional) one action byte per state, the decisions to
+ * compare with. Prints every decision's agreement, then the time of one
+ * decision over REPEATS passes (default 1000). Exits 0 when every decision
+ * matches, 1 otherwise, 2 on a usage or file error.
+ *
+ * Build (after `cargo build --release -p sapsom_capi`):
+ *   gcc -O2 -std=c11 -Wall -Wextra -Werror -Iinclude examples/c/decide.c \
+ *       target/release/libsapsom_capi.a -lpthread -ldl -lm -o decide
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "sapsom.h"
+
+/* The whole file at `path` (its length in *len), or NULL. */
+static unsigned char *read_file(const char *path, size_t *len) {
+    FILE *f = fopen(path, "rb");
+    if (f == NULL) {
+        perror(path);
+        return NULL;
+    }
+    unsigned char *data = NULL;
+    size_t cap = 0;
+    *len = 0;
+    for (;;) {
+        if (*len == cap) {
+            cap = cap ? 2 * cap : 4096;
+            unsigned char *grown = realloc(data, cap);
+            if (grown == NULL) {
+                free(data);
+                fclose(f);
+                return NULL;
+            }
+            data = grown;
+        }
+        size_t got = fread(data + *len, 1, cap - *len, f);
+        *len += got;
+        if (got == 0) {
+            break;
+        }
+    }
+    fclose(f);
+    return data;
+}
+
+static double seconds(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+int main(int argc, char **argv) {
+    if (argc < 3 || argc > 5) {
+        fprintf(stderr, "usage: %s POLICY STATES [EXPECTED [REPEATS]]\n", argv[0]);
+        return 2;
+    }
+    size_t policy_len = 0, states_len = 0, expected_len = 0;
+    unsigned char *policy_bytes = read_file(argv[1], &policy_len);
+    unsigned char *states_bytes = read_file(argv[2], &states_len);
+    unsigned char *expected = argc > 3 ? read_file(argv[3], &expected_len) : NULL;
+    long repeats = argc > 4 ? atol(argv[4]) : 1000;
+    if (policy_bytes == NULL || states_bytes == NULL || (argc > 3 && expected == NULL)) {
+        return 2;
+    }
+
+    SapsomPolicy *policy = NULL;
+    int rc = sapsom_policy_load(policy_bytes, policy_len, &policy);
+    free(policy_bytes); /* the library keeps its own copy */
+    if (rc != SAPSOM_OK) {
+        fprintf(stderr, "%s: %s (code %d)\n", argv[1], sapsom_error_message(rc), rc);
+        return 2;
+    }
+    size_t dim = sapsom_policy_dim(policy);
+    size_t n = states_len / (sizeof(float) * dim);
+    if (n * sizeof(float) * dim != states_len || (expected && expected_len != n)) {
+        fprintf(stderr, "%zu bytes of states (D = %zu) and %zu expected actions do not match\n",
+                states_len, dim, expected_len);
+        sapsom_policy_free(policy);
+        return 2;
+    }
+    /* Little-endian float32 rows: the host's floats on every target this
+       library supports (sapsom_policy_load refuses big-endian hosts). */
+    const float *states = (const float *)(void *)states_bytes;
+
+    size_t matching = 0, reported = 0;
+    for (size_t k = 0; k < n; k++) {
+        uint32_t action = 0;
+        rc = sapsom_policy_decide(policy, states + k * dim, dim, &action);
+        if (rc != SAPSOM_OK) {
+            fprintf(stderr, "state %zu: %s\n", k, sapsom_error_message(rc));
+            sapsom_policy_free(policy);
+            return 2;
+        }
+        if (expected == NULL || action == expected[k]) {
+            matching++;
+        } else if (reported++ < 10) {
+            fprintf(stderr, "state %zu: action %u, expected %u\n", k, action, expected[k]);
+        }
+    }
+    printf("units %zu, dim %zu, actions %zu\n", sapsom_policy_n_units(policy), dim,
+           sapsom_policy_n_actions(policy));
+    printf("decisions %zu, matching %zu\n", n, matching);
+
+    uint32_t sink = 0;
+    double start = seconds();
+    for (long r = 0; r < repeats; r++) {
+        for (size_t k = 0; k < n; k++) {
+            uint32_t action = 0;
+            sapsom_policy_decide(policy, states + k * dim, dim, &action);
+            sink += action;
+        }
+    }
+    double elapsed = seconds() - start;
+    double decisions = (double)repeats * (double)n;
+    if (decisions > 0) {
+        printf("ns per decision %.1f (%.0f decisions, checksum %u)\n", 1e9 * elapsed / decisions,
+               decisions, sink);
+    }
+    sapsom_policy_free(policy);
+    free(states_bytes);
+    free(expected);
+    return matching == n ? 0 : 1;
+}
