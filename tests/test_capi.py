@@ -31,7 +31,10 @@ def build_decide(out: Path) -> Path:
     staticlib = None
     for line in cargo.stdout.splitlines():
         message = json.loads(line)
-        if message.get("reason") == "compiler-artifact" and message["target"]["name"] == "sapsom_capi":
+        if (
+            message.get("reason") == "compiler-artifact"
+            and message["target"]["name"] == "sapsom_capi"
+        ):
             staticlib = next(f for f in message["filenames"] if f.endswith(".a"))
     assert staticlib is not None, "cargo built no libsapsom_capi.a"
     binary = out / "decide"
@@ -51,7 +54,8 @@ def decide_binary(tmp_path_factory: pytest.TempPathFactory) -> Path:
     given = os.environ.get("SAPSOM_C_DECIDE")
     if given:
         return Path(given)
-    assert shutil.which("gcc") and shutil.which("cargo"), "the C example needs gcc and cargo"
+    assert shutil.which("gcc"), "the C example needs gcc"
+    assert shutil.which("cargo"), "the C example needs cargo"
     return build_decide(tmp_path_factory.mktemp("c"))
 
 
