@@ -8,6 +8,9 @@ its results. :data:`EXPERIMENTS` holds
   schedule, intuitive physics, virtual episodes, Table 1, balancing,
   controlled tilt and tilted balancing with imprinted and raw goals, the
   Q-learning baseline), without figures: the numbers of ``results.json``;
+- ``reproduce-som``: ``reproduce`` without the Q-learning baseline, a named
+  lighter experiment for grids over SapSom settings (the baseline depends on
+  none of them, and takes about 40 % of a run on the native backend);
 - ``beyond``: the paper's agent trained as above, then
   :func:`sapsom_rs.beyond.run` (the improved recipe on the control
   experiments, beside the faithful agent, and its ablation; set
@@ -46,6 +49,7 @@ __all__ = [
     "Experiment",
     "MetricInfo",
     "apply_overrides",
+    "metric_family",
     "register",
     "reproduce_config",
 ]
@@ -185,9 +189,12 @@ def _quiet(_: str) -> None:
 # -- reproduce ------------------------------------------------------------------------------
 
 
-def run_reproduce(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
+def run_reproduce(
+    params: Mapping[str, Value], seed: int, *, qlearning: bool = True
+) -> dict[str, Any]:
     """The paper's experiments on ``seed``: ``results.json``'s keys up to
-    ``qlearning`` (its ``beyond`` section is the ``beyond`` experiment)."""
+    ``qlearning`` (its ``beyond`` section is the ``beyond`` experiment);
+    without ``qlearning``, the SapSom agent's experiments only."""
     from sapsom_rs import reproduce
     from sapsom_rs.baselines import run_qlearning
 
@@ -197,11 +204,18 @@ def run_reproduce(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
     agent, training = reproduce.train(config, progress=False)
     timings["training"] = time.perf_counter() - start
     measured, _ = reproduce.evaluate(agent, config, timings=timings, log=_quiet)
-    start = time.perf_counter()
-    qlearning = run_qlearning(config.qlearning, seed=seed, backend=config.backend)
-    timings["qlearning"] = time.perf_counter() - start
-    results = {"training": training, **measured, "qlearning": qlearning.to_dict()}
+    results = {"training": training, **measured}
+    if qlearning:
+        start = time.perf_counter()
+        baseline = run_qlearning(config.qlearning, seed=seed, backend=config.backend)
+        timings["qlearning"] = time.perf_counter() - start
+        results["qlearning"] = baseline.to_dict()
     return {**results, "timings": timings}
+
+
+def run_reproduce_som(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
+    """:func:`run_reproduce` without the Q-learning baseline."""
+    return run_reproduce(params, seed, qlearning=False)
 
 
 def _finite(value: Any) -> float:
@@ -243,13 +257,14 @@ def reproduce_metrics(results: dict[str, Any]) -> dict[str, float]:
         out.update(
             _tilted_metrics("tilted_balancing" + suffix, results["tilted_balancing" + suffix])
         )
-    q = results["qlearning"]
-    out["qlearning.success_rate"] = q["last1000_success_rate"]
-    out["qlearning.mean_steps"] = q["last1000_mean_steps"]
+    if "qlearning" in results:
+        q = results["qlearning"]
+        out["qlearning.success_rate"] = q["last1000_success_rate"]
+        out["qlearning.mean_steps"] = q["last1000_mean_steps"]
     return out
 
 
-def _family(name: str) -> tuple[str, float | None]:
+def metric_family(name: str) -> tuple[str, float | None]:
     """``"a.b[0.5]"`` -> ``("a.b", 0.5)``; ``"a.b"`` -> ``("a.b", None)``."""
     if name.endswith("]") and "[" in name:
         family, _, x = name[:-1].partition("[")
@@ -265,7 +280,7 @@ _HIGHER = ("success_rate", "mean_steps", "steps_mean", "sign_agreement", "within
 
 
 def _direction(name: str) -> Better:
-    family, _ = _family(name)
+    family, _ = metric_family(name)
     leaf = family.rsplit(".", 1)[-1]
     if any(word in leaf for word in _LOWER) or family.startswith("rmse_theta"):
         return "lower"
@@ -279,7 +294,7 @@ def describe_reproduce(name: str) -> MetricInfo:
     SPEC.md section 3) of a reproduction metric."""
     from sapsom_rs.report import ANCHORS as A
 
-    family, x = _family(name)
+    family, x = metric_family(name)
     better = _direction(name)
     if family == "rmse_theta.mode" and x is not None and 1 <= x <= len(A.rmse_paper):
         return MetricInfo(better, A.rmse_paper[int(x) - 1])
@@ -373,6 +388,25 @@ def describe_beyond(name: str) -> MetricInfo:
     return MetricInfo(_direction(name))
 
 
+#: The reproduction's headline metrics (the report's per-seed table).
+REPRODUCE_HEADLINE = (
+    "rmse_theta.mode[1]",
+    "rmse_theta.mode[4]",
+    "rmse_theta.mode[7]",
+    "balancing.success_rate",
+    "balancing.mean_steps",
+    "controlled_tilt.final_theta_dot[0.25]",
+    "controlled_tilt.final_theta_dot[0.5]",
+    "controlled_tilt.final_theta_dot[1]",
+    "controlled_tilt.final_theta_dot[1.5]",
+    "controlled_tilt.fast_final_theta_dot",
+    "tilted_balancing.mean_tilt[0.15]",
+    "tilted_balancing.steps_mean",
+    "qlearning.success_rate",
+    "qlearning.mean_steps",
+)
+
+
 register(
     Experiment(
         "reproduce",
@@ -382,24 +416,22 @@ register(
         reproduce_metrics,
         describe_reproduce,
         _check_reproduce,
-        headline=(
-            "rmse_theta.mode[1]",
-            "rmse_theta.mode[4]",
-            "rmse_theta.mode[7]",
-            "balancing.success_rate",
-            "balancing.mean_steps",
-            "controlled_tilt.final_theta_dot[0.25]",
-            "controlled_tilt.final_theta_dot[0.5]",
-            "controlled_tilt.final_theta_dot[1]",
-            "controlled_tilt.final_theta_dot[1.5]",
-            "controlled_tilt.fast_final_theta_dot",
-            "tilted_balancing.mean_tilt[0.15]",
-            "tilted_balancing.steps_mean",
-            "qlearning.success_rate",
-            "qlearning.mean_steps",
-        ),
+        headline=REPRODUCE_HEADLINE,
     )
 )
+register(
+    Experiment(
+        "reproduce-som",
+        "reproduce without the Q-learning baseline (which depends on no SapSom setting, and "
+        "takes about 40 % of a run): the SapSom agent's experiments of the paper",
+        run_reproduce_som,
+        reproduce_metrics,
+        describe_reproduce,
+        _check_reproduce,
+        headline=REPRODUCE_HEADLINE[:-2],
+    )
+)
+
 register(
     Experiment(
         "beyond",

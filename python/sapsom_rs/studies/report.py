@@ -19,7 +19,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from sapsom_rs.studies.experiments import EXPERIMENTS
+from sapsom_rs.studies.experiments import EXPERIMENTS, metric_family
 
 __all__ = ["curve_families", "headline_table", "render_report", "write_figures", "write_report"]
 
@@ -102,9 +102,9 @@ def render_report(
     lines += [
         "",
         f"Statistics over seeds: mean, median, interquartile mean (IQM: {st['iqm']}), std "
-        f"({st['std']}), {st['confidence']:.0%} {st['bootstrap']} bootstrap intervals "
-        f"({st['bootstrap_reps']} replicates) of the IQM and of the mean. The paper's numbers "
-        "are single runs (SPEC.md section 3).",
+        f"({st['std']}), and {st['confidence']:.0%} intervals of the IQM and of the mean "
+        f"(bootstrap: {st['bootstrap']}, {st['bootstrap_reps']} replicates). The paper's "
+        "numbers are single runs (SPEC.md section 3).",
         "",
         "## Runs",
         "",
@@ -192,22 +192,12 @@ def write_report(
 # -- figures --------------------------------------------------------------------------------
 
 
-def _family(name: str) -> tuple[str, float | None]:
-    if name.endswith("]") and "[" in name:
-        family, _, x = name[:-1].partition("[")
-        try:
-            return family, float(x)
-        except ValueError:
-            return family, None
-    return name, None
-
-
 def curve_families(summary: Mapping[str, Any]) -> dict[str, list[tuple[float, str]]]:
     """Metric families with three or more numeric points: ``family -> [(x,
     metric name)]`` sorted by x."""
     families: dict[str, list[tuple[float, str]]] = {}
     for name in summary["metrics"]:
-        family, x = _family(name)
+        family, x = metric_family(name)
         if x is not None:
             families.setdefault(family, []).append((x, name))
     return {f: sorted(points) for f, points in families.items() if len(points) >= 3}
