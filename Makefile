@@ -3,8 +3,10 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
+DIST   ?= dist
+TARGET := $(or $(CARGO_TARGET_DIR),target)
 
-.PHONY: install test lint rust-test py-test bench reproduce clean
+.PHONY: install test lint rust-test py-test bench reproduce clean wheel sdist c-example
 
 $(BIN)/maturin:
 	$(PYTHON) -m venv $(VENV)
@@ -16,19 +18,41 @@ install: $(BIN)/maturin
 	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --extras dev
 
 lint: install
-	cargo fmt --check
-	cargo clippy --all-targets --all-features -- -D warnings
+	cargo fmt --all --check
+	cargo clippy --all-targets --all-features --workspace -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p sapsom_infer -p sapsom_capi
 	$(BIN)/ruff format --check .
 	$(BIN)/ruff check .
 	$(BIN)/mypy python/sapsom_rs
 	$(BIN)/python -m mypy.stubtest sapsom_rs._core
 
 rust-test:
-	cargo test
-	cargo bench --no-run
+	cargo test --workspace
+	cargo build -p sapsom_infer
+	cargo bench --no-run --workspace
+	cargo publish --dry-run --allow-dirty -p sapsom_infer -p sapsom_rs
 
-py-test: install
+py-test: install wheel sdist c-example
+	SAPSOM_WHEEL="$$(ls $(DIST)/sapsom_rs-*-cp310-abi3-*.whl)" \
+	SAPSOM_SDIST=$(DIST)/sapsom_rs-0.1.0.tar.gz SAPSOM_C_DECIDE=$(TARGET)/c/decide \
 	$(BIN)/python -m pytest
+
+# The abi3 wheel (CPython >= 3.10; maturin's auditwheel check picks the manylinux
+# tag) and the sdist, into $(DIST)/ (emptied of earlier ones first).
+wheel: $(BIN)/maturin
+	rm -f $(DIST)/sapsom_rs-*.whl
+	$(BIN)/maturin build --release --out $(DIST)
+
+sdist: $(BIN)/maturin
+	rm -f $(DIST)/sapsom_rs-*.tar.gz
+	$(BIN)/maturin sdist --out $(DIST)
+
+# The C example (examples/c/decide.c) against the C ABI's static library.
+c-example:
+	cargo build --release -p sapsom_capi
+	mkdir -p $(TARGET)/c
+	gcc -O2 -std=c11 -Wall -Wextra -Werror -Iinclude examples/c/decide.c \
+		$(TARGET)/release/libsapsom_capi.a -lpthread -ldl -lm -o $(TARGET)/c/decide
 
 test: lint rust-test py-test
 

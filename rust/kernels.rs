@@ -1,5 +1,7 @@
-//! The inner loops of training and recognition, compiled twice: for the
-//! baseline target (SSE2 on x86-64) and with AVX2, chosen at run time.
+//! The inner loops of training, compiled twice: for the baseline target
+//! (SSE2 on x86-64) and with AVX2, chosen at run time. The distance kernels
+//! and the winner search live in `sapsom_infer::kernels` (no_std, shared with
+//! every embedded decision), whose `dispatched!` macro compiles these too.
 //!
 //! A wheel has to run on any x86-64 CPU, so it cannot be built with
 //! `-C target-cpu=native`; runtime dispatch gives AVX2 machines 8-wide float
@@ -7,36 +9,11 @@
 //! contracts `a * b + c`, and only `avx2` is enabled), so both copies round
 //! exactly alike and results do not depend on the CPU.
 
-/// Defines `pub(crate) fn $name`, whose body is compiled for the baseline
-/// target and, on x86-64, again with AVX2 enabled; the AVX2 copy runs where
-/// the CPU has it.
-macro_rules! dispatched {
-    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
-        $(#[$doc])*
-        #[inline]
-        pub(crate) fn $name($($arg: $ty),*) $(-> $ret)? {
-            #[inline(always)]
-            fn portable($($arg: $ty),*) $(-> $ret)? $body
-
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx2")]
-                fn avx2($($arg: $ty),*) $(-> $ret)? {
-                    portable($($arg),*)
-                }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the running CPU has AVX2, checked just above.
-                    return unsafe { avx2($($arg),*) };
-                }
-            }
-            portable($($arg),*)
-        }
-    };
-}
+use sapsom_infer::dispatched;
 
 dispatched! {
     /// `out[j] += a * x[j]`.
-    fn add_scaled(out: &mut [f32], a: f32, x: &[f32]) {
+    pub(crate) fn add_scaled(out: &mut [f32], a: f32, x: &[f32]) {
         for (o, &v) in out.iter_mut().zip(x) {
             *o += a * v;
         }
@@ -45,7 +22,7 @@ dispatched! {
 
 dispatched! {
     /// `t[j] = flush(t[j] + a * e[j])`, with magnitudes below `tiny` set to 0.
-    fn add_scaled_flushed(t: &mut [f32], a: f32, e: &[f32], tiny: f32) {
+    pub(crate) fn add_scaled_flushed(t: &mut [f32], a: f32, e: &[f32], tiny: f32) {
         for (t, &v) in t.iter_mut().zip(e) {
             let value = *t + a * v;
             *t = if value.abs() < tiny { 0.0 } else { value };
@@ -54,31 +31,10 @@ dispatched! {
 }
 
 dispatched! {
-    /// `out[j] += (u - w[j])^2`: one feature's share of the squared distances.
-    fn add_squared_difference(out: &mut [f32], u: f32, w: &[f32]) {
-        for (o, &v) in out.iter_mut().zip(w) {
-            let e = u - v;
-            *o += e * e;
-        }
-    }
-}
-
-dispatched! {
-    /// `out[j] += lambda * (u - w[j])^2`: one feature's share of the squared
-    /// distances under a weighted metric.
-    fn add_weighted_squared_difference(out: &mut [f32], u: f32, lambda: f32, w: &[f32]) {
-        for (o, &v) in out.iter_mut().zip(w) {
-            let e = u - v;
-            *o += lambda * (e * e);
-        }
-    }
-}
-
-dispatched! {
     /// `sum_j x[j] y[j]` over the common length, in 32 lanes (four vectors of
     /// 8, so that the additions do not wait on each other) summed pairwise at
     /// the end: a fixed order, so both copies give the same bits.
-    fn dot(x: &[f32], y: &[f32]) -> f32 {
+    pub(crate) fn dot(x: &[f32], y: &[f32]) -> f32 {
         const LANES: usize = 32;
         let mut lanes = [0.0f32; LANES];
         let (x_chunks, y_chunks) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
@@ -109,7 +65,7 @@ dispatched! {
 dispatched! {
     /// `w[j] = (1 - k) w[j] + k u` with `k = eta h[j]`: one feature's share of
     /// the map's learning step.
-    fn convex_step(w: &mut [f32], u: f32, eta: f32, h: &[f32]) {
+    pub(crate) fn convex_step(w: &mut [f32], u: f32, eta: f32, h: &[f32]) {
         for (w, &hj) in w.iter_mut().zip(h) {
             let k = eta * hj;
             *w = (1.0 - k) * *w + k * u;
@@ -138,18 +94,6 @@ mod tests {
                 "entry {j}"
             );
         }
-
-        let mut d = vec![0.0f32; 37];
-        add_squared_difference(&mut d, 1.0, &x);
-        assert!(d.iter().zip(&x).all(|(d, v)| *d == (1.0 - v) * (1.0 - v)));
-
-        let mut d = vec![0.0f32; 37];
-        add_weighted_squared_difference(&mut d, 1.0, 0.5, &x);
-        assert!(
-            d.iter()
-                .zip(&x)
-                .all(|(d, v)| *d == 0.5 * ((1.0 - v) * (1.0 - v)))
-        );
 
         let y: Vec<f32> = (0..37).map(|i| 1.0 / (1.0 + i as f32)).collect();
         let exact: f64 = x

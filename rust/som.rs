@@ -24,6 +24,7 @@ use crate::error::{Result, check_rows, value_error};
 use crate::grid::Grid;
 use crate::kernels;
 use crate::rng::Random;
+use sapsom_infer::kernels::{self as infer, argmin};
 
 /// Activations below this (the winner's is 1) are flushed to exactly zero:
 /// Gaussian tails would otherwise reach subnormal floats in the transition
@@ -203,52 +204,30 @@ impl Som {
 
     /// `||u - w_j||^2` in f32 for every unit into `out` (`u` has D entries);
     /// infinite where a square overflows f32, for inputs beyond about 1e19.
-    /// Components of weight 0 are skipped.
+    /// Components of weight 0 are skipped. The kernel is
+    /// [`sapsom_infer::kernels::squared_distances`], the one every decision
+    /// shares.
     fn squared_distances(&self, u: &[f32], out: &mut [f32]) {
         let n = self.grid.len();
-        out.fill(0.0);
-        let features = self.codebook.as_slice().chunks_exact(n).zip(u);
-        match &self.weights {
-            None => {
-                for (feature, &ui) in features {
-                    kernels::add_squared_difference(out, ui, feature);
-                }
-            }
-            Some(weights) => {
-                for ((feature, &ui), &lambda) in features.zip(weights) {
-                    if lambda != 0.0 {
-                        kernels::add_weighted_squared_difference(out, ui, lambda, feature);
-                    }
-                }
-            }
-        }
+        infer::squared_distances(self.codebook.as_slice(), n, self.weights(), u, out);
     }
 
     /// `||u - w_j||^2` in f64: the path for inputs whose squares overflow f32.
     fn squared_distances_f64(&self, u: &[f32]) -> Vec<f64> {
-        let n = self.grid.len();
-        let mut out = vec![0.0; n];
-        for (i, (feature, &ui)) in self.codebook.as_slice().chunks_exact(n).zip(u).enumerate() {
-            let lambda = f64::from(self.weight(i));
-            for (d, &w) in out.iter_mut().zip(feature) {
-                let e = f64::from(ui) - f64::from(w);
-                *d += lambda * (e * e);
-            }
-        }
-        out
+        let (n, codebook) = (self.grid.len(), self.codebook.as_slice());
+        (0..n)
+            .map(|j| infer::squared_distance_f64(codebook, n, self.weights(), u, j))
+            .collect()
     }
 
-    /// The winner `s*(u)`; `u` must have D finite entries, `scratch` N.
-    /// Distances are compared squared, in f32 (in f64 where f32 overflows);
-    /// ties go to the lowest index.
-    pub fn winner(&self, u: &[f32], scratch: &mut [f32]) -> usize {
-        self.squared_distances(u, scratch);
-        let best = argmin(scratch);
-        if scratch[best].is_finite() {
-            best
-        } else {
-            argmin(&self.squared_distances_f64(u))
-        }
+    /// The winner `s*(u)`; `u` must have D finite entries. Distances are
+    /// compared squared, in f32 (in f64 where f32 overflows); ties go to the
+    /// lowest index. This is [`sapsom_infer::kernels::winner`], the search
+    /// every decision (the no_std policy, the C ABI) makes: it keeps one
+    /// block of distances on the stack and allocates nothing; `_scratch`
+    /// (N entries) is not written and stays for the callers that pass one.
+    pub fn winner(&self, u: &[f32], _scratch: &mut [f32]) -> usize {
+        infer::winner(self.codebook.as_slice(), self.grid.len(), self.weights(), u)
     }
 
     /// The best and the second-best unit for `u`.
@@ -436,45 +415,6 @@ impl Som {
             })
             .collect()
     }
-}
-
-/// The first index of the minimum of `d`, in lanes of 8 so that the loop
-/// compiles to branch-free vector compares; each lane keeps its first minimum
-/// and the lanes are merged by (value, index), so ties go to the lowest index.
-fn argmin<T: Copy + PartialOrd>(d: &[T]) -> usize {
-    const LANES: usize = 8;
-    if d.len() < LANES {
-        return (1..d.len()).fold(0, |best, j| if d[j] < d[best] { j } else { best });
-    }
-    let mut value = [d[0]; LANES];
-    let mut index = [0usize; LANES];
-    for (lane, (v, i)) in value.iter_mut().zip(index.iter_mut()).enumerate() {
-        (*v, *i) = (d[lane], lane);
-    }
-    let chunks = d.chunks_exact(LANES);
-    let tail = chunks.remainder();
-    for (c, chunk) in chunks.enumerate().skip(1) {
-        for lane in 0..LANES {
-            if chunk[lane] < value[lane] {
-                value[lane] = chunk[lane];
-                index[lane] = c * LANES + lane;
-            }
-        }
-    }
-    let mut best = (value[0], index[0]);
-    for lane in 1..LANES {
-        let better = value[lane] < best.0 || (value[lane] == best.0 && index[lane] < best.1);
-        if better {
-            best = (value[lane], index[lane]);
-        }
-    }
-    let start = d.len() - tail.len();
-    for (k, &v) in tail.iter().enumerate() {
-        if v < best.0 {
-            best = (v, start + k);
-        }
-    }
-    best.1
 }
 
 #[cfg(test)]
