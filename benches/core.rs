@@ -114,6 +114,29 @@ fn benches(c: &mut Criterion) {
     });
     joint.end_episode().expect("open");
 
+    // The same step on the paper's model alone (no continuous readouts): the
+    // readouts' share of the joint step, in one run.
+    let mut bare = SapSom::new(
+        &Params {
+            learn_readouts: false,
+            ..model.params().to_params()
+        }
+        .check()
+        .unwrap(),
+    );
+    bare.set_codebook(model.som().codebook().clone()).unwrap();
+    bare.set_transitions(model.transitions().clone()).unwrap();
+    bare.begin_episode(&states[..4], true).expect("ok");
+    c.bench_function("joint_step_without_readouts", |b| {
+        b.iter(|| {
+            let i = t % actions.len();
+            t += 1;
+            bare.observe(actions[i], &states[4 * (i + 1)..4 * (i + 2)])
+                .expect("ok");
+        })
+    });
+    bare.end_episode().expect("open");
+
     let mut dense = model.clone();
     let params = Params {
         support_threshold: 0.0,
@@ -156,6 +179,27 @@ fn benches(c: &mut Criterion) {
     });
 
     let goal = balance();
+    let seven = [0, 1, 1, 0, 1, 0, 0];
+    model.local_maps().expect("learned");
+    for readout in [Readout::LocalLinear, Readout::LocalLinearDensity] {
+        c.bench_function(&format!("predict_7_{}", readout.name()), |b| {
+            b.iter(|| model.predict(black_box(&u), &seven, readout).expect("ok"))
+        });
+    }
+    let rollout = model
+        .planner_for(
+            &balance(),
+            PlannerKind::Path {
+                horizon: 6,
+                discount: 1.0,
+            },
+            Readout::LocalLinear,
+        )
+        .expect("ok");
+    c.bench_function("act_rollout_path6_local_linear", |b| {
+        b.iter(|| rollout.act(black_box(&u)).expect("ok"))
+    });
+
     c.bench_function("act_h1", |b| {
         b.iter(|| model.act(black_box(&u), &goal, 1).expect("ok"))
     });
@@ -208,7 +252,14 @@ fn benches(c: &mut Criterion) {
     c.bench_function("control_episode_200", |b| {
         b.iter(|| {
             model
-                .control_cartpole(&goal, &[7], None, PlannerKind::search(1), 200)
+                .control_cartpole(
+                    &goal,
+                    &[7],
+                    None,
+                    PlannerKind::search(1),
+                    Readout::Mode,
+                    200,
+                )
                 .expect("ok")
         })
     });
@@ -216,7 +267,14 @@ fn benches(c: &mut Criterion) {
     c.bench_function("control_100_episodes", |b| {
         b.iter(|| {
             model
-                .control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 200)
+                .control_cartpole(
+                    &goal,
+                    &seeds,
+                    None,
+                    PlannerKind::search(1),
+                    Readout::Mode,
+                    200,
+                )
                 .expect("ok")
         })
     });

@@ -13,6 +13,7 @@ use crate::cartpole::CartPole;
 use crate::error::{Result, value_error};
 use crate::model::SapSom;
 use crate::planner::{Goal, Planner, PlannerKind};
+use crate::readout::Readout;
 
 /// Most states [`SapSom::control_cartpole`] records in one call
 /// (`episodes * (max_steps + 1)`, 40 bytes each: four f64 and an action).
@@ -42,17 +43,19 @@ struct EpisodeRows<'a> {
 }
 
 impl SapSom {
-    /// [`Planner::control_cartpole`] with `goal` compiled for `kind`.
+    /// [`Planner::control_cartpole`] with `goal` compiled for `kind` on
+    /// `readout` ([`Self::planner_for`]).
     pub fn control_cartpole(
         &self,
         goal: &Goal,
         seeds: &[u64],
         initial_states: Option<&[[f64; 4]]>,
         kind: PlannerKind,
+        readout: Readout,
         max_steps: usize,
     ) -> Result<ControlRun> {
         check_cartpole(self.params().dim(), self.params().n_actions())?;
-        self.planner(goal, kind)?
+        self.planner_for(goal, kind, readout)?
             .control_cartpole(seeds, initial_states, max_steps)
     }
 
@@ -63,18 +66,21 @@ impl SapSom {
     /// taken by the planner refreshed on the model as it is at that step
     /// ([`Self::planner`]: the next-unit table and the chain are kept
     /// current column by column, value iteration restarts from the last
-    /// values).
+    /// values; a rollout planner's local maps are compiled anew after each
+    /// step, about 50 us at 16 x 16).
+    #[allow(clippy::too_many_arguments)]
     pub fn control_cartpole_online(
         &mut self,
         goal: &Goal,
         seeds: &[u64],
         initial_states: Option<&[[f64; 4]]>,
         kind: PlannerKind,
+        readout: Readout,
         max_steps: usize,
     ) -> Result<ControlRun> {
         check_cartpole(self.params().dim(), self.params().n_actions())?;
         self.refuse_open_episode("control with learning")?;
-        self.planner(goal, kind)?;
+        self.planner_for(goal, kind, readout)?;
         let mut run = ControlRun::new(seeds.len(), initial_states, max_steps)?;
         let mut scratch = vec![0.0; self.params().n_units()];
         for (episode, mut out) in run.rows().into_iter().enumerate() {
@@ -83,8 +89,9 @@ impl SapSom {
             let mut obs = pole.observation();
             self.begin_episode(&obs, true)?;
             for t in 0..out.actions.len() {
-                let unit = self.som().winner(&obs, &mut scratch);
-                let action = self.planner(goal, kind)?.act_from_unit(unit);
+                let action = self
+                    .planner_for(goal, kind, readout)?
+                    .decide(&obs, &mut scratch);
                 let (next, fell) = pole.step(action).expect("the planner returns 0 or 1");
                 self.observe(action, &next)?;
                 if out.record(t, action, &pole, fell) {
@@ -227,7 +234,7 @@ impl Planner {
         out.states[..4].copy_from_slice(&pole.state());
         let mut obs = pole.observation();
         for t in 0..out.actions.len() {
-            let action = self.act_from_unit(self.som().winner(&obs, scratch));
+            let action = self.decide(&obs, scratch);
             let (next, fell) = pole.step(action).expect("the planner returns 0 or 1");
             if out.record(t, action, pole, fell) {
                 return;

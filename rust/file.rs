@@ -9,10 +9,16 @@
 //! of the declared dimensions reaches.
 //!
 //! Versions: 1 is the paper's model; 2 adds the metadata key
-//! `recognition_weights` (D comma-separated numbers). A file is written with
-//! the lowest version that holds the model, so a model with the paper's
-//! distance still gives the version-1 bytes every earlier reader loads; this
-//! library reads both.
+//! `recognition_weights` (D comma-separated numbers); 3 adds the continuous
+//! readouts ([`crate::readout`]): the metadata key `readout_ridge` and five
+//! f64 tensors, `readout_weight` (K, N), `readout_mean_state` and
+//! `readout_mean_displacement` (K, N, D), `readout_state_scatter` and
+//! `readout_cross_scatter` (K, N, D, D), and the key `learn_readouts`
+//! (`true` or `false`; a model that does not learn them holds no readout
+//! tensors). A file is written with the lowest
+//! version that holds the model, so a model that learned no readout (and has
+//! the default ridge) still gives the bytes earlier readers load; this
+//! library reads all three (an earlier file's model has learned no readout).
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
@@ -28,13 +34,24 @@ use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::{Counters, SapSom};
 use crate::params::{CheckedParams, Params};
+use crate::readout::{DEFAULT_READOUT_RIDGE, ReadoutStats, statistic_shapes};
 use crate::som::Som;
 use crate::transitions::Transitions;
 
 /// The `format` metadata value of every sapsom_rs model file.
 pub const FORMAT: &str = "sapsom_rs";
 /// The newest file format version this library writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
+
+/// The readout tensors of a version-3 file: the statistics
+/// [`crate::readout::STATISTICS`], in that order.
+const READOUT_TENSORS: [&str; 5] = [
+    "readout_weight",
+    "readout_mean_state",
+    "readout_mean_displacement",
+    "readout_state_scatter",
+    "readout_cross_scatter",
+];
 /// No model header is longer (ours take about 1 KiB).
 const MAX_HEADER_BYTES: u64 = 1 << 20;
 
@@ -42,20 +59,21 @@ fn format_error(message: impl Into<String>) -> Error {
     Error::Format(message.into())
 }
 
-/// A safetensors file of F32 tensors, in the given order: an 8-byte
+/// One tensor of a file: its name, dtype (`"F32"` or `"F64"`), shape and
+/// little-endian bytes.
+type TensorBytes<'a> = (&'a str, &'static str, Vec<usize>, Vec<u8>);
+
+/// A safetensors file of the given tensors, in their order: an 8-byte
 /// little-endian header length, the JSON header (sorted keys, padded with
 /// spaces to a multiple of 8) and the data.
-fn safetensors_bytes(
-    tensors: &[(&str, Vec<usize>, &[u8])],
-    meta: &BTreeMap<&str, String>,
-) -> Vec<u8> {
+fn safetensors_bytes(tensors: &[TensorBytes<'_>], meta: &BTreeMap<&str, String>) -> Vec<u8> {
     let mut header = serde_json::Map::new();
     header.insert("__metadata__".into(), serde_json::json!(meta));
     let mut offset = 0;
-    for (name, shape, data) in tensors {
+    for (name, dtype, shape, data) in tensors {
         let end = offset + data.len();
         let info =
-            serde_json::json!({"dtype": "F32", "shape": shape, "data_offsets": [offset, end]});
+            serde_json::json!({"dtype": dtype, "shape": shape, "data_offsets": [offset, end]});
         header.insert((*name).into(), info);
         offset = end;
     }
@@ -64,7 +82,7 @@ fn safetensors_bytes(
     let mut bytes = Vec::with_capacity(8 + text.len() + offset);
     bytes.extend((text.len() as u64).to_le_bytes());
     bytes.extend(text);
-    for (_, _, data) in tensors {
+    for (_, _, _, data) in tensors {
         bytes.extend_from_slice(data);
     }
     bytes
@@ -74,10 +92,20 @@ fn f32_bytes(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
-fn f32_values(view: &TensorView<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-    if view.dtype() != Dtype::F32 {
+fn f64_bytes(values: &[f64]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// The bytes of tensor `name` after checking its dtype and shape.
+fn tensor_data<'a>(
+    view: &'a TensorView<'_>,
+    name: &str,
+    dtype: Dtype,
+    shape: &[usize],
+) -> Result<&'a [u8]> {
+    if view.dtype() != dtype {
         return Err(format_error(format!(
-            "tensor {name} must be F32, got {:?}",
+            "tensor {name} must be {dtype:?}, got {:?}",
             view.dtype()
         )));
     }
@@ -87,12 +115,28 @@ fn f32_values(view: &TensorView<'_>, name: &str, shape: &[usize]) -> Result<Vec<
             view.shape()
         )));
     }
-    let values: Vec<f32> = view
-        .data()
+    Ok(view.data())
+}
+
+fn f32_values(view: &TensorView<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+    let values: Vec<f32> = tensor_data(view, name, Dtype::F32, shape)?
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
         .collect();
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+    finite(values, name)
+}
+
+fn f64_values(view: &TensorView<'_>, name: &str, shape: &[usize]) -> Result<Vec<f64>> {
+    let values: Vec<f64> = tensor_data(view, name, Dtype::F64, shape)?
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes(b.try_into().expect("chunks of 8 bytes")))
+        .collect();
+    finite(values, name)
+}
+
+/// `values`, unless one is not finite.
+fn finite<T: Copy + Into<f64>>(values: Vec<T>, name: &str) -> Result<Vec<T>> {
+    if let Some(i) = values.iter().position(|&v| !v.into().is_finite()) {
         return Err(format_error(format!(
             "tensor {name} holds a non-finite value at {i}"
         )));
@@ -108,9 +152,15 @@ fn field<T: FromStr>(meta: &HashMap<String, String>, key: &str) -> Result<T> {
         .map_err(|_| format_error(format!("metadata {key:?} = {text:?} is not valid")))
 }
 
-/// The hyperparameters and counters a header's metadata declares, checked:
-/// the format, its version, and parameters that describe a valid model.
-fn header_params(meta: &HashMap<String, String>) -> Result<(CheckedParams, Counters)> {
+/// What a header's metadata declares, checked: the format, its version, and
+/// parameters that describe a valid model.
+struct Header {
+    version: u32,
+    params: CheckedParams,
+    counters: Counters,
+}
+
+fn header_params(meta: &HashMap<String, String>) -> Result<Header> {
     if meta.get("format").map(String::as_str) != Some(FORMAT) {
         return Err(format_error(format!(
             "metadata \"format\" is not {FORMAT:?}"
@@ -140,6 +190,30 @@ fn header_params(meta: &HashMap<String, String>) -> Result<(CheckedParams, Count
                 })?,
         ),
     };
+    let readout_ridge = match (version, meta.contains_key("readout_ridge")) {
+        (3.., true) => field(meta, "readout_ridge")?,
+        (_, true) => {
+            return Err(format_error(format!(
+                "a version-{version} file cannot hold \"readout_ridge\""
+            )));
+        }
+        (_, false) => DEFAULT_READOUT_RIDGE,
+    };
+    let learn_readouts = match (version, meta.get("learn_readouts").map(String::as_str)) {
+        (_, None) => true,
+        (3.., Some("true")) => true,
+        (3.., Some("false")) => false,
+        (3.., Some(other)) => {
+            return Err(format_error(format!(
+                "metadata \"learn_readouts\" = {other:?} is not true or false"
+            )));
+        }
+        (_, Some(_)) => {
+            return Err(format_error(format!(
+                "a version-{version} file cannot hold \"learn_readouts\""
+            )));
+        }
+    };
     let params = Params {
         rows: field(meta, "rows")?,
         cols: field(meta, "cols")?,
@@ -152,6 +226,8 @@ fn header_params(meta: &HashMap<String, String>) -> Result<(CheckedParams, Count
         transition_learning_rate: field(meta, "transition_learning_rate")?,
         support_threshold: field(meta, "support_threshold")?,
         recognition_weights,
+        readout_ridge,
+        learn_readouts,
     }
     .check()
     .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
@@ -161,7 +237,27 @@ fn header_params(meta: &HashMap<String, String>) -> Result<(CheckedParams, Count
         steps_trained: field(meta, "steps_trained")?,
         transitions_trained: field(meta, "transitions_trained")?,
     };
-    Ok((params, counters))
+    Ok(Header {
+        version,
+        params,
+        counters,
+    })
+}
+
+/// Bytes of tensor data a file of this version and these dimensions holds.
+fn data_bytes(version: u32, params: &CheckedParams) -> u64 {
+    let (n, d, k) = (
+        params.n_units() as u64,
+        params.dim() as u64,
+        params.n_actions() as u64,
+    );
+    let model = 4 * (n * d + k * n * n);
+    let readouts = if version >= 3 && params.learn_readouts() {
+        8 * k * n * (1 + 2 * d + 2 * d * d)
+    } else {
+        0
+    };
+    model + readouts
 }
 
 /// Reads a model file without trusting it: a header of at most
@@ -199,9 +295,8 @@ fn read_model_bytes(path: &Path) -> Result<Vec<u8>> {
         .get("__metadata__")
         .and_then(|m| serde_json::from_value(m.clone()).ok())
         .ok_or_else(|| format_error("the header has no metadata of strings"))?;
-    let (params, _) = header_params(&meta)?;
-    let (units, dim, actions) = (params.n_units(), params.dim(), params.n_actions());
-    let data = 4 * (units * dim + actions * units * units) as u64;
+    let header = header_params(&meta)?;
+    let data = data_bytes(header.version, &header.params);
     (&mut file).take(data).read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 != header_end as u64 + data {
         return Err(ends_inside("the tensors"));
@@ -228,7 +323,15 @@ impl SapSom {
         let weights = p
             .recognition_weights()
             .map(|w| w.iter().map(f64::to_string).collect::<Vec<_>>().join(","));
-        let version = if weights.is_some() { 2 } else { 1 };
+        let readouts = self.readout_stats().is_none_or(|r| !r.is_empty())
+            || p.readout_ridge() != DEFAULT_READOUT_RIDGE;
+        let version = if readouts {
+            3
+        } else if weights.is_some() {
+            2
+        } else {
+            1
+        };
         let mut meta: BTreeMap<&str, String> = [
             ("format", FORMAT.to_string()),
             ("format_version", version.to_string()),
@@ -256,17 +359,30 @@ impl SapSom {
         if let Some(weights) = weights {
             meta.insert("recognition_weights", weights);
         }
-        safetensors_bytes(
-            &[
-                ("codebook", vec![n, d], &f32_bytes(&codebook)),
-                (
-                    "transitions",
-                    vec![k, n, n],
-                    &f32_bytes(&self.transitions().to_row_major()),
-                ),
-            ],
-            &meta,
-        )
+        let mut tensors: Vec<TensorBytes<'_>> = vec![
+            ("codebook", "F32", vec![n, d], f32_bytes(&codebook)),
+            (
+                "transitions",
+                "F32",
+                vec![k, n, n],
+                f32_bytes(&self.transitions().to_row_major()),
+            ),
+        ];
+        if readouts {
+            meta.insert("readout_ridge", p.readout_ridge().to_string());
+            meta.insert("learn_readouts", p.learn_readouts().to_string());
+        }
+        if let Some(stats) = self.readout_stats().filter(|_| readouts) {
+            let shapes = statistic_shapes(k, n, d);
+            for ((name, shape), values) in READOUT_TENSORS
+                .into_iter()
+                .zip(shapes)
+                .zip(stats.to_arrays())
+            {
+                tensors.push((name, "F64", shape, f64_bytes(values)));
+            }
+        }
+        safetensors_bytes(&tensors, &meta)
     }
 
     /// A model from the bytes of a model file, checked throughout.
@@ -277,14 +393,24 @@ impl SapSom {
             .metadata()
             .as_ref()
             .ok_or_else(|| format_error("the safetensors header has no metadata"))?;
-        let (params, counters) = header_params(meta)?;
+        let Header {
+            version,
+            params,
+            counters,
+        } = header_params(meta)?;
         let tensors = SafeTensors::deserialize(bytes)
             .map_err(|e| format_error(format!("not a safetensors file ({e})")))?;
         let mut names = tensors.names();
         names.sort_unstable();
-        if names != ["codebook", "transitions"] {
+        let mut expected = vec!["codebook", "transitions"];
+        let stored = version >= 3 && params.learn_readouts();
+        if stored {
+            expected.extend(READOUT_TENSORS);
+        }
+        expected.sort_unstable();
+        if names != expected {
             return Err(format_error(format!(
-                "expected the tensors codebook and transitions, got {names:?}"
+                "a version-{version} file holds the tensors {expected:?}, got {names:?}"
             )));
         }
         let (n, d, k) = (params.n_units(), params.dim(), params.n_actions());
@@ -301,36 +427,36 @@ impl SapSom {
             .with_weights(params.som_weights());
         let transitions = Transitions::from_row_major(&transitions, k, n)
             .map_err(|e| format_error(e.to_string()))?;
-        Ok(SapSom::from_parts(params, som, transitions, counters))
+        let readout = if stored {
+            let arrays: Vec<Vec<f64>> = READOUT_TENSORS
+                .into_iter()
+                .zip(statistic_shapes(k, n, d))
+                .map(|(name, shape)| f64_values(&tensor(name)?, name, &shape))
+                .collect::<Result<_>>()?;
+            let arrays: [Vec<f64>; 5] = arrays
+                .try_into()
+                .map_err(|_| format_error("five readout tensors"))?;
+            Some(
+                ReadoutStats::from_arrays(k, n, d, arrays)
+                    .map_err(|e| format_error(e.to_string()))?,
+            )
+        } else {
+            params.learn_readouts().then(|| ReadoutStats::new(k, n, d))
+        };
+        Ok(SapSom::from_parts(
+            params,
+            som,
+            transitions,
+            readout,
+            counters,
+        ))
     }
 
     /// Writes the model to `path` atomically: the bytes go to a temporary
     /// file beside it, are flushed to disk, and replace `path` by a rename, so
     /// an interrupted save leaves any previous file intact.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        let path = path.as_ref();
-        let io = |source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let temporary = temporary_path(path).map_err(io)?;
-        let written = (|| {
-            let mut file = fs::File::create_new(&temporary)?;
-            file.write_all(&self.to_bytes())?;
-            file.sync_all()?;
-            fs::rename(&temporary, path)
-        })();
-        if let Err(e) = written {
-            let _ = fs::remove_file(&temporary);
-            return Err(io(e));
-        }
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            // Persist the rename itself; not every platform can open a directory.
-            if let Ok(dir) = fs::File::open(dir) {
-                let _ = dir.sync_all();
-            }
-        }
-        Ok(())
+        write_atomically(path.as_ref(), &self.to_bytes())
     }
 
     /// Reads a model written by [`Self::save`] (or any valid model file).
@@ -343,6 +469,34 @@ impl SapSom {
         let bytes = read_model_bytes(path).map_err(in_file)?;
         Self::from_bytes(&bytes).map_err(in_file)
     }
+}
+
+/// Writes `bytes` to `path` atomically: they go to a temporary file beside
+/// it, are flushed to disk, and replace `path` by a rename, so an
+/// interrupted write leaves any previous file intact.
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let temporary = temporary_path(path).map_err(io)?;
+    let written = (|| {
+        let mut file = fs::File::create_new(&temporary)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        fs::rename(&temporary, path)
+    })();
+    if let Err(e) = written {
+        let _ = fs::remove_file(&temporary);
+        return Err(io(e));
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        // Persist the rename itself; not every platform can open a directory.
+        if let Ok(dir) = fs::File::open(dir) {
+            let _ = dir.sync_all();
+        }
+    }
+    Ok(())
 }
 
 /// `.<name>.tmp-<pid>-<counter>` in the directory of `path`.

@@ -15,18 +15,10 @@ use nalgebra::DMatrix;
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::grid::Grid;
 use crate::params::{CheckedParams, positive, unit_interval};
-use crate::planner::{Goal, Plan, Planner, PlannerKind};
+use crate::planner::{Goal, Plan, Planner, PlannerKind, Prediction};
+use crate::readout::{LocalMaps, Predictor, Readout, ReadoutStats};
 use crate::som::{Recognition, Som, Width};
 use crate::transitions::{MarkovChain, NextUnits, Transitions};
-
-/// How a prediction turns the transition matrices into a state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Readout {
-    /// `w_{next_a(s)}`: the most likely next unit other than the current one.
-    Mode,
-    /// `sum_j (T_a p)_j w_j`, with `p` the recognition density of the state.
-    Expectation,
-}
 
 /// Training counters, saved with the model.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -108,14 +100,17 @@ struct OpenEpisode {
 struct Workspace {
     prev: Recognition,
     next: Recognition,
+    /// `u_t`, the state `prev` recognised.
+    prev_state: Vec<f32>,
     error: Vec<f32>,
 }
 
 impl Workspace {
-    fn new(grid: Grid) -> Self {
+    fn new(grid: Grid, dim: usize) -> Self {
         Self {
             prev: Recognition::new(grid),
             next: Recognition::new(grid),
+            prev_state: vec![0.0; dim],
             error: vec![0.0; grid.len()],
         }
     }
@@ -159,7 +154,13 @@ pub struct SapSom {
     params: CheckedParams,
     som: Som,
     transitions: Transitions,
+    /// What the continuous readouts are computed from (`None` when the
+    /// model does not learn them).
+    readout: Option<ReadoutStats>,
     counters: Counters,
+    /// The continuous readouts, compiled on first use and dropped when they
+    /// learn.
+    local_maps: OnceLock<LocalMaps>,
     /// `next_a(s)`, compiled on first use and kept current as `T` learns.
     next_units: OnceLock<NextUnits>,
     /// `P_a(s' | s)`, compiled on first use and kept current as `T` learns.
@@ -175,7 +176,16 @@ impl SapSom {
         let grid = Grid::new(params.rows(), params.cols());
         let som = Som::new(grid, params.dim(), params.seed()).with_weights(params.som_weights());
         let transitions = Transitions::uniform(params.n_actions(), params.n_units());
-        Self::from_parts(params.clone(), som, transitions, Counters::default())
+        let readout = params
+            .learn_readouts()
+            .then(|| ReadoutStats::new(params.n_actions(), params.n_units(), params.dim()));
+        Self::from_parts(
+            params.clone(),
+            som,
+            transitions,
+            readout,
+            Counters::default(),
+        )
     }
 
     /// A model from checked parts (the loader's constructor).
@@ -183,14 +193,17 @@ impl SapSom {
         params: CheckedParams,
         som: Som,
         transitions: Transitions,
+        readout: Option<ReadoutStats>,
         counters: Counters,
     ) -> Self {
-        let work = Workspace::new(som.grid());
+        let work = Workspace::new(som.grid(), som.dim());
         Self {
             params,
             som,
             transitions,
+            readout,
             counters,
+            local_maps: OnceLock::new(),
             next_units: OnceLock::new(),
             chain: OnceLock::new(),
             planner: PlannerCache::default(),
@@ -212,6 +225,12 @@ impl SapSom {
     /// The transition matrices.
     pub fn transitions(&self) -> &Transitions {
         &self.transitions
+    }
+
+    /// The statistics the continuous readouts are computed from (`None`
+    /// when the model does not learn them).
+    pub fn readout_stats(&self) -> Option<&ReadoutStats> {
+        self.readout.as_ref()
     }
 
     /// The training counters.
@@ -406,6 +425,7 @@ impl SapSom {
         let mut tally = Tally::default();
         self.present(u0, &mut tally);
         std::mem::swap(&mut self.work.prev, &mut self.work.next);
+        self.work.prev_state.copy_from_slice(u0);
         self.episode = Some(OpenEpisode {
             learn_transitions,
             tally,
@@ -429,7 +449,12 @@ impl SapSom {
             return;
         };
         self.present(u_next, &mut episode.tally);
-        let Workspace { prev, next, error } = &mut self.work;
+        let Workspace {
+            prev,
+            next,
+            prev_state,
+            error,
+        } = &mut self.work;
         let predicted = self.transitions.next_unit(action, prev.winner);
         episode.tally.hits += usize::from(predicted == Some(next.winner));
         episode.tally.transitions += 1;
@@ -438,6 +463,10 @@ impl SapSom {
             episode.tally.transition_error +=
                 self.transitions.learn(action, prev, next, gamma, error);
             self.counters.transitions_trained += 1;
+            if let Some(readout) = &mut self.readout {
+                readout.learn(action, prev_state, u_next, prev);
+                self.local_maps.take();
+            }
             // Only the columns of prev's support changed: keep what was
             // compiled from them current.
             if let Some(table) = self.next_units.get_mut() {
@@ -461,6 +490,7 @@ impl SapSom {
             episode.tally.transition_error += sq.sqrt();
         }
         std::mem::swap(&mut self.work.prev, &mut self.work.next);
+        self.work.prev_state.copy_from_slice(u_next);
         self.episode = Some(episode);
     }
 
@@ -496,6 +526,31 @@ impl SapSom {
             .get_or_init(|| self.transitions.next_units())
     }
 
+    /// The continuous readouts: compiled on first use (with the model's
+    /// ridge), then dropped whenever they learn and compiled again when next
+    /// asked for. Fails for a model that does not learn them.
+    pub fn local_maps(&self) -> Result<&LocalMaps> {
+        let stats = self.readout.as_ref().ok_or_else(|| {
+            value_error!(
+                "this model does not learn the continuous readouts (learn_readouts is false)"
+            )
+        })?;
+        Ok(self
+            .local_maps
+            .get_or_init(|| stats.compile(self.params.readout_ridge())))
+    }
+
+    /// `readout` on this model, for a continuous readout.
+    pub(crate) fn predictor(&self, readout: Readout) -> Result<Predictor<'_>> {
+        Ok(Predictor {
+            som: &self.som,
+            maps: self.local_maps()?,
+            readout,
+            width: self.adaptive_width(),
+            support_threshold: self.support_threshold(),
+        })
+    }
+
     /// The learned chain `P_a(s' | s)` the value planner reads: compiled on
     /// first use, then kept current column by column as the transitions learn.
     pub fn chain(&self) -> &MarkovChain {
@@ -521,7 +576,8 @@ impl SapSom {
     }
 
     /// Predicted states after each action (rows of D, flat), by `readout`.
-    /// A sequence applies the one-step prediction to each predicted state.
+    /// A sequence applies the one-step prediction to each predicted state
+    /// (see [`crate::readout`] for the continuous readouts).
     pub fn predict(&self, u: &[f32], actions: &[usize], readout: Readout) -> Result<Vec<f32>> {
         let d = self.params.dim();
         let mut out = vec![0.0; actions.len() * d];
@@ -557,6 +613,11 @@ impl SapSom {
                     );
                 }
             }
+            continuous => {
+                self.check_state("state", u)?;
+                self.check_actions(actions)?;
+                self.predictor(continuous)?.rollout(u, actions, &mut out)?;
+            }
         }
         Ok(out)
     }
@@ -569,17 +630,35 @@ impl SapSom {
     /// compiling anew (value iteration restarts from its last values, the
     /// searches are recomputed): learning online stays cheap.
     pub fn planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Arc<Planner>> {
+        self.planner_for(goal, kind, Readout::Mode)
+    }
+
+    /// [`Self::planner`] planning on `readout`: [`Readout::Mode`] compiles
+    /// the tables, a continuous readout makes the search or path planner
+    /// search rollouts of it from each state (see [`crate::planner`]).
+    pub fn planner_for(
+        &self,
+        goal: &Goal,
+        kind: PlannerKind,
+        readout: Readout,
+    ) -> Result<Arc<Planner>> {
         let mut cache = self
             .planner
             .0
             .lock()
             .unwrap_or_else(PoisonError::into_inner);
-        let planner = match cache.as_ref().filter(|c| c.planner.serves(goal, kind)) {
+        let planner = match cache
+            .as_ref()
+            .filter(|c| c.planner.serves(goal, kind, readout))
+        {
             Some(cached) if cached.current => return Ok(Arc::clone(&cached.planner)),
-            Some(stale) => stale
-                .planner
-                .refreshed(&self.som, self.next_units(), || self.chain()),
-            None => self.compile_planner(goal, kind)?,
+            Some(stale) => stale.planner.refreshed(
+                &self.som,
+                self.next_units(),
+                || self.chain(),
+                || self.local_maps(),
+            )?,
+            None => self.compile_planner_for(goal, kind, readout)?,
         };
         let planner = Arc::new(planner);
         *cache = Some(CachedPlanner {
@@ -591,7 +670,39 @@ impl SapSom {
 
     /// `goal` compiled for `kind`, always anew (what [`Self::planner`] caches).
     pub fn compile_planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Planner> {
-        Planner::new(&self.som, self.next_units(), || self.chain(), goal, kind)
+        self.compile_planner_for(goal, kind, Readout::Mode)
+    }
+
+    /// `goal` compiled for `kind` on `readout`, always anew (what
+    /// [`Self::planner_for`] caches).
+    pub fn compile_planner_for(
+        &self,
+        goal: &Goal,
+        kind: PlannerKind,
+        readout: Readout,
+    ) -> Result<Planner> {
+        let prediction = match readout {
+            Readout::Mode => None,
+            Readout::Expectation => {
+                return Err(value_error!(
+                    "planning reads the mode walk or a continuous readout, not \"expectation\""
+                ));
+            }
+            continuous => Some(Prediction {
+                maps: self.local_maps()?,
+                readout: continuous,
+                width: self.adaptive_width(),
+                support_threshold: self.support_threshold(),
+            }),
+        };
+        Planner::new(
+            &self.som,
+            self.next_units(),
+            || self.chain(),
+            goal,
+            kind,
+            prediction,
+        )
     }
 
     /// The first action of the paper's `horizon`-step search from `u`
@@ -617,11 +728,13 @@ impl SapSom {
 }
 
 impl PartialEq for SapSom {
-    /// Equal learned state: parameters, codebook, transitions and counters.
+    /// Equal learned state: parameters, codebook, transitions, readouts and
+    /// counters.
     fn eq(&self, other: &Self) -> bool {
         self.params == other.params
             && self.som == other.som
             && self.transitions == other.transitions
+            && self.readout == other.readout
             && self.counters == other.counters
     }
 }

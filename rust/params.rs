@@ -8,6 +8,10 @@ use crate::error::{Result, value_error};
 /// Largest memory the transition matrices may take (`n_actions * N^2` f32),
 /// checked before anything is allocated.
 pub const MAX_TRANSITION_BYTES: usize = 4 << 30;
+
+/// Largest readout statistics accepted: `8 K N (1 + 2 D + 2 D^2)` bytes
+/// (their `D x D` scatters grow with the square of the dimension).
+pub const MAX_READOUT_BYTES: usize = 1 << 30;
 /// Largest state dimension accepted.
 pub const MAX_DIM: usize = 4096;
 /// Largest number of discrete actions accepted.
@@ -51,6 +55,14 @@ pub struct Params {
     /// paper's Euclidean distance (every component still learns). `None`, or
     /// all ones, is the paper's distance.
     pub recognition_weights: Option<Vec<f64>>,
+    /// Ridge `rho` of the local linear readout, `J = S_du (S_uu + rho
+    /// diag(S_uu))^-1`, relative to each component's spread (finite, >= 0;
+    /// see [`crate::readout`]).
+    pub readout_ridge: f64,
+    /// Whether joint training learns the continuous readouts (see
+    /// [`crate::readout`]); they take `8 K N (1 + 2 D + 2 D^2)` bytes, at
+    /// most [`MAX_READOUT_BYTES`]. Off, the model is the paper's alone.
+    pub learn_readouts: bool,
 }
 
 impl Default for Params {
@@ -67,6 +79,8 @@ impl Default for Params {
             transition_learning_rate: 0.05,
             support_threshold: 1e-6,
             recognition_weights: None,
+            readout_ridge: crate::readout::DEFAULT_READOUT_RIDGE,
+            learn_readouts: true,
         }
     }
 }
@@ -135,6 +149,28 @@ impl Params {
             return Err(value_error!(
                 "support_threshold must be in [0, 1), got {}",
                 p.support_threshold
+            ));
+        }
+        if !(p.readout_ridge.is_finite() && p.readout_ridge >= 0.0) {
+            return Err(value_error!(
+                "readout_ridge must be finite and >= 0, got {}",
+                p.readout_ridge
+            ));
+        }
+        let readout_bytes = (1 + 2 * p.dim as u128 + 2 * (p.dim as u128).pow(2))
+            * 8
+            * units as u128
+            * p.n_actions as u128;
+        if p.learn_readouts && readout_bytes > MAX_READOUT_BYTES as u128 {
+            return Err(value_error!(
+                "the continuous readouts of a {}x{} map with dim {} and {} actions need \
+                 {readout_bytes} bytes, more than the limit of {} GiB; set learn_readouts \
+                 to false",
+                p.rows,
+                p.cols,
+                p.dim,
+                p.n_actions,
+                MAX_READOUT_BYTES >> 30
             ));
         }
         let recognition_weights = match &p.recognition_weights {
@@ -246,6 +282,14 @@ impl CheckedParams {
     /// Recognition weights `lambda`, `None` for the paper's Euclidean distance.
     pub fn recognition_weights(&self) -> Option<&[f64]> {
         self.params.recognition_weights.as_deref()
+    }
+    /// Ridge `rho` of the local linear readout.
+    pub fn readout_ridge(&self) -> f64 {
+        self.params.readout_ridge
+    }
+    /// Whether joint training learns the continuous readouts.
+    pub fn learn_readouts(&self) -> bool {
+        self.params.learn_readouts
     }
     /// The recognition weights in the map's precision.
     pub(crate) fn som_weights(&self) -> Option<Vec<f32>> {
@@ -408,6 +452,37 @@ mod tests {
         rejects(weights(vec![1.0, f64::NAN, 1.0, 1.0]), "entry 1 is NaN");
         rejects(weights(vec![1.0, 1.0, 1e300, 1.0]), "entry 2");
         rejects(weights(vec![0.0; 4]), "not all be 0");
+        rejects(
+            Params {
+                rows: 1,
+                cols: 2,
+                dim: 4096,
+                n_actions: 256,
+                ..Default::default()
+            },
+            "set learn_readouts to false",
+        );
+        assert!(
+            Params {
+                rows: 1,
+                cols: 2,
+                dim: 4096,
+                n_actions: 256,
+                learn_readouts: false,
+                ..Default::default()
+            }
+            .check()
+            .is_ok()
+        );
+        for ridge in [-1e-3, f64::NAN, f64::INFINITY] {
+            rejects(
+                Params {
+                    readout_ridge: ridge,
+                    ..Default::default()
+                },
+                "readout_ridge",
+            );
+        }
     }
 
     #[test]

@@ -18,9 +18,10 @@ use pyo3::types::{PyBytes, PyDict};
 use crate::cartpole::CartPole;
 use crate::control::ControlRun;
 use crate::error::Error;
-use crate::model::{EpisodeStats, Readout, SapSom};
+use crate::model::{EpisodeStats, SapSom};
 use crate::params::Params;
 use crate::planner::{Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
+use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
 use crate::schedule::Schedule;
 use crate::transitions::Transitions;
 
@@ -275,13 +276,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Count {
 }
 
 fn readout(name: &str) -> PyResult<Readout> {
-    match name {
-        "mode" => Ok(Readout::Mode),
-        "expectation" => Ok(Readout::Expectation),
-        other => Err(value_err(format!(
-            "readout must be \"mode\" or \"expectation\", got {other:?}"
-        ))),
-    }
+    Readout::from_name(name).map_err(to_py)
 }
 
 /// The planner named `name` with the `horizon` and `discount` given.
@@ -567,11 +562,16 @@ impl PyPlan {
 }
 
 impl PyPlan {
+    /// The plan's predicted states: a rollout planner's own, or the
+    /// codebook vectors of the mode walk's units.
     fn new(planner: &Planner, plan: Plan) -> Self {
         let d = planner.som().dim();
-        let mut states = vec![0.0; plan.units.len() * d];
-        for (row, &s) in states.chunks_exact_mut(d).zip(&plan.units) {
-            planner.som().unit_into(s, row);
+        let mut states = plan.states.clone();
+        if states.is_empty() {
+            states = vec![0.0; plan.units.len() * d];
+            for (row, &s) in states.chunks_exact_mut(d).zip(&plan.units) {
+                planner.som().unit_into(s, row);
+            }
         }
         Self {
             plan,
@@ -598,6 +598,10 @@ impl PyPlanner {
     #[getter]
     fn discount(&self) -> Option<f64> {
         self.0.kind().discount()
+    }
+    #[getter]
+    fn readout(&self) -> &'static str {
+        self.0.readout().name()
     }
     #[getter]
     fn goal(&self) -> PyGoal {
@@ -646,6 +650,13 @@ impl PyPlanner {
         let planner = &self.0;
         let actions = py.detach(|| planner.act_batch(&states)).map_err(to_py)?;
         Ok(usizes(py, &actions))
+    }
+
+    /// Writes the policy artifact (codebook, recognition weights, decision
+    /// table) that the no_std crate and the C ABI decide from, atomically.
+    fn save_policy(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let planner = &self.0;
+        py.detach(|| planner.save_policy(&path)).map_err(to_py)
     }
 
     #[pyo3(signature = (state, *, steps = None))]
@@ -751,12 +762,14 @@ impl PySapSom {
             *, rows = Count::of(16), cols = Count::of(16), dim = Count::of(4),
             n_actions = Count::of(2), seed = Count::of(0), sigma0 = None, sigma_min = 1.0,
             som_learning_rate = 0.05, transition_learning_rate = 0.05, support_threshold = 1e-6,
-            recognition_weights = None
+            recognition_weights = None, readout_ridge = DEFAULT_READOUT_RIDGE,
+            learn_readouts = true
         ),
         text_signature = "(*, rows=16, cols=16, dim=4, n_actions=2, seed=0, sigma0=None, \
                           sigma_min=1.0, som_learning_rate=0.05, \
                           transition_learning_rate=0.05, support_threshold=1e-6, \
-                          recognition_weights=None)"
+                          recognition_weights=None, readout_ridge=0.001, \
+                          learn_readouts=True)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -771,6 +784,8 @@ impl PySapSom {
         transition_learning_rate: f64,
         support_threshold: f64,
         recognition_weights: Option<&Bound<'_, PyAny>>,
+        readout_ridge: f64,
+        learn_readouts: bool,
     ) -> PyResult<Self> {
         let recognition_weights = match recognition_weights {
             None => None,
@@ -797,6 +812,8 @@ impl PySapSom {
             transition_learning_rate,
             support_threshold,
             recognition_weights,
+            readout_ridge,
+            learn_readouts,
         }
         .check()
         .map_err(to_py)?;
@@ -853,6 +870,56 @@ impl PySapSom {
             .params()
             .recognition_weights()
             .map(|w| PyArray1::from_slice(py, w))
+    }
+    #[getter]
+    fn readout_ridge(&self) -> f64 {
+        self.0.params().readout_ridge()
+    }
+    #[getter]
+    fn learn_readouts(&self) -> bool {
+        self.0.params().learn_readouts()
+    }
+    #[getter]
+    fn readout_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.0.params();
+        let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
+        let (names, shapes) = (STATISTICS, statistic_shapes(k, n, d));
+        let out = PyDict::new(py);
+        let Some(stats) = self.0.readout_stats() else {
+            return Ok(out);
+        };
+        for ((name, shape), values) in names.into_iter().zip(shapes).zip(stats.to_arrays()) {
+            out.set_item(name, PyArray1::from_slice(py, values).reshape(shape)?)?;
+        }
+        Ok(out)
+    }
+    fn local_maps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.0.params();
+        let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
+        let maps = self.0.local_maps().map_err(to_py)?;
+        let cells = || (0..k).flat_map(|a| (0..n).map(move |s| (a, s)));
+        let known: Vec<bool> = cells().map(|(a, s)| maps.known(a, s)).collect();
+        let gather = |part: fn(&crate::readout::LocalMaps, usize, usize) -> &[f32]| -> Vec<f32> {
+            cells()
+                .flat_map(|(a, s)| part(maps, a, s).to_vec())
+                .collect()
+        };
+        let out = PyDict::new(py);
+        out.set_item("known", PyArray1::from_vec(py, known).reshape([k, n])?)?;
+        out.set_item(
+            "anchor",
+            PyArray1::from_vec(py, gather(crate::readout::LocalMaps::anchor)).reshape([k, n, d])?,
+        )?;
+        out.set_item(
+            "offset",
+            PyArray1::from_vec(py, gather(crate::readout::LocalMaps::offset)).reshape([k, n, d])?,
+        )?;
+        out.set_item(
+            "jacobian",
+            PyArray1::from_vec(py, gather(crate::readout::LocalMaps::jacobian))
+                .reshape([k, n, d, d])?,
+        )?;
+        Ok(out)
     }
     #[getter]
     fn episodes_pretrained(&self) -> u64 {
@@ -1093,8 +1160,8 @@ impl PySapSom {
     // -- planning -----------------------------------------------------------------
 
     #[pyo3(
-        signature = (goal, *, planner = "search", horizon = None, discount = None),
-        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None)"
+        signature = (goal, *, planner = "search", horizon = None, discount = None, readout = "mode"),
+        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None, readout='mode')"
     )]
     fn planner(
         &self,
@@ -1103,19 +1170,22 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
+        readout: &str,
     ) -> PyResult<PyPlanner> {
         let kind = planner_kind(planner, horizon, discount)?;
+        let readout = self::readout(readout)?;
         let (model, goal) = (&self.0, &goal.get().0);
         // Compiling walks the whole table (value iteration: many times).
-        py.detach(|| model.planner(goal, kind))
+        py.detach(|| model.planner_for(goal, kind, readout))
             .map(PyPlanner)
             .map_err(to_py)
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None)"
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None, readout = "mode"),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, readout='mode')"
     )]
+    #[allow(clippy::too_many_arguments)]
     fn act(
         &self,
         py: Python<'_>,
@@ -1124,18 +1194,21 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
+        readout: &str,
     ) -> PyResult<usize> {
         let kind = planner_kind(planner, horizon, discount)?;
+        let readout = self::readout(readout)?;
         let u = vector(state, "state", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
-        py.detach(|| model.planner(goal, kind)?.act(&u))
+        py.detach(|| model.planner_for(goal, kind, readout)?.act(&u))
             .map_err(to_py)
     }
 
     #[pyo3(
-        signature = (states, goal, *, planner = "search", horizon = None, discount = None),
-        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None)"
+        signature = (states, goal, *, planner = "search", horizon = None, discount = None, readout = "mode"),
+        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None, readout='mode')"
     )]
+    #[allow(clippy::too_many_arguments)]
     fn act_batch<'py>(
         &self,
         py: Python<'py>,
@@ -1144,19 +1217,21 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
+        readout: &str,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let kind = planner_kind(planner, horizon, discount)?;
+        let readout = self::readout(readout)?;
         let states = rows(states, "states", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
         let actions = py
-            .detach(|| model.planner(goal, kind)?.act_batch(&states))
+            .detach(|| model.planner_for(goal, kind, readout)?.act_batch(&states))
             .map_err(to_py)?;
         Ok(usizes(py, &actions))
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None, steps = None),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, steps=None)"
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None, readout = "mode", steps = None),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, readout='mode', steps=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn plan(
@@ -1167,18 +1242,19 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
+        readout: &str,
         steps: Option<Count>,
     ) -> PyResult<PyPlan> {
-        let compiled = self.planner(py, goal, planner, horizon, discount)?;
+        let compiled = self.planner(py, goal, planner, horizon, discount, readout)?;
         compiled.plan(state, steps)
     }
 
     #[pyo3(
         signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None,
+            goal, seeds, *, planner = "search", horizon = None, discount = None, readout = "mode",
             max_steps = Count::of(200), initial_states = None
         ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, \
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, readout='mode', \
                           max_steps=200, initial_states=None)"
     )]
     #[allow(clippy::too_many_arguments)]
@@ -1190,15 +1266,24 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
+        readout: &str,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
         let kind = planner_kind(planner, horizon, discount)?;
+        let readout = self::readout(readout)?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&self.0, &goal.get().0);
         let run = py
             .detach(|| {
-                model.control_cartpole(goal, &args.seeds, args.starts(), kind, args.max_steps)
+                model.control_cartpole(
+                    goal,
+                    &args.seeds,
+                    args.starts(),
+                    kind,
+                    readout,
+                    args.max_steps,
+                )
             })
             .map_err(to_py)?;
         Ok(PyControlResult::new(py, run))
@@ -1206,10 +1291,10 @@ impl PySapSom {
 
     #[pyo3(
         signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None,
+            goal, seeds, *, planner = "search", horizon = None, discount = None, readout = "mode",
             max_steps = Count::of(200), initial_states = None
         ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, \
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, readout='mode', \
                           max_steps=200, initial_states=None)"
     )]
     #[allow(clippy::too_many_arguments)]
@@ -1221,10 +1306,12 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
+        readout: &str,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
         let kind = planner_kind(planner, horizon, discount)?;
+        let readout = self::readout(readout)?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&mut self.0, &goal.get().0);
         let run = py
@@ -1234,6 +1321,7 @@ impl PySapSom {
                     &args.seeds,
                     args.starts(),
                     kind,
+                    readout,
                     args.max_steps,
                 )
             })

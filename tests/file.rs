@@ -127,6 +127,7 @@ fn assert_same_model(a: &SapSom, b: &SapSom) {
         bits(&b.transitions().to_row_major())
     );
     assert_eq!(a.next_units(), b.next_units());
+    assert_eq!(a.readout_stats(), b.readout_stats());
     let states = sample_states(200);
     let goal = balance();
     let raw = Goal::new(vec![0.0, 0.0, 0.1, 0.0], vec![0.0, 0.0, 1.0, 1.0], false).unwrap();
@@ -139,7 +140,7 @@ fn assert_same_model(a: &SapSom, b: &SapSom) {
         }
     }
     for u in states.chunks(4).take(40) {
-        for readout in [Readout::Mode, Readout::Expectation] {
+        for readout in Readout::ALL {
             let pa = a.predict(u, &[0, 1, 1, 0], readout).unwrap();
             let pb = b.predict(u, &[0, 1, 1, 0], readout).unwrap();
             assert_eq!(bits(&pa), bits(&pb));
@@ -151,12 +152,26 @@ fn assert_same_model(a: &SapSom, b: &SapSom) {
     }
     let seeds = [1, 2, 3, 4];
     assert_eq!(
-        a.control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 100)
-            .unwrap()
-            .actions,
-        b.control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 100)
-            .unwrap()
-            .actions
+        a.control_cartpole(
+            &goal,
+            &seeds,
+            None,
+            PlannerKind::search(1),
+            Readout::Mode,
+            100
+        )
+        .unwrap()
+        .actions,
+        b.control_cartpole(
+            &goal,
+            &seeds,
+            None,
+            PlannerKind::search(1),
+            Readout::Mode,
+            100
+        )
+        .unwrap()
+        .actions
     );
 }
 
@@ -283,6 +298,8 @@ fn bytes_round_trip_and_unusual_hyperparameters() {
         transition_learning_rate: 1.0,
         support_threshold: 0.0,
         recognition_weights: None,
+        readout_ridge: 0.25,
+        learn_readouts: true,
     }
     .check()
     .unwrap();
@@ -510,18 +527,18 @@ fn empty_and_random_files_are_refused() {
 fn a_newer_format_version_is_refused() {
     let bytes = trained_model().to_bytes();
     let newer = with_metadata(&bytes, |meta| {
-        assert_eq!(meta.get("format_version").map(String::as_str), Some("1"));
-        meta.insert("format_version".into(), "3".into());
+        assert_eq!(meta.get("format_version").map(String::as_str), Some("3"));
+        meta.insert("format_version".into(), "4".into());
     });
-    match no_panic("format_version 3", || SapSom::from_bytes(&newer)) {
+    match no_panic("format_version 4", || SapSom::from_bytes(&newer)) {
         Err(Error::Format(message)) => assert!(
-            message.contains("version 3"),
+            message.contains("version 4"),
             "the message {message:?} should name the version"
         ),
-        other => panic!("format_version 3: expected Error::Format, got {other:?}"),
+        other => panic!("format_version 4: expected Error::Format, got {other:?}"),
     }
     let dir = TempDir::new("version");
-    assert_file_refused(&dir, "file of format_version 3", &newer);
+    assert_file_refused(&dir, "file of format_version 4", &newer);
 }
 
 fn weighted_model() -> SapSom {
@@ -535,8 +552,15 @@ fn weighted_model() -> SapSom {
     let states = [
         0.0, 0.0, 0.01, 0.0, 0.3, -0.2, 0.02, 0.3, 0.5, 0.1, 0.0, -0.2,
     ];
-    model.train_episode(&states, &[1, 0], true).unwrap();
+    // Without transition learning no readout learns: a version-2 model.
+    model.train_episode(&states, &[1, 0], false).unwrap();
     model
+}
+
+fn format_version(bytes: &[u8]) -> Option<String> {
+    let mut version = None;
+    with_metadata(bytes, |meta| version = meta.get("format_version").cloned());
+    version
 }
 
 #[test]
@@ -551,13 +575,9 @@ fn recognition_weights_need_version_2_and_round_trip() {
     );
     let u = [5.0, 0.0, 0.01, 0.0];
     assert_eq!(loaded.winner(&u).unwrap(), model.winner(&u).unwrap());
-    let version = |bytes: &[u8]| {
-        let mut version = None;
-        with_metadata(bytes, |meta| version = meta.get("format_version").cloned());
-        version
-    };
-    assert_eq!(version(&bytes).as_deref(), Some("2"));
-    assert_eq!(version(&trained_model().to_bytes()).as_deref(), Some("1"));
+    assert_eq!(format_version(&bytes).as_deref(), Some("2"));
+    let paper = SapSom::new(&Params::default().check().unwrap());
+    assert_eq!(format_version(&paper.to_bytes()).as_deref(), Some("1"));
     let as_version_1 = with_metadata(&bytes, |meta| {
         meta.insert("format_version".into(), "1".into());
     });
@@ -690,4 +710,154 @@ fn foreign_or_damaged_tensors_are_refused() {
     for (what, change) in cases {
         assert_format_error(what, &rewrite(&bytes, |_| {}, change));
     }
+}
+
+/// `name`'s data edited by `edit` (other tensors as they are).
+fn edit_tensor(bytes: &[u8], name: &'static str, edit: fn(Tensor) -> Tensor) -> Vec<u8> {
+    rewrite(
+        bytes,
+        |_| {},
+        |t| {
+            t.into_iter()
+                .map(|x| if x.0 == name { edit(x) } else { x })
+                .collect()
+        },
+    )
+}
+
+#[test]
+fn readouts_need_version_3_and_round_trip() {
+    let model = trained_model();
+    let bytes = model.to_bytes();
+    assert_eq!(format_version(&bytes).as_deref(), Some("3"));
+    assert!(!model.readout_stats().unwrap().is_empty());
+    let loaded = SapSom::from_bytes(&bytes).unwrap();
+    assert_same_model(&model, &loaded);
+    assert_eq!(loaded, model);
+    // A non-default ridge alone needs version 3 too.
+    let ridged = Params {
+        rows: 3,
+        cols: 3,
+        readout_ridge: 0.5,
+        ..Default::default()
+    };
+    let ridged = SapSom::new(&ridged.check().unwrap());
+    let ridged_bytes = ridged.to_bytes();
+    assert_eq!(format_version(&ridged_bytes).as_deref(), Some("3"));
+    assert_eq!(
+        SapSom::from_bytes(&ridged_bytes)
+            .unwrap()
+            .params()
+            .readout_ridge(),
+        0.5
+    );
+
+    let as_version_2 = with_metadata(&bytes, |meta| {
+        meta.insert("format_version".into(), "2".into());
+    });
+    assert_format_error("version 2 with readout tensors", &as_version_2);
+    let v1 = SapSom::new(&Params::default().check().unwrap()).to_bytes();
+    let ridge_in_v1 = with_metadata(&v1, |meta| {
+        meta.insert("readout_ridge".into(), "0.1".into());
+    });
+    assert_format_error("version 1 with readout_ridge", &ridge_in_v1);
+    let bad_ridge = with_metadata(&bytes, |meta| {
+        meta.insert("readout_ridge".into(), "-1".into());
+    });
+    assert_format_error("negative readout_ridge", &bad_ridge);
+    let missing = rewrite(
+        &bytes,
+        |_| {},
+        |t| t.into_iter().filter(|x| x.0 != "readout_weight").collect(),
+    );
+    assert_format_error("readout_weight missing", &missing);
+    type Case = (&'static str, &'static str, fn(Tensor) -> Tensor);
+    let cases: [Case; 4] = [
+        ("a negative readout weight", "readout_weight", |mut x| {
+            x.3[..8].copy_from_slice(&(-1.0f64).to_le_bytes());
+            x
+        }),
+        (
+            "NaN in a readout scatter",
+            "readout_cross_scatter",
+            |mut x| {
+                x.3[8..16].copy_from_slice(&f64::NAN.to_le_bytes());
+                x
+            },
+        ),
+        (
+            "readout means as F32",
+            "readout_mean_state",
+            |(n, _, mut shape, d)| {
+                shape[2] *= 2;
+                (n, Dtype::F32, shape, d)
+            },
+        ),
+        (
+            "readout means of the wrong shape",
+            "readout_mean_displacement",
+            |(n, t, mut shape, d)| {
+                shape.swap(0, 2);
+                (n, t, shape, d)
+            },
+        ),
+    ];
+    for (what, name, edit) in cases {
+        assert_format_error(what, &edit_tensor(&bytes, name, edit));
+    }
+    let dir = TempDir::new("readouts");
+    assert_file_refused(&dir, "version 2 with readout tensors", &as_version_2);
+}
+
+#[test]
+fn earlier_versions_load_without_readouts() {
+    // A version-2 file (written before readouts existed: no readout data)
+    // loads as a model that has learned none, predicting no motion.
+    let model = weighted_model();
+    let loaded = SapSom::from_bytes(&model.to_bytes()).unwrap();
+    assert!(loaded.readout_stats().unwrap().is_empty());
+    let u = [0.1, -0.2, 0.03, 0.4];
+    for readout in [Readout::Displacement, Readout::LocalLinearDensity] {
+        assert_eq!(
+            loaded.predict(&u, &[0, 1], readout).unwrap(),
+            [u, u].concat()
+        );
+    }
+}
+
+#[test]
+fn a_model_without_readouts_round_trips_without_their_tensors() {
+    let params = Params {
+        rows: 4,
+        cols: 4,
+        learn_readouts: false,
+        ..Default::default()
+    };
+    let mut model = SapSom::new(&params.check().unwrap());
+    let states = [
+        0.0, 0.0, 0.01, 0.0, 0.3, -0.2, 0.02, 0.3, 0.5, 0.1, 0.0, -0.2,
+    ];
+    model.train_episode(&states, &[1, 0], true).unwrap();
+    assert!(model.readout_stats().is_none());
+    let err = model
+        .predict(&states[..4], &[0], Readout::LocalLinear)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("learn_readouts"), "{err}");
+    let bytes = model.to_bytes();
+    assert_eq!(format_version(&bytes).as_deref(), Some("3"));
+    let loaded = SapSom::from_bytes(&bytes).unwrap();
+    assert_eq!(loaded, model);
+    assert!(!loaded.params().learn_readouts());
+    for bad in ["yes", ""] {
+        let edited = with_metadata(&bytes, |meta| {
+            meta.insert("learn_readouts".into(), bad.into());
+        });
+        assert_format_error(&format!("learn_readouts {bad:?}"), &edited);
+    }
+    // Claiming readouts without their tensors is refused.
+    let claimed = with_metadata(&bytes, |meta| {
+        meta.insert("learn_readouts".into(), "true".into());
+    });
+    assert_format_error("learn_readouts without the tensors", &claimed);
 }

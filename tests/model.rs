@@ -441,16 +441,30 @@ fn invalid_input_is_refused_without_panic_or_learning() {
     r.check("plan: goal of dim 3", || model.plan(&ok, &short_goal, 2));
     r.check("plan: NaN", || model.plan(&nan, &goal, 2));
     r.check("control: max_steps 0", || {
-        model.control_cartpole(&goal, &[0], None, PlannerKind::search(1), 0)
+        model.control_cartpole(&goal, &[0], None, PlannerKind::search(1), Readout::Mode, 0)
     });
     r.check("control: max_steps usize::MAX", || {
-        model.control_cartpole(&goal, &[0], None, PlannerKind::search(1), usize::MAX)
+        model.control_cartpole(
+            &goal,
+            &[0],
+            None,
+            PlannerKind::search(1),
+            Readout::Mode,
+            usize::MAX,
+        )
     });
     r.check("control: horizon 0", || {
-        model.control_cartpole(&goal, &[0], None, PlannerKind::search(0), 10)
+        model.control_cartpole(&goal, &[0], None, PlannerKind::search(0), Readout::Mode, 10)
     });
     r.check("control: goal of dim 3", || {
-        model.control_cartpole(&short_goal, &[0], None, PlannerKind::search(1), 10)
+        model.control_cartpole(
+            &short_goal,
+            &[0],
+            None,
+            PlannerKind::search(1),
+            Readout::Mode,
+            10,
+        )
     });
     r.check("control: initial states count", || {
         model.control_cartpole(
@@ -458,6 +472,7 @@ fn invalid_input_is_refused_without_panic_or_learning() {
             &[0, 1],
             Some(&[[0.0; 4]]),
             PlannerKind::search(1),
+            Readout::Mode,
             10,
         )
     });
@@ -467,6 +482,7 @@ fn invalid_input_is_refused_without_panic_or_learning() {
             &[0],
             Some(&[[0.0, f64::NAN, 0.0, 0.0]]),
             PlannerKind::search(1),
+            Readout::Mode,
             10,
         )
     });
@@ -507,7 +523,14 @@ fn invalid_input_is_refused_without_panic_or_learning() {
         .unwrap(),
     );
     r.check("control: dim 3 model", || {
-        other.control_cartpole(&short_goal, &[0], None, PlannerKind::search(1), 10)
+        other.control_cartpole(
+            &short_goal,
+            &[0],
+            None,
+            PlannerKind::search(1),
+            Readout::Mode,
+            10,
+        )
     });
     r.assert_none();
 
@@ -641,7 +664,14 @@ fn queries_never_learn_and_agree() {
         assert!(mean.iter().all(|v| v.is_finite()));
     }
     let _ = model
-        .control_cartpole(&goal, &[1, 2, 3], None, PlannerKind::search(1), 100)
+        .control_cartpole(
+            &goal,
+            &[1, 2, 3],
+            None,
+            PlannerKind::search(1),
+            Readout::Mode,
+            100,
+        )
         .unwrap();
     assert_eq!(*model, pristine);
     assert_eq!(codebook_bits(model), bytes);
@@ -675,7 +705,14 @@ fn a_trained_model_balances_far_longer_than_random_pushes() {
     let model = trained_model();
     let seeds: Vec<u64> = (0..100).collect();
     let run = model
-        .control_cartpole(&balance(), &seeds, None, PlannerKind::search(1), 200)
+        .control_cartpole(
+            &balance(),
+            &seeds,
+            None,
+            PlannerKind::search(1),
+            Readout::Mode,
+            200,
+        )
         .unwrap();
     let controlled = run.steps.iter().sum::<usize>() as f64 / 100.0;
 
@@ -709,12 +746,19 @@ fn control_is_deterministic_and_well_formed() {
     let model = trained_model();
     let goal = balance();
     let seeds: Vec<u64> = (1000..1050).collect();
-    let first = model
-        .control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 120)
-        .unwrap();
-    let second = model
-        .control_cartpole(&goal, &seeds, None, PlannerKind::search(1), 120)
-        .unwrap();
+    let run = || {
+        model
+            .control_cartpole(
+                &goal,
+                &seeds,
+                None,
+                PlannerKind::search(1),
+                Readout::Mode,
+                120,
+            )
+            .unwrap()
+    };
+    let (first, second) = (run(), run());
     // NaN padding defeats PartialEq on f64, so compare the bits.
     let state_bits = |run: &sapsom_rs::ControlRun| -> Vec<u64> {
         run.states.iter().map(|v| v.to_bits()).collect()
@@ -759,10 +803,24 @@ fn control_is_deterministic_and_well_formed() {
     // Initial states override the seeded resets; the seeds then do not matter.
     let starts = [[0.01, -0.02, 0.03, 0.0], [0.0, 0.0, -0.1, 0.5]];
     let a = model
-        .control_cartpole(&goal, &[0, 1], Some(&starts), PlannerKind::search(2), 80)
+        .control_cartpole(
+            &goal,
+            &[0, 1],
+            Some(&starts),
+            PlannerKind::search(2),
+            Readout::Mode,
+            80,
+        )
         .unwrap();
     let b = model
-        .control_cartpole(&goal, &[7, 9], Some(&starts), PlannerKind::search(2), 80)
+        .control_cartpole(
+            &goal,
+            &[7, 9],
+            Some(&starts),
+            PlannerKind::search(2),
+            Readout::Mode,
+            80,
+        )
         .unwrap();
     assert_eq!((a.steps.clone(), a.actions.clone()), (b.steps, b.actions));
     assert_eq!(&a.states[..4], &starts[0]);
@@ -770,7 +828,7 @@ fn control_is_deterministic_and_well_formed() {
 
     // No episodes: an empty, well-formed run.
     let empty = model
-        .control_cartpole(&goal, &[], None, PlannerKind::search(1), 10)
+        .control_cartpole(&goal, &[], None, PlannerKind::search(1), Readout::Mode, 10)
         .unwrap();
     assert!(empty.steps.is_empty() && empty.states.is_empty() && empty.actions.is_empty());
 }
@@ -832,7 +890,7 @@ fn online_control_is_the_streaming_form_with_a_planner_per_step() {
     let seeds = [3u64, 4];
     let mut online = trained_model().clone();
     let run = online
-        .control_cartpole_online(&goal, &seeds, None, kind, 60)
+        .control_cartpole_online(&goal, &seeds, None, kind, Readout::Mode, 60)
         .unwrap();
     // By hand: the same episodes, streamed, with the planner asked at each step.
     let mut by_hand = trained_model().clone();
@@ -870,7 +928,7 @@ fn online_control_is_the_streaming_form_with_a_planner_per_step() {
     let mut open = trained_model().clone();
     open.begin_episode(&[0.0; 4], true).unwrap();
     assert!(
-        open.control_cartpole_online(&goal, &seeds, None, kind, 10)
+        open.control_cartpole_online(&goal, &seeds, None, kind, Readout::Mode, 10)
             .is_err()
     );
 }

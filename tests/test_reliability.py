@@ -86,6 +86,12 @@ def _train(model: SapSom, episodes: int, seed: int = 0) -> SapSom:
 
 #: A small trained model, as bytes: every test loads its own copy.
 TRAINED = _train(SapSom(rows=4, cols=4, seed=1), episodes=8).to_bytes()
+#: The same model without the continuous readouts: the codebook and the
+#: transitions are its only tensors, the layout the broken-file cases edit.
+#: (``tests/file.rs`` breaks the readout tensors.)
+WITHOUT_READOUTS = _train(
+    SapSom(rows=4, cols=4, seed=1, learn_readouts=False), episodes=8
+).to_bytes()
 BALANCE = Goal([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0])
 
 
@@ -602,7 +608,7 @@ CONTROL_CASES = [
 READOUT_CASES = [
     pytest.param(
         lambda c, r=r: c.model.predict([0.0] * 4, [0], readout=r),
-        rf'readout must be "mode" or "expectation", got "{r}"',
+        rf'readout must be one of "mode", "expectation", .*"local_linear_density", got "{r}"',
         id=f"predict(readout={r!r})",
     )
     for r in ["modes", "", "MODE", "expectations"]
@@ -1153,7 +1159,9 @@ def test_numpy_scalars_and_paths_are_accepted(tmp_path: Path) -> None:
 def test_edge_values_are_accepted() -> None:
     SapSom(rows=1, cols=2)
     SapSom(rows=2, cols=1, dim=1, n_actions=1)
-    SapSom(rows=1, cols=2, dim=4096, n_actions=256, seed=2**64 - 1)
+    SapSom(rows=1, cols=2, dim=4096, n_actions=256, seed=2**64 - 1, learn_readouts=False)
+    with pytest.raises(SapSomError, match="set learn_readouts to false"):
+        SapSom(rows=1, cols=2, dim=4096, n_actions=256)
     SapSom(som_learning_rate=0.0, transition_learning_rate=1.0, support_threshold=0.0)
     SapSom(som_learning_rate=1.0, transition_learning_rate=0.0, sigma0=1e-30, sigma_min=1e30)
     model = SapSom.from_bytes(TRAINED)
@@ -1629,7 +1637,7 @@ def load_or_refuse(blob: bytes) -> SapSom | None:
 
 def edited(fn: Callable[[dict[str, Any], bytes], tuple[object, bytes]]) -> Callable[[], bytes]:
     def make() -> bytes:
-        header, data = split_file(TRAINED)
+        header, data = split_file(WITHOUT_READOUTS)
         return join_file(*fn(header, data))
 
     return make
@@ -1687,7 +1695,7 @@ def as_dtype(name: str, dtype: str, code: str) -> Callable[[], bytes]:
 
 
 def raw(fn: Callable[[bytes], bytes]) -> Callable[[], bytes]:
-    return lambda: fn(TRAINED)
+    return lambda: fn(WITHOUT_READOUTS)
 
 
 def _header_length(blob: bytes) -> int:
@@ -1743,9 +1751,9 @@ BROKEN_FILES = {
         r"safetensors",
     ),
     "format is another": (meta(format="gguf"), r'metadata "format" is not "sapsom_rs"'),
-    "format_version 3": (
-        meta(format_version="3"),
-        r"format version 3, but this library reads versions 1 to 2",
+    "format_version 4": (
+        meta(format_version="4"),
+        r"format version 4, but this library reads versions 1 to 3",
     ),
     "format_version 0": (meta(format_version="0"), r"format version 0"),
     "format_version 1.0": (
@@ -1815,15 +1823,15 @@ BROKEN_FILES = {
                 d + b"\0",
             )
         ),
-        r"expected the tensors codebook and transitions",
+        r'a version-3 file holds the tensors \["codebook", "transitions"\]',
     ),
     "missing transitions": (
         edited(lambda h, d: ({k: v for k, v in h.items() if k != "transitions"}, d[:256])),
-        r"expected the tensors",
+        r"holds the tensors",
     ),
     "codebook renamed": (
         edited(lambda h, d: ({("Codebook" if k == "codebook" else k): v for k, v in h.items()}, d)),
-        r"expected the tensors",
+        r"holds the tensors",
     ),
     "trailing bytes": (raw(lambda b: b + b"\0" * 16), r"safetensors"),
     "data short by 4 bytes": (raw(lambda b: b[:-4]), r"safetensors"),

@@ -32,6 +32,21 @@ __version__: str
 #: The planners a goal compiles for (see :class:`Planner`).
 _PlannerName = Literal["search", "path", "value"]
 
+#: How a prediction turns the learned model into a state (see :meth:`SapSom.predict`).
+_ReadoutName = Literal[
+    "mode",
+    "expectation",
+    "displacement",
+    "local_linear",
+    "displacement_density",
+    "local_linear_density",
+]
+
+#: The readouts a planner plans on: the mode walk's tables or a continuous readout.
+_PlanReadoutName = Literal[
+    "mode", "displacement", "local_linear", "displacement_density", "local_linear_density"
+]
+
 #: Largest planning horizon ``act``/``plan`` accept.
 MAX_HORIZON: int
 
@@ -132,7 +147,9 @@ class Plan:
 
     @property
     def states(self) -> npt.NDArray[np.float32]:
-        """Predicted states (codebook vectors of ``units``), shape (horizon, dim)."""
+        """Predicted states, shape (horizon, dim): the codebook vectors of
+        ``units`` for the table planners, the rolled-out states of a rollout
+        planner (a continuous readout)."""
 
     @property
     def start_unit(self) -> int: ...
@@ -171,8 +188,17 @@ class Planner:
       convergence without a ``horizon`` (``discount`` in (0, 1), default
       0.95), ``horizon`` backups from ``V = 0`` with one.
 
-    The planner keeps a copy of the map it was compiled on: a model that
-    goes on learning does not change it.
+    With a continuous ``readout`` (``"local_linear"`` and the others of
+    :meth:`SapSom.predict`) the search and path planners search rollouts
+    instead: every action sequence of length ``horizon`` is rolled out from
+    the state itself, each predicted state fed back through recognition, and
+    scored by the goal distance of its final state (``"search"``) or
+    ``sum_k beta^(k-1) d(u_k, g)`` (``"path"``); the lexicographically first
+    best sequence wins. A decision then costs ``n_actions^horizon`` sequences
+    (at most 65536); the tables stay those of the mode walk.
+
+    The planner keeps a copy of the map (and of the readouts) it was
+    compiled on: a model that goes on learning does not change it.
     """
 
     @property
@@ -181,6 +207,11 @@ class Planner:
     def horizon(self) -> int | None: ...
     @property
     def discount(self) -> float | None: ...
+    @property
+    def readout(self) -> _PlanReadoutName:
+        """``"mode"`` for the table planners, the continuous readout a rollout
+        planner searches on."""
+
     @property
     def goal(self) -> Goal: ...
     @property
@@ -208,13 +239,22 @@ class Planner:
         """Backups made: the horizon, or the value iterations to convergence."""
 
     def act(self, state: npt.ArrayLike) -> int:
-        """The first action from ``state``: ``policy[s*(state)]``."""
+        """The first action from ``state``: ``policy[s*(state)]``, or the
+        first action of the best rollout."""
 
     def act_batch(self, states: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
+    def save_policy(self, path: str | PathLike[str]) -> None:
+        """Writes the policy artifact (codebook, recognition weights, the table
+        of first actions; the layout is ``sapsom_infer::format``) that the
+        no_std crate and the C ABI decide from, atomically: its decisions are
+        ``act``'s."""
+
     def plan(self, state: npt.ArrayLike, *, steps: int | None = None) -> Plan:
         """The planner's actions from ``state`` walked on the mode table for
         ``steps`` steps (default and at most the horizon; the value planner
-        without a horizon takes any ``steps``, which it then needs)."""
+        without a horizon takes any ``steps``, which it then needs); a rollout
+        planner's best sequence (exactly its horizon) and its predicted
+        states."""
 
     def control_cartpole(
         self,
@@ -269,13 +309,18 @@ class SapSom:
         transition_learning_rate: float = 0.05,
         support_threshold: float = 1e-6,
         recognition_weights: npt.ArrayLike | None = None,
+        readout_ridge: float = 0.001,
+        learn_readouts: bool = True,
     ) -> SapSom:
         """``recognition_weights`` (``dim`` numbers >= 0, not all 0) replace
         the paper's Euclidean distance by ``sum_i lambda_i (u_i - w_j,i)^2`` in
         every distance the map computes (winner, adaptive width, quality
         measures); every component still learns, so a component of weight 0
         is carried along but not recognised. ``None`` (or all ones) is the
-        paper's distance."""
+        paper's distance. ``readout_ridge`` (``rho >= 0``) regularises the
+        local linear readout (see :meth:`predict`); ``learn_readouts=False``
+        leaves the continuous readouts out (the paper's model alone: they take
+        ``8 n_actions n_units (1 + 2 dim + 2 dim^2)`` bytes, at most 1 GiB)."""
 
     # -- hyperparameters and counters ------------------------------------
     @property
@@ -302,6 +347,28 @@ class SapSom:
     def support_threshold(self) -> float: ...
     @property
     def recognition_weights(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def readout_ridge(self) -> float: ...
+    @property
+    def learn_readouts(self) -> bool: ...
+    @property
+    def readout_stats(self) -> dict[str, npt.NDArray[np.float64]]:
+        """What the continuous readouts learned, per action ``a`` and unit
+        ``s``, from every transition of joint training weighted by the
+        neighbourhood ``h_s(u_t)`` (winner 1; below 1e-3 skipped), with
+        ``d_t = u_{t+1} - u_t``: ``weight`` ``W = sum h`` (n_actions, n_units);
+        ``mean_state`` ``mu_u`` and ``mean_displacement`` ``mu_d`` (n_actions,
+        n_units, dim); ``state_scatter`` ``S_uu = sum h (u - mu_u)(u - mu_u)^T``
+        and ``cross_scatter`` ``S_du = sum h (d - mu_d)(u - mu_u)^T``
+        (n_actions, n_units, dim, dim). Float64 copies; empty for a model that
+        does not learn them."""
+
+    def local_maps(self) -> dict[str, npt.NDArray[np.float32] | npt.NDArray[np.bool_]]:
+        """The compiled continuous readouts: ``known`` (W > 0, shape
+        (n_actions, n_units)), ``anchor`` ``mu_u``, ``offset`` ``mu_d``
+        (n_actions, n_units, dim) and ``jacobian``
+        ``J = S_du (S_uu + rho diag(S_uu))^-1`` (n_actions, n_units, dim, dim;
+        a component without spread gets no entries)."""
     @property
     def episodes_pretrained(self) -> int: ...
     @property
@@ -380,9 +447,22 @@ class SapSom:
         state: npt.ArrayLike,
         actions: npt.ArrayLike,
         *,
-        readout: Literal["mode", "expectation"] = "mode",
+        readout: _ReadoutName = "mode",
     ) -> npt.NDArray[np.float32]:
-        """Predicted states after each action, shape (len(actions), dim)."""
+        """Predicted states after each action, shape (len(actions), dim).
+
+        - ``"mode"`` (the paper's): ``w_{next_a(s)}``, walked on units;
+        - ``"expectation"``: ``sum_j (T_a p)_j w_j``;
+        - ``"displacement"``: ``u + mu_d(a, s*(u))``;
+        - ``"local_linear"``: ``u + mu_d + J (u - mu_u)`` of the winner (a
+          local linear map, Ritter, Martinetz & Schulten);
+        - ``"displacement_density"``, ``"local_linear_density"``: the same
+          averaged under the recognition density ``p`` of ``u`` (over the
+          units that have data).
+
+        The continuous readouts feed each predicted state back through
+        recognition; a unit without data for the action predicts no motion.
+        """
 
     def predict_units(
         self, state: npt.ArrayLike, actions: npt.ArrayLike
@@ -397,12 +477,14 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
+        readout: _PlanReadoutName = "mode",
     ) -> Planner:
         """``goal`` compiled for ``planner`` (see :class:`Planner` for the
         planners and their defaults). The model keeps the last one, so that
         ``act`` with the same arguments compiles once; after the model learned,
         the same request refreshes it (value iteration restarts from its
-        values)."""
+        values). ``readout`` other than ``"mode"`` makes the search or path
+        planner search rollouts of that continuous readout."""
 
     def act(
         self,
@@ -412,6 +494,7 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
+        readout: _PlanReadoutName = "mode",
     ) -> int:
         """The first action of the plan towards ``goal`` from ``state``; the
         defaults are the paper's one-step greedy search."""
@@ -424,6 +507,7 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
+        readout: _PlanReadoutName = "mode",
     ) -> npt.NDArray[np.int64]: ...
     def plan(
         self,
@@ -433,6 +517,7 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
+        readout: _PlanReadoutName = "mode",
         steps: int | None = None,
     ) -> Plan:
         """``self.planner(goal, ...).plan(state, steps=steps)``."""
@@ -445,6 +530,7 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
+        readout: _PlanReadoutName = "mode",
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
     ) -> ControlResult:
@@ -460,6 +546,7 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
+        readout: _PlanReadoutName = "mode",
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
     ) -> ControlResult:
@@ -469,7 +556,8 @@ class SapSom:
         decision taken by the planner refreshed on the model as it is at that
         step. The next-unit table and the chain are kept current column by
         column and value iteration restarts from the last values, so a step
-        costs a few sweeps, not a compilation."""
+        costs a few sweeps, not a compilation (a rollout planner's local maps
+        are compiled anew after each step)."""
 
     # -- files --------------------------------------------------------------
     def save(self, path: str | PathLike[str]) -> None: ...

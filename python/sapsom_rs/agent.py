@@ -23,7 +23,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -36,6 +36,7 @@ from sapsom_rs.env import (
     Backend,
     Episode,
     Planning,
+    ReadoutName,
     Symmetry,
     control_episodes,
     exploration_episode,
@@ -119,6 +120,11 @@ class SapSomAgent:
         self._episodes = 0
         #: Environment steps learned from (exploration and control with learning).
         self.env_steps = 0
+        #: The episodes of joint learning (``learn``, ``babble``) as the
+        #: environment gave them (not mirrored): the experience the transitions
+        #: and readouts learned from, which a baseline "on the same data" is
+        #: fitted on. Empty for an agent around a loaded model.
+        self.explored: list[Episode] = []
 
     @classmethod
     def from_model(
@@ -214,6 +220,7 @@ class SapSomAgent:
             )
         for k in _progress(range(episodes), total=episodes, label="learn", show=self.progress):
             episode = self._explore() if curiosity == 0.0 else self._explore_curious(curiosity)
+            self.explored.append(episode)
             stats, *_ = [
                 self.model.train_episode(e.states, e.actions) for e in self._learned(episode)
             ]
@@ -267,6 +274,7 @@ class SapSomAgent:
 
             first = self.env.reset(self._reset_seed())
             episode = rollout(self.env, first, choose, min(max_steps, env_steps - spent))
+            self.explored.append(episode)
             stats, *_ = [
                 self.model.train_episode(e.states, e.actions) for e in self._learned(episode)
             ]
@@ -287,7 +295,7 @@ class SapSomAgent:
         obs: npt.ArrayLike,
         actions: npt.ArrayLike,
         *,
-        readout: Literal["mode", "expectation"] = "mode",
+        readout: ReadoutName = "mode",
     ) -> npt.NDArray[np.float32]:
         """The predicted states after each of ``actions`` from ``obs`` (a
         virtual episode: the model simulates, nothing is executed)."""

@@ -33,6 +33,20 @@ MAX_EXPLORATION_STEPS = 100_000
 
 
 PlannerName = Literal["search", "path", "value"]
+#: Every readout :meth:`sapsom_rs.SapSom.predict` knows.
+ReadoutName = Literal[
+    "mode",
+    "expectation",
+    "displacement",
+    "local_linear",
+    "displacement_density",
+    "local_linear_density",
+]
+#: The readouts a planner plans on: the mode walk's tables, or rollouts of a
+#: continuous readout (search and path planners only).
+PlanReadoutName = Literal[
+    "mode", "displacement", "local_linear", "displacement_density", "local_linear_density"
+]
 
 
 @dataclass(frozen=True)
@@ -44,6 +58,9 @@ class Planning:
     planner: PlannerName = "search"
     horizon: int | None = None
     discount: float | None = None
+    #: ``"mode"`` plans on the mode walk's tables (the paper's); a continuous
+    #: readout makes the search or path planner search rollouts of it.
+    readout: PlanReadoutName = "mode"
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -61,8 +61,10 @@ MAX_WIDTH = 12.0
 STEMS = (
     "training",
     "fig2_intuitive_physics",
+    "fig2_intuitive_physics_local_linear",
     "fig3a_frames",
     "fig3_virtual_episodes",
+    "fig3_virtual_episodes_local_linear",
     "table1_rmse",
     "fig4_traces",
     "fig5a_controlled_tilt",
@@ -79,6 +81,9 @@ BLUE, RED, GREEN, GREY = "tab:blue", "tab:red", "tab:green", "0.55"
 REAL: LineStyleType = "--"
 PREDICTED: LineStyleType = "-"
 
+#: How the figures name the continuous readout drawn beside the paper's.
+LOCAL_LINEAR = "local linear readout (beyond the paper)"
+
 THETA_LABEL = r"$\theta$ (rad)"
 THETA_DOT_LABEL = r"$\dot\theta$ (rad/s)"
 X_LABEL = r"$x$ (m)"
@@ -93,6 +98,9 @@ class _Results:
     training: dict[str, Any] | None
     intuitive_physics: IntuitivePhysicsResult | None
     virtual_episodes: VirtualEpisodesResult | None
+    #: The same predicted by the local linear readout.
+    intuitive_physics_local_linear: IntuitivePhysicsResult | None
+    virtual_episodes_local_linear: VirtualEpisodesResult | None
     rmse: PredictionErrorResult | None
     balancing: BalancingResult | None
     tilt: ControlledTiltResult | None
@@ -133,13 +141,24 @@ def _load(results: dict[str, Any]) -> _Results:
     faithful_long = beyond.get("faithful", {}).get("balancing_long")
     beyond_long = beyond.get("balancing_long")
 
-    ip, ve = results.get("intuitive_physics"), results.get("virtual_episodes")
+    def ip(key: str) -> IntuitivePhysicsResult | None:
+        d = results.get(key)
+        return None if d is None else IntuitivePhysicsResult.from_dict(d)
+
+    def ve(key: str) -> VirtualEpisodesResult | None:
+        d = results.get(key)
+        return None if d is None else VirtualEpisodesResult.from_dict(d)
+
     rmse, balancing = results.get("rmse_theta"), results.get("balancing")
     return _Results(
         training=results.get("training"),
-        intuitive_physics=None if ip is None else IntuitivePhysicsResult.from_dict(ip),
-        virtual_episodes=None if ve is None else VirtualEpisodesResult.from_dict(ve),
-        rmse=None if rmse is None else PredictionErrorResult.from_dict(rmse),
+        intuitive_physics=ip("intuitive_physics"),
+        virtual_episodes=ve("virtual_episodes"),
+        intuitive_physics_local_linear=ip("intuitive_physics_local_linear"),
+        virtual_episodes_local_linear=ve("virtual_episodes_local_linear"),
+        rmse=None
+        if rmse is None
+        else PredictionErrorResult.from_dict(rmse, results.get("rmse_state")),
         balancing=None if balancing is None else BalancingResult.from_dict(balancing),
         tilt=tilt("controlled_tilt"),
         tilt_raw=tilt("controlled_tilt_raw_goal"),
@@ -303,13 +322,13 @@ def _phase_limits(ax: Axes, points: Sequence[npt.NDArray[np.float64]]) -> None:
     ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
 
 
-def _fig2(ip: IntuitivePhysicsResult) -> Figure:
+def _fig2(ip: IntuitivePhysicsResult, readout: str = "prediction by mode") -> Figure:
     episodes = len(np.unique(ip.episode)) if len(ip.episode) else 0
     fig, (a, b) = _figure(
         1,
         2,
         rf"Fig 2: one-step motion in the $\theta$ - $\dot\theta$ plane at the states of "
-        f"{episodes} random episodes ({len(ip.actions)} steps)",
+        f"{episodes} random episodes ({len(ip.actions)} steps), {readout}",
     )
     _quiver(a, ip.states, ip.real_next, BLUE, "real (environment)")
     _quiver(a, ip.states, ip.predicted_next, RED, "predicted (same state and action)")
@@ -349,12 +368,13 @@ def _shade_actions(ax: Axes, actions: npt.NDArray[np.int64]) -> list[Any]:
     ]
 
 
-def _fig3(ve: VirtualEpisodesResult) -> Figure:
+def _fig3(ve: VirtualEpisodesResult, readout: str = "prediction by mode") -> Figure:
     pushes = len(ve.left.actions)
     fig, (b, c, d, e) = _figure(
         2,
         2,
-        "Fig 3 (b-e): virtual episodes, real (dashed) vs predicted (solid) from the same start",
+        "Fig 3 (b-e): virtual episodes, real (dashed) vs predicted (solid) from the same start, "
+        + readout,
     )
     for ax, component, label in ((b, X, X_LABEL), (c, THETA, THETA_LABEL)):
         _trace(ax, ve.left, component, BLUE)
@@ -478,28 +498,44 @@ def _table1(result: PredictionErrorResult) -> Figure:
         marker="D",
         label="reference code (measured)",
     )
-    ax.plot(horizons, rmse["mode"], color=BLUE, marker="o", linewidth=2, label="ours, by mode")
-    ax.plot(horizons, rmse["expectation"], color=RED, marker="^", label="ours, by expectation")
-    ax.plot(
-        horizons,
-        rmse["persistence"],
-        color=GREEN,
-        linestyle=":",
-        marker="v",
-        label=r"persistence baseline ($\theta_h = \theta_0$)",
+    styles = (
+        ("mode", dict(color=BLUE, marker="o", linewidth=2), "ours, by mode"),
+        ("expectation", dict(color=RED, marker="^"), "ours, by expectation"),
+        ("displacement", dict(color="tab:orange", marker="<"), "ours, displacement"),
+        ("local_linear", dict(color="tab:cyan", marker="*", linewidth=2), "ours, local linear"),
+        (
+            "displacement_density",
+            dict(color="tab:orange", marker="<", linestyle=":", alpha=0.7),
+            "ours, displacement (density)",
+        ),
+        (
+            "local_linear_density",
+            dict(color="tab:cyan", marker="*", linestyle=":", alpha=0.7),
+            "ours, local linear (density)",
+        ),
+        (
+            "persistence",
+            dict(color=GREEN, linestyle=":", marker="v"),
+            r"persistence baseline ($\theta_h = \theta_0$)",
+        ),
+        (
+            "linear_baseline",
+            dict(color="k", linestyle=":", marker="+"),
+            "linear model per action (least squares)",
+        ),
+        (
+            "quantization",
+            dict(color="tab:purple", linestyle="-.", marker="x"),
+            r"quantization error of $\theta$ (floor of mode)",
+        ),
     )
-    ax.plot(
-        horizons,
-        rmse["quantization"],
-        color="tab:purple",
-        linestyle="-.",
-        marker="x",
-        label=r"quantization error of $\theta$ (floor of mode)",
-    )
+    for key, style, label in styles:
+        if key in rmse:
+            ax.plot(horizons, rmse[key], label=label, **style)
     ax.set_xlabel("prediction horizon (steps)")
     ax.set_ylabel(r"RMSE of $\theta$ (rad)")
     ax.set_xticks(horizons)
-    ax.set_ylim(bottom=0)
+    ax.set_yscale("log")
     ax.grid(alpha=0.3)
     _style_legend(ax, loc="upper left")
     return fig
@@ -896,10 +932,18 @@ def figures(
         out["training"] = _training(r.training)
     if r.intuitive_physics is not None:
         out["fig2_intuitive_physics"] = _fig2(r.intuitive_physics)
+    if r.intuitive_physics_local_linear is not None:
+        out["fig2_intuitive_physics_local_linear"] = _fig2(
+            r.intuitive_physics_local_linear, LOCAL_LINEAR
+        )
     if r.virtual_episodes is not None:
         if frames is not None:
             out["fig3a_frames"] = _fig3a(r.virtual_episodes, frames)
         out["fig3_virtual_episodes"] = _fig3(r.virtual_episodes)
+    if r.virtual_episodes_local_linear is not None:
+        out["fig3_virtual_episodes_local_linear"] = _fig3(
+            r.virtual_episodes_local_linear, LOCAL_LINEAR
+        )
     if r.rmse is not None:
         out["table1_rmse"] = _table1(r.rmse)
     if r.balancing is not None or r.tilt is not None or r.tilted is not None:

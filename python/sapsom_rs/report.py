@@ -197,8 +197,10 @@ def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
 CAPTIONS = {
     "training": "Training curves: quantization error, sigma and transition error per episode",
     "fig2_intuitive_physics": "Fig 2: real vs predicted one-step motion, left vs right push",
+    "fig2_intuitive_physics_local_linear": "Fig 2 by the local linear readout (beyond the paper)",
     "fig3a_frames": "Fig 3a: rendered frames, real (top) vs predicted (bottom)",
     "fig3_virtual_episodes": "Fig 3b-e: virtual episodes, real dashed vs predicted solid",
+    "fig3_virtual_episodes_local_linear": "Fig 3b-e by the local linear readout (beyond the paper)",
     "table1_rmse": "Table 1: RMSE of theta vs horizon",
     "fig4_traces": "Fig 4: traces of balancing, controlled tilt and tilted balancing",
     "fig5a_controlled_tilt": "Fig 5a: controlled tilt, final theta_dot vs goal",
@@ -352,46 +354,54 @@ def _training(results: dict[str, Any], figs: _Figures) -> list[str]:
 
 def _intuitive_physics(results: dict[str, Any], figs: _Figures) -> list[str]:
     ip = results["intuitive_physics"]
-    rows = [
+    best = results.get("intuitive_physics_local_linear")
+    measures = [
         (
             "steps where predicted and real change of theta_dot have the same sign",
             "qualitative agreement",
-            fmt_percent(ip["theta_dot_sign_agreement"]),
+            "theta_dot_sign_agreement",
+            fmt_percent,
         ),
         (
             "states where a virtual left push gives a higher theta_dot than a right push",
             "generally (Fig 2b)",
-            fmt_percent(ip["left_push_raises_theta_dot"]),
+            "left_push_raises_theta_dot",
+            fmt_percent,
         ),
-        (
-            "RMSE of the one-step change of theta (rad)",
-            "not reported",
-            fmt(ip["delta_theta_rmse"]),
-        ),
+        ("RMSE of the one-step change of theta (rad)", "not reported", "delta_theta_rmse", fmt),
         (
             "RMSE of the one-step change of theta_dot (rad/s)",
             "not reported",
-            fmt(ip["delta_theta_dot_rmse"]),
+            "delta_theta_dot_rmse",
+            fmt,
         ),
+    ]
+    rows = [
+        (name, paper, show(ip[key]), *([] if best is None else [show(best[key])]))
+        for name, paper, key, show in measures
     ]
     lines = [
         f"Real vs predicted one-step motion at the {fmt(ip['steps'])} states of the random "
-        "episodes (prediction by mode).",
+        "episodes: prediction by mode (the paper's)"
+        + ("" if best is None else ", and by the local linear readout (beyond the paper)")
+        + ".",
         "",
     ]
-    return lines + _table(("measure", "paper", "ours"), rows) + figs.embed("fig2_intuitive_physics")
+    header = ("measure", "paper", "ours", *([] if best is None else ["ours, local linear"]))
+    return (
+        lines
+        + _table(header, rows)
+        + figs.embed("fig2_intuitive_physics")
+        + figs.embed("fig2_intuitive_physics_local_linear")
+    )
 
 
 def _virtual_episodes(results: dict[str, Any], figs: _Figures) -> list[str]:
     ve = results["virtual_episodes"]
-    traces = [("8 left pushes", ve["left"]), ("8 right pushes", ve["right"])]
-    traces += [(f"random sequence {k + 1}", t) for k, t in enumerate(ve["random"])]
-    traces.append(("oscillation", ve["oscillation"]))
     rows = []
-    for name, t in traces:
-        real, predicted = np.asarray(t["real"]), np.asarray(t["predicted"])
-        last = min(len(real), len(predicted)) - 1
-        theta_real, theta_hat = float(real[last, 2]), float(predicted[last, 2])
+    for name, t in _traces(ve):
+        theta_real, theta_hat = _last_theta(t)
+        real = np.asarray(t["real"])
         rows.append(
             (
                 name,
@@ -420,17 +430,63 @@ def _virtual_episodes(results: dict[str, Any], figs: _Figures) -> list[str]:
         ),
         rows,
     )
+    best = results.get("virtual_episodes_local_linear")
+    if best is not None:
+        lines += [
+            "The same sequences imagined by the local linear readout (beyond the paper): "
+            "predicted theta at the same step, "
+            + ", ".join(
+                f"{name} {fmt(hat)} (error {fmt(abs(hat - real))})"
+                for name, (real, hat) in ((n, _last_theta(t)) for n, t in _traces(best))
+            )
+            + ".",
+            "",
+        ]
     embedded = figs.embed("fig3a_frames")
     if not embedded:
         reason = ve.get("render_skipped") or "the rendered frames were not given"
         lines += [f"Fig 3a (rendered frames) left out: {reason}.", ""]
-    return lines + embedded + figs.embed("fig3_virtual_episodes")
+    return (
+        lines
+        + embedded
+        + figs.embed("fig3_virtual_episodes")
+        + figs.embed("fig3_virtual_episodes_local_linear")
+    )
+
+
+def _traces(ve: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """The named traces of a virtual-episodes result, in the table's order."""
+    traces = [("8 left pushes", ve["left"]), ("8 right pushes", ve["right"])]
+    traces += [(f"random sequence {k + 1}", t) for k, t in enumerate(ve["random"])]
+    return [*traces, ("oscillation", ve["oscillation"])]
+
+
+def _last_theta(t: dict[str, Any]) -> tuple[float, float]:
+    """Real and predicted theta at the last step both episodes reached."""
+    real, predicted = np.asarray(t["real"]), np.asarray(t["predicted"])
+    last = min(len(real), len(predicted)) - 1
+    return float(real[last, 2]), float(predicted[last, 2])
+
+
+#: Table 1's columns beyond the anchors: (results key, header), in order.
+_RMSE_COLUMNS = (
+    ("mode", "by mode"),
+    ("expectation", "by expectation"),
+    ("displacement", "displacement"),
+    ("local_linear", "local linear"),
+    ("displacement_density", "displacement, density"),
+    ("local_linear_density", "local linear, density"),
+    ("persistence", "persistence"),
+    ("linear_baseline", "linear baseline"),
+    ("quantization", "quantization floor"),
+)
 
 
 def _rmse(results: dict[str, Any], figs: _Figures) -> list[str]:
     r = results["rmse_theta"]
     a = ANCHORS
     horizons = len(r["mode"])
+    columns = [(key, header) for key, header in _RMSE_COLUMNS if key in r]
     rows = []
     for h in range(horizons):
         rows.append(
@@ -438,10 +494,7 @@ def _rmse(results: dict[str, Any], figs: _Figures) -> list[str]:
                 str(h + 1),
                 fmt(a.rmse_paper[h]) if h < len(a.rmse_paper) else "",
                 fmt(a.rmse_reference[h]) if h < len(a.rmse_reference) else "",
-                fmt(r["mode"][h]),
-                fmt(r["expectation"][h]),
-                fmt(r["persistence"][h]),
-                fmt(r["quantization"][h]),
+                *(fmt(r[key][h]) for key, _ in columns),
                 fmt(r["counts"][h]),
             )
         )
@@ -452,22 +505,18 @@ def _rmse(results: dict[str, Any], figs: _Figures) -> list[str]:
         persistence = "never beats prediction by mode"
     lines = [
         f"RMSE of the predicted theta (rad) over {fmt(r['counts'][0])} random starts under "
-        "random actions. *Persistence* predicts that theta stays as it is; the *quantization* "
-        "error of theta (real theta against its winner's codebook theta) is the floor of "
-        "prediction by mode. *Sequences* counts those still running at that horizon.",
+        "random actions. *By mode* and *by expectation* are the paper's readouts; "
+        "*displacement* and *local linear* are the continuous readouts learned in the same "
+        "pass (a unit's mean motion, and its local linear map), read at the winner or "
+        "averaged under the recognition *density*. *Persistence* predicts that the state "
+        "stays as it is; the *linear baseline* is a least-squares linear model per action "
+        "fitted on the same experience; the *quantization* error of theta (real theta "
+        "against its winner's codebook theta) is the floor of prediction by mode. "
+        "*Sequences* counts those still running at that horizon.",
         "",
     ]
     lines += _table(
-        (
-            "horizon",
-            "paper",
-            "reference",
-            "ours: by mode",
-            "ours: by expectation",
-            "ours: persistence",
-            "ours: quantization floor",
-            "sequences",
-        ),
+        ("horizon", "paper", "reference", *(h for _, h in columns), "sequences"),
         rows,
     )
     lines += [
@@ -478,7 +527,30 @@ def _rmse(results: dict[str, Any], figs: _Figures) -> list[str]:
         f"Ours: persistence {persistence}.",
         "",
     ]
+    lines += _rmse_state(results.get("rmse_state"), columns)
     return lines + figs.embed("table1_rmse")
+
+
+def _rmse_state(state: dict[str, Any] | None, columns: list[tuple[str, str]]) -> list[str]:
+    """Every component's RMSE at the first and last horizon, per predictor."""
+    if not state or not state.get("rmse"):
+        return []
+    rmse = state["rmse"]
+    names = ("x", "x_dot", "theta", "theta_dot")
+    rows = []
+    for key, header in columns:
+        for horizon, values in rmse.get(key, {}).items():
+            rows.append((header, horizon, *(fmt(v) for v in values)))
+    data = state.get("baseline_data", {})
+    source = {"agent": "the agent's own joint-training episodes", "fresh": "fresh random episodes"}
+    lines = [
+        "Every state component's RMSE at the first and the last horizon. The linear baseline "
+        f"was fitted on {fmt(data.get('transitions', 0))} transitions "
+        f"({fmt(data.get('episodes', 0))} episodes: "
+        f"{source.get(data.get('source', ''), 'episodes')}).",
+        "",
+    ]
+    return lines + _table(("predictor", "horizon", *names), rows)
 
 
 def _balancing(results: dict[str, Any], figs: _Figures) -> list[str]:

@@ -7,9 +7,15 @@ drawn from, so ``sapsom plot`` can redraw them without rerunning:
 - ``seed``, ``backend``, ``quick``, ``versions``, ``timings`` (seconds per phase);
 - ``training``: ``episodes_pretrain``, ``episodes_train``, ``steps``,
   ``quantization_error``, ``topographic_error`` and per-episode curves;
-- ``intuitive_physics``, ``virtual_episodes`` (Fig 2, 3);
-- ``rmse_theta``: ``mode``, ``expectation``, ``persistence``,
-  ``quantization`` (7 floats each) and ``counts`` (Table 1);
+- ``intuitive_physics``, ``virtual_episodes`` (Fig 2, 3), predicted by mode,
+  and the same under ``..._local_linear``, predicted by the local linear
+  readout (:data:`BEST_READOUT`);
+- ``rmse_theta``: ``mode``, ``expectation``, ``displacement``,
+  ``local_linear``, ``displacement_density``, ``local_linear_density``,
+  ``persistence``, ``linear_baseline``, ``quantization`` (7 floats each) and
+  ``counts`` (Table 1); ``rmse_state``: every component's RMSE at horizon 1
+  and 7 per predictor (``rmse``) and what the linear baseline was fitted on
+  (``baseline_data``);
 - ``balancing``: ``episodes``, ``success_rate``, ``mean_steps``, ... (Fig 4a, b);
 - ``controlled_tilt``: a list of rows (``goal_theta_dot``,
   ``final_theta_dot_mean``, ``final_theta_dot_std``, ``action_excess_mean``,
@@ -43,7 +49,7 @@ from sapsom_rs import __version__, beyond
 from sapsom_rs._core import EpisodeStats, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.baselines import QLearningConfig, run_qlearning
-from sapsom_rs.env import Backend, make_environment, random_episode, seeds_for
+from sapsom_rs.env import Backend, ReadoutName, make_environment, random_episode, seeds_for
 from sapsom_rs.experiments import (
     balancing,
     controlled_tilt,
@@ -192,6 +198,10 @@ def train(
     return agent, training
 
 
+#: The readout of the Fig 2 and Fig 3 panels beside the paper's (the best of
+#: Table 1: ``local_linear``; see README).
+BEST_READOUT: ReadoutName = "local_linear"
+
 #: The experiments :func:`evaluate` knows, in the order they run.
 EXPERIMENTS = (
     "intuitive_physics",
@@ -221,19 +231,28 @@ def evaluate(
     seed = config.seed
     results: dict[str, Any] = {}
     extras: dict[str, Any] = {}
+    best = f"_{BEST_READOUT}"
     if "intuitive_physics" in tasks:
         with _timed(timings, "intuitive_physics", log):
             ip = intuitive_physics.run(agent, config.intuitive_physics, seed=seed)
             results["intuitive_physics"] = ip.to_dict()
+            ip = intuitive_physics.run(
+                agent, config.intuitive_physics, seed=seed, readout=BEST_READOUT
+            )
+            results["intuitive_physics" + best] = ip.to_dict()
     if "virtual_episodes" in tasks:
         with _timed(timings, "virtual_episodes", log):
             ve = virtual_episodes.run(agent, config.virtual_episodes, seed=seed)
             results["virtual_episodes"] = ve.to_dict()
             extras["frames"] = ve.frames
+            no_frames = replace(config.virtual_episodes, render=False)
+            ve = virtual_episodes.run(agent, no_frames, seed=seed, readout=BEST_READOUT)
+            results["virtual_episodes" + best] = ve.to_dict()
     if "prediction_error" in tasks:
         with _timed(timings, "prediction_error", log):
             pe = prediction_error.run(agent, config.prediction_error, seed=seed)
             results["rmse_theta"] = pe.to_dict()
+            results["rmse_state"] = pe.state_dict()
     if "balancing" in tasks:
         with _timed(timings, "balancing", log):
             results["balancing"] = balancing.run(agent, config.balancing, seed=seed).to_dict()

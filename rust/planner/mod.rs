@@ -24,8 +24,14 @@
 //! Each compiles to the action values `Q(s, a)`, the values
 //! `V(s) = min_a Q(s, a)` and the policy `argmin_a Q(s, a)` (ties to the
 //! lowest action), the tables a [`Planner`] answers from.
+//!
+//! With a continuous readout ([`Readout::is_continuous`]) the two searches
+//! run on predicted states instead of the mode walk ([`rollout`]): a
+//! decision searches every action sequence from the state itself, and the
+//! tables are those of the mode walk, kept for inspection.
 
 mod goal;
+pub mod rollout;
 mod search;
 mod value;
 
@@ -33,8 +39,20 @@ pub use goal::Goal;
 pub(crate) use goal::weighted_distance;
 
 use crate::error::{Result, check_rows, check_vector, value_error};
-use crate::som::Som;
+use crate::readout::{LocalMaps, Readout};
+use crate::som::{Som, Width};
 use crate::transitions::{MarkovChain, NextUnits};
+use rollout::Rollouts;
+
+/// What a rollout planner predicts with: the model's compiled local maps
+/// and the recognition the density readouts use.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Prediction<'a> {
+    pub(crate) maps: &'a LocalMaps,
+    pub(crate) readout: Readout,
+    pub(crate) width: Width,
+    pub(crate) support_threshold: f64,
+}
 
 /// Largest horizon accepted (the tables take `horizon * N` bytes).
 pub const MAX_HORIZON: usize = 1000;
@@ -201,8 +219,12 @@ pub struct Plan {
     pub start_unit: usize,
     /// `a_1 .. a_H`.
     pub actions: Vec<usize>,
-    /// The predicted unit after each action (the mode walk).
+    /// The predicted unit after each action: the mode walk, or the winners
+    /// of the predicted states of a rollout planner.
     pub units: Vec<usize>,
+    /// The predicted states of a rollout planner (rows of D, flat); empty
+    /// for the table planners, whose states are the units' codebook vectors.
+    pub states: Vec<f32>,
     /// `V(s_0)`: for the search, `d(w_{s_H}, g)`; for the path search, the
     /// discounted cost summed along the walk; for the value planner, the
     /// expected discounted cost.
@@ -229,6 +251,8 @@ pub struct Planner {
     /// (finite horizons; one row, the stationary policy, otherwise).
     choices: Vec<u8>,
     iterations: usize,
+    /// The continuous predictions a rollout planner searches on.
+    rollouts: Option<Rollouts>,
 }
 
 /// What a planner's compilation produced (before it is wrapped in a
@@ -251,6 +275,7 @@ impl Planner {
         chain: impl FnOnce() -> &'c MarkovChain,
         goal: &Goal,
         kind: PlannerKind,
+        prediction: Option<Prediction<'_>>,
     ) -> Result<Self> {
         kind.check()?;
         if goal.dim() != som.dim() {
@@ -260,7 +285,20 @@ impl Planner {
                 som.dim()
             ));
         }
-        Ok(Self::build(som, table, chain, goal, kind, None))
+        if let Some(prediction) = prediction {
+            let horizon = match kind {
+                PlannerKind::Search { horizon } | PlannerKind::Path { horizon, .. } => horizon,
+                PlannerKind::Value { .. } => {
+                    return Err(value_error!(
+                        "the {} readout plans with the search or path planner, not the value \
+                         planner",
+                        prediction.readout.name()
+                    ));
+                }
+            };
+            rollout::check_size(table.n_actions(), horizon)?;
+        }
+        Ok(Self::build(som, table, chain, goal, kind, None, prediction))
     }
 
     /// This planner's goal and kind compiled again on `som`, its `table` and
@@ -269,13 +307,31 @@ impl Planner {
     /// instead of a full solve (the result is the same fixed point, to
     /// [`VALUE_TOLERANCE`]). The searches and finite horizons are recomputed.
     /// [`SapSom::planner`](crate::SapSom::planner) refreshes a stale planner.
-    pub(crate) fn refreshed<'c>(
+    pub(crate) fn refreshed<'c, 'm>(
         &self,
         som: &Som,
         table: &NextUnits,
         chain: impl FnOnce() -> &'c MarkovChain,
-    ) -> Self {
-        Self::build(som, table, chain, &self.goal, self.kind, Some(&self.values))
+        maps: impl FnOnce() -> Result<&'m LocalMaps>,
+    ) -> Result<Self> {
+        let prediction = match &self.rollouts {
+            None => None,
+            Some(r) => Some(Prediction {
+                maps: maps()?,
+                readout: r.readout,
+                width: r.width,
+                support_threshold: r.support_threshold,
+            }),
+        };
+        Ok(Self::build(
+            som,
+            table,
+            chain,
+            &self.goal,
+            self.kind,
+            Some(&self.values),
+            prediction,
+        ))
     }
 
     /// The tables of `kind` for `goal`, value iteration starting from `start`.
@@ -286,6 +342,7 @@ impl Planner {
         goal: &Goal,
         kind: PlannerKind,
         start: Option<&[f64]>,
+        prediction: Option<Prediction<'_>>,
     ) -> Self {
         let (target, costs) = unit_costs(som, goal);
         let tables = match kind {
@@ -309,12 +366,30 @@ impl Planner {
             values: tables.values,
             choices: tables.choices,
             iterations: tables.iterations,
+            rollouts: prediction.map(|p| Rollouts {
+                maps: p.maps.clone(),
+                readout: p.readout,
+                width: p.width,
+                support_threshold: p.support_threshold,
+            }),
         }
     }
 
-    /// Whether this planner answers for `goal` with `kind`.
-    pub fn serves(&self, goal: &Goal, kind: PlannerKind) -> bool {
-        self.kind == kind && self.goal == *goal
+    /// Whether this planner answers for `goal` with `kind` and `readout`.
+    pub fn serves(&self, goal: &Goal, kind: PlannerKind, readout: Readout) -> bool {
+        self.kind == kind && self.goal == *goal && self.readout() == readout
+    }
+
+    /// The readout decisions are planned on: [`Readout::Mode`] for the
+    /// table planners, a continuous one for a rollout planner.
+    pub fn readout(&self) -> Readout {
+        self.rollouts.as_ref().map_or(Readout::Mode, |r| r.readout)
+    }
+
+    /// Whether decisions come from the compiled tables (a winner search and
+    /// a look-up, [`Self::act_from_unit`]) rather than a rollout search.
+    pub fn is_tabular(&self) -> bool {
+        self.rollouts.is_none()
     }
 
     /// The goal compiled.
@@ -362,25 +437,50 @@ impl Planner {
         &self.table
     }
 
-    /// The first action from unit `s0`: `argmin_a Q(s0, a)` (`s0 < N`).
+    /// The first action from unit `s0` by the tables: `argmin_a Q(s0, a)`
+    /// (`s0 < N`). A rollout planner decides from states ([`Self::act`]);
+    /// its tables are the mode walk's.
     #[inline]
     pub fn act_from_unit(&self, s0: usize) -> usize {
         let last = self.choices.len() - self.n_units;
         usize::from(self.choices[last + s0])
     }
 
-    /// The first action from state `u`: a winner search and a look-up.
+    /// The first action from state `u`: a winner search and a look-up, or
+    /// the rollout search of a continuous readout.
     pub fn act(&self, u: &[f32]) -> Result<usize> {
         check_vector("state", u, self.som.dim())?;
-        Ok(self.act_from_unit(self.som.winner(u, &mut vec![0.0; self.n_units])))
+        Ok(self.decide(u, &mut vec![0.0; self.n_units]))
     }
 
     /// [`Self::act`] for each row of `states`.
     pub fn act_batch(&self, states: &[f32]) -> Result<Vec<usize>> {
         let mut scratch = vec![0.0; self.n_units];
         Ok(check_rows("states", states, self.som.dim())?
-            .map(|u| self.act_from_unit(self.som.winner(u, &mut scratch)))
+            .map(|u| self.decide(u, &mut scratch))
             .collect())
+    }
+
+    /// The first action from a checked state `u` (`scratch`: N entries).
+    pub(crate) fn decide(&self, u: &[f32], scratch: &mut [f32]) -> usize {
+        match &self.rollouts {
+            None => self.act_from_unit(self.som.winner(u, scratch)),
+            Some(rollouts) => self.search_rollouts(rollouts, u).actions[0],
+        }
+    }
+
+    fn search_rollouts(&self, rollouts: &Rollouts, u: &[f32]) -> rollout::Best {
+        let (horizon, discount) = match self.kind {
+            PlannerKind::Path { horizon, discount } => (horizon, Some(discount)),
+            other => (other.horizon().unwrap_or(1), None),
+        };
+        let scoring = rollout::Scoring {
+            target: &self.target,
+            precision: self.goal.precision(),
+            horizon,
+            discount,
+        };
+        rollouts.search(&self.som, self.table.n_actions(), u, scoring)
     }
 
     /// The plan from state `u` for `steps` steps (see [`Self::plan_from_unit`]);
@@ -388,6 +488,9 @@ impl Planner {
     /// does not have.
     pub fn plan(&self, u: &[f32], steps: Option<usize>) -> Result<Plan> {
         check_vector("state", u, self.som.dim())?;
+        if let Some(rollouts) = &self.rollouts {
+            return self.plan_rollouts(rollouts, u, steps);
+        }
         let steps = match steps.or(self.kind.horizon()) {
             Some(steps) => steps,
             None => {
@@ -430,7 +533,33 @@ impl Planner {
             start_unit: s0,
             actions,
             units,
+            states: Vec::new(),
             cost: self.values[s0],
+        })
+    }
+
+    /// A rollout planner's best sequence from `u`: exactly its horizon.
+    fn plan_rollouts(&self, rollouts: &Rollouts, u: &[f32], steps: Option<usize>) -> Result<Plan> {
+        let horizon = self.kind.horizon().unwrap_or(1);
+        if steps.is_some_and(|s| s != horizon) {
+            return Err(value_error!(
+                "a rollout planner plans exactly its horizon ({horizon} steps), got steps={}",
+                steps.unwrap_or_default()
+            ));
+        }
+        let mut scratch = vec![0.0; self.n_units];
+        let best = self.search_rollouts(rollouts, u);
+        let units = best
+            .states
+            .chunks_exact(self.som.dim())
+            .map(|row| self.som.winner(row, &mut scratch))
+            .collect();
+        Ok(Plan {
+            start_unit: self.som.winner(u, &mut scratch),
+            actions: best.actions,
+            units,
+            states: best.states,
+            cost: best.cost,
         })
     }
 }

@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sapsom_rs.agent import SapSomAgent
-from sapsom_rs.env import make_environment, random_episode, seeds_for
+from sapsom_rs.env import ReadoutName, make_environment, random_episode, seeds_for
 from sapsom_rs.experiments.common import THETA, THETA_DOT, array_to_json
 
 LEFT, RIGHT = 0, 1
@@ -98,8 +98,15 @@ class IntuitivePhysicsResult:
         )
 
 
-def run(agent: SapSomAgent, config: IntuitivePhysicsConfig, *, seed: int) -> IntuitivePhysicsResult:
-    """Real vs predicted motion over ``config.episodes`` random episodes."""
+def run(
+    agent: SapSomAgent,
+    config: IntuitivePhysicsConfig,
+    *,
+    seed: int,
+    readout: ReadoutName = "mode",
+) -> IntuitivePhysicsResult:
+    """Real vs predicted motion over ``config.episodes`` random episodes,
+    predicted by ``readout`` (the paper's mode by default)."""
     env = make_environment(agent.backend, agent.env_id, seed)
     rng = np.random.default_rng(seeds_for(seed, "intuitive-physics-actions", 1)[0])
     model = agent.model
@@ -113,7 +120,10 @@ def run(agent: SapSomAgent, config: IntuitivePhysicsConfig, *, seed: int) -> Int
             columns["states"].append(u)
             columns["actions"].append(action)
             columns["real_next"].append(episode.states[t + 1])
-            columns["predicted_next"].append(model.predict(u, [action])[0])
-            columns["predicted_left"].append(model.predict(u, [LEFT])[0])
-            columns["predicted_right"].append(model.predict(u, [RIGHT])[0])
+            for name, a in (
+                ("predicted_next", action),
+                ("predicted_left", LEFT),
+                ("predicted_right", RIGHT),
+            ):
+                columns[name].append(model.predict(u, [a], readout=readout)[0])
     return IntuitivePhysicsResult.from_dict(columns)

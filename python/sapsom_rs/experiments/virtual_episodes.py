@@ -20,7 +20,14 @@ import numpy as np
 import numpy.typing as npt
 
 from sapsom_rs.agent import SapSomAgent
-from sapsom_rs.env import Environment, GymnasiumEnvironment, make_environment, replay, seeds_for
+from sapsom_rs.env import (
+    Environment,
+    GymnasiumEnvironment,
+    ReadoutName,
+    make_environment,
+    replay,
+    seeds_for,
+)
 from sapsom_rs.experiments.common import Trace
 
 LEFT, RIGHT = 0, 1
@@ -75,11 +82,18 @@ class VirtualEpisodesResult:
         )
 
 
-def trace(agent: SapSomAgent, env: Environment, start: npt.ArrayLike, actions: list[int]) -> Trace:
-    """The real and the imagined episode from ``start`` under ``actions``."""
+def trace(
+    agent: SapSomAgent,
+    env: Environment,
+    start: npt.ArrayLike,
+    actions: list[int],
+    readout: ReadoutName = "mode",
+) -> Trace:
+    """The real and the imagined episode (by ``readout``) from ``start``
+    under ``actions``."""
     real = replay(env, start, actions)
     u0 = real.states[0]
-    imagined = agent.imagine(u0, actions)
+    imagined = agent.imagine(u0, actions, readout=readout)
     predicted = np.vstack([u0[None, :], imagined]).astype(np.float64)
     return Trace(np.asarray(actions, dtype=np.int64), real.states.astype(np.float64), predicted)
 
@@ -110,18 +124,32 @@ def render_frames(env_id: str, tr: Trace) -> dict[str, npt.NDArray[np.uint8]]:
         env.close()
 
 
-def run(agent: SapSomAgent, config: VirtualEpisodesConfig, *, seed: int) -> VirtualEpisodesResult:
+def run(
+    agent: SapSomAgent,
+    config: VirtualEpisodesConfig,
+    *,
+    seed: int,
+    readout: ReadoutName = "mode",
+) -> VirtualEpisodesResult:
+    """The paper's virtual episodes, imagined by ``readout`` (the paper's
+    mode by default)."""
     env = make_environment(agent.backend, agent.env_id, seed)
     rng = np.random.default_rng(seeds_for(seed, "virtual-episodes-actions", 1)[0])
     starts = seeds_for(seed, "virtual-episodes", config.random_sequences + 2)
     start = _start(env, starts[0])
-    left = trace(agent, env, start, [LEFT] * config.pushes)
-    right = trace(agent, env, start, [RIGHT] * config.pushes)
+    left = trace(agent, env, start, [LEFT] * config.pushes, readout)
+    right = trace(agent, env, start, [RIGHT] * config.pushes, readout)
     random = [
-        trace(agent, env, _start(env, s), rng.integers(2, size=config.random_length).tolist())
+        trace(
+            agent,
+            env,
+            _start(env, s),
+            rng.integers(2, size=config.random_length).tolist(),
+            readout,
+        )
         for s in starts[1:-1]
     ]
-    osc = trace(agent, env, _start(env, starts[-1]), oscillation())
+    osc = trace(agent, env, _start(env, starts[-1]), oscillation(), readout)
     frames, skipped = None, None
     if not config.render:
         skipped = "rendering switched off"

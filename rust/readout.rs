@@ -1,0 +1,682 @@
+//! Readouts: how a prediction turns what the model learned into a state.
+//!
+//! The paper's readouts name units ([`Readout::Mode`], [`Readout::Expectation`]
+//! in [`crate::transitions`]): a predicted state is a codebook vector, or a
+//! mixture of them, so prediction is bounded by the map's quantization. The
+//! continuous readouts here predict a state that varies within a unit's cell.
+//! They are learned online from every transition `(u_t, a_t, u_{t+1})` of
+//! joint training, in the same pass as the map and `T_a`, weighted by the
+//! neighbourhood `h_s(u_t)` of `u_t`'s recognition (the winner's weight is 1;
+//! units below [`READOUT_FLOOR`] are skipped). Per unit `s` and action `a`,
+//! with `d_t = u_{t+1} - u_t`:
+//!
+//! ```text
+//! W     = sum_t h                                   weight
+//! mu_u  = sum_t h u_t / W                           mean state
+//! mu_d  = sum_t h d_t / W                           mean displacement
+//! S_uu  = sum_t h (u_t - mu_u)(u_t - mu_u)^T        state scatter
+//! S_du  = sum_t h (d_t - mu_d)(u_t - mu_u)^T        cross scatter
+//! ```
+//!
+//! kept exact in one pass by West's weighted form of Welford's update
+//! (`W' = W + h`, `f = h W / W'`, `S += f (x - mean)(y - mean)^T` with the
+//! old means, then `mean += (h / W') (x - mean)`). From them:
+//!
+//! - [`Readout::Displacement`]: `u' = u + mu_d(a, s*(u))`;
+//! - [`Readout::LocalLinear`] (a local linear map, Ritter, Martinetz &
+//!   Schulten 1992): `u' = u + mu_d + J (u - mu_u)` with
+//!   `J = S_du (S_uu + R)^-1`, `R = rho diag(S_uu)`: the neighbourhood-weighted
+//!   least-squares fit of `d = c + J u` with a free intercept, written about
+//!   the unit's data mean `mu_u` (which its codebook vector tracks). The ridge
+//!   `rho` ([`Params::readout_ridge`](crate::Params::readout_ridge)) is
+//!   relative to each component's own spread, so the rule does not depend on
+//!   the units of the state;
+//! - their density forms average the unit predictions under the recognition
+//!   density `p` of `u`: `u' = u + sum_j p_j D_j(u) / sum_j p_j` over the
+//!   support's units that have data.
+//!
+//! A unit that has no data for an action (`W = 0`) predicts no motion and is
+//! reported as unknown. Multi-step predictions feed each predicted state back
+//! through recognition.
+
+use crate::error::{Result, value_error};
+use crate::som::{Recognition, Som, Width};
+
+/// Neighbours whose activation is below this (the winner's is 1) do not
+/// learn the readouts: they would carry less than 0.1 % of the winner's
+/// weight, at the cost of a scatter update each.
+pub const READOUT_FLOOR: f32 = 1e-3;
+
+/// The default ridge `rho` of the local linear readout.
+pub const DEFAULT_READOUT_RIDGE: f64 = 1e-3;
+
+/// How a prediction turns the learned model into a state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Readout {
+    /// `w_{next_a(s)}`: the most likely next unit other than the current one
+    /// (the paper's prediction by mode).
+    Mode,
+    /// `sum_j (T_a p)_j w_j`, with `p` the recognition density of the state.
+    Expectation,
+    /// `u + mu_d(a, s*(u))`: the winner's mean displacement.
+    Displacement,
+    /// `u + mu_d + J (u - mu_u)` of the winner: its local linear map.
+    LocalLinear,
+    /// The displacement averaged under the recognition density.
+    DisplacementDensity,
+    /// The local linear map averaged under the recognition density.
+    LocalLinearDensity,
+}
+
+impl Readout {
+    /// Every readout, in the order of their names.
+    pub const ALL: [Self; 6] = [
+        Self::Mode,
+        Self::Expectation,
+        Self::Displacement,
+        Self::LocalLinear,
+        Self::DisplacementDensity,
+        Self::LocalLinearDensity,
+    ];
+
+    /// The readout's name, as Python spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Mode => "mode",
+            Self::Expectation => "expectation",
+            Self::Displacement => "displacement",
+            Self::LocalLinear => "local_linear",
+            Self::DisplacementDensity => "displacement_density",
+            Self::LocalLinearDensity => "local_linear_density",
+        }
+    }
+
+    /// The readout of this name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|r| r.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<_> = Self::ALL
+                    .iter()
+                    .map(|r| format!("{:?}", r.name()))
+                    .collect();
+                value_error!("readout must be one of {}, got {name:?}", names.join(", "))
+            })
+    }
+
+    /// Whether the readout predicts a continuous state from the learned
+    /// displacements (not a codebook vector or a mixture of them).
+    pub fn is_continuous(self) -> bool {
+        !matches!(self, Self::Mode | Self::Expectation)
+    }
+
+    /// Whether the continuous readout applies the Jacobian.
+    fn linear(self) -> bool {
+        matches!(self, Self::LocalLinear | Self::LocalLinearDensity)
+    }
+
+    /// Whether the continuous readout averages under the density.
+    fn density(self) -> bool {
+        matches!(self, Self::DisplacementDensity | Self::LocalLinearDensity)
+    }
+}
+
+/// The names of the statistics, in [`ReadoutStats::to_arrays`] order.
+pub const STATISTICS: [&str; 5] = [
+    "weight",
+    "mean_state",
+    "mean_displacement",
+    "state_scatter",
+    "cross_scatter",
+];
+
+/// The shapes of [`STATISTICS`] for `k` actions, `n` units and dimension `d`.
+pub fn statistic_shapes(k: usize, n: usize, d: usize) -> [Vec<usize>; 5] {
+    [
+        vec![k, n],
+        vec![k, n, d],
+        vec![k, n, d],
+        vec![k, n, d, d],
+        vec![k, n, d, d],
+    ]
+}
+
+/// The statistics every continuous readout is computed from, per action and
+/// unit (see the module documentation), in f64 so that a long training run
+/// accumulates no rounding.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReadoutStats {
+    n_actions: usize,
+    n_units: usize,
+    dim: usize,
+    /// `W` at `[a * N + s]`.
+    weight: Vec<f64>,
+    /// `mu_u` at `[(a * N + s) * D + i]`.
+    mean_state: Vec<f64>,
+    /// `mu_d`, laid out as `mean_state`.
+    mean_displacement: Vec<f64>,
+    /// `S_uu[i][k]` at `[((a * N + s) * D + i) * D + k]`.
+    state_scatter: Vec<f64>,
+    /// `S_du[i][k]` (displacement component i, state component k), laid out
+    /// as `state_scatter`.
+    cross_scatter: Vec<f64>,
+}
+
+impl ReadoutStats {
+    /// No data yet.
+    pub fn new(n_actions: usize, n_units: usize, dim: usize) -> Self {
+        let cells = n_actions * n_units;
+        Self {
+            n_actions,
+            n_units,
+            dim,
+            weight: vec![0.0; cells],
+            mean_state: vec![0.0; cells * dim],
+            mean_displacement: vec![0.0; cells * dim],
+            state_scatter: vec![0.0; cells * dim * dim],
+            cross_scatter: vec![0.0; cells * dim * dim],
+        }
+    }
+
+    /// Whether no transition was learned.
+    pub fn is_empty(&self) -> bool {
+        self.weight.iter().all(|&w| w == 0.0)
+    }
+
+    /// `W(a, s)`: the neighbourhood-weighted count of transitions learned.
+    pub fn weight(&self, a: usize, s: usize) -> f64 {
+        self.weight[a * self.n_units + s]
+    }
+
+    /// Learns the transition `u -> u_next` under action `a`, weighted by
+    /// the activation of `rec`, the recognition of `u`.
+    pub(crate) fn learn(&mut self, a: usize, u: &[f32], u_next: &[f32], rec: &Recognition) {
+        let displacement: Vec<f32> = u_next.iter().zip(u).map(|(&v, &x)| v - x).collect();
+        for &s in rec.support() {
+            let h = rec.activation()[s];
+            if h >= READOUT_FLOOR {
+                self.add(a * self.n_units + s, f64::from(h), u, &displacement);
+            }
+        }
+    }
+
+    /// West's update of cell `a * N + s` with the sample `(u, d)` of weight `h`.
+    fn add(&mut self, cell: usize, h: f64, u: &[f32], displacement: &[f32]) {
+        let d = self.dim;
+        let total = self.weight[cell] + h;
+        let f = h * self.weight[cell] / total;
+        let step = h / total;
+        self.weight[cell] = total;
+        let mean_u = &mut self.mean_state[cell * d..(cell + 1) * d];
+        let mean_d = &mut self.mean_displacement[cell * d..(cell + 1) * d];
+        let s_uu = &mut self.state_scatter[cell * d * d..(cell + 1) * d * d];
+        let s_du = &mut self.cross_scatter[cell * d * d..(cell + 1) * d * d];
+        for i in 0..d {
+            let di = f64::from(displacement[i]) - mean_d[i];
+            for k in 0..d {
+                let dk = f64::from(u[k]) - mean_u[k];
+                s_uu[i * d + k] += f * (f64::from(u[i]) - mean_u[i]) * dk;
+                s_du[i * d + k] += f * di * dk;
+            }
+        }
+        for i in 0..d {
+            mean_u[i] += step * (f64::from(u[i]) - mean_u[i]);
+            mean_d[i] += step * (f64::from(displacement[i]) - mean_d[i]);
+        }
+    }
+
+    /// The local maps of every action and unit, with ridge `rho`.
+    pub fn compile(&self, ridge: f64) -> LocalMaps {
+        let (k, n, d) = (self.n_actions, self.n_units, self.dim);
+        let mut maps = LocalMaps {
+            n_units: n,
+            dim: d,
+            known: vec![false; k * n],
+            anchor: vec![0.0; k * n * d],
+            offset: vec![0.0; k * n * d],
+            jacobian: vec![0.0; k * n * d * d],
+        };
+        let mut system = vec![0.0f64; d * d];
+        for cell in 0..k * n {
+            if self.weight[cell] == 0.0 {
+                continue;
+            }
+            maps.known[cell] = true;
+            let vector = cell * d..(cell + 1) * d;
+            let square = cell * d * d..(cell + 1) * d * d;
+            for (out, &m) in maps.anchor[vector.clone()]
+                .iter_mut()
+                .zip(&self.mean_state[vector.clone()])
+            {
+                *out = m as f32;
+            }
+            for (out, &m) in maps.offset[vector.clone()]
+                .iter_mut()
+                .zip(&self.mean_displacement[vector])
+            {
+                *out = m as f32;
+            }
+            let s_uu = &self.state_scatter[square.clone()];
+            system.copy_from_slice(s_uu);
+            for i in 0..d {
+                system[i * d + i] += ridge * s_uu[i * d + i];
+            }
+            jacobian(
+                &mut system,
+                &self.cross_scatter[square.clone()],
+                d,
+                &mut maps.jacobian[square],
+            );
+        }
+        maps
+    }
+
+    /// The statistics as flat row-major arrays: `W` (K, N), `mu_u` and
+    /// `mu_d` (K, N, D), `S_uu` and `S_du` (K, N, D, D), the model file's
+    /// tensors in that order.
+    pub fn to_arrays(&self) -> [&[f64]; 5] {
+        [
+            &self.weight,
+            &self.mean_state,
+            &self.mean_displacement,
+            &self.state_scatter,
+            &self.cross_scatter,
+        ]
+    }
+
+    /// Statistics from the arrays of [`Self::to_arrays`], checked: the
+    /// sizes, finite values and `W >= 0`.
+    pub fn from_arrays(
+        n_actions: usize,
+        n_units: usize,
+        dim: usize,
+        arrays: [Vec<f64>; 5],
+    ) -> Result<Self> {
+        let shapes = statistic_shapes(n_actions, n_units, dim);
+        for ((array, shape), name) in arrays.iter().zip(shapes).zip(STATISTICS) {
+            let size: usize = shape.iter().product();
+            if array.len() != size {
+                return Err(value_error!(
+                    "readout {name} must have {size} entries, got {}",
+                    array.len()
+                ));
+            }
+            if array.iter().any(|v| !v.is_finite()) {
+                return Err(value_error!("readout {name} must be finite"));
+            }
+        }
+        let [
+            weight,
+            mean_state,
+            mean_displacement,
+            state_scatter,
+            cross_scatter,
+        ] = arrays;
+        if let Some(cell) = weight.iter().position(|&w| w < 0.0) {
+            return Err(value_error!(
+                "readout weight must be >= 0, entry {cell} is {}",
+                weight[cell]
+            ));
+        }
+        Ok(Self {
+            n_actions,
+            n_units,
+            dim,
+            weight,
+            mean_state,
+            mean_displacement,
+            state_scatter,
+            cross_scatter,
+        })
+    }
+}
+
+/// `J = S_du (S_uu + R)^-1`, by a Cholesky factorisation of the symmetric
+/// `system = S_uu + R` (overwritten). Components without spread (a zero
+/// pivot) get no Jacobian entries: along them the unit has no information.
+fn jacobian(system: &mut [f64], cross: &[f64], d: usize, out: &mut [f32]) {
+    // L L^T = A in the lower triangle; a pivot below `tiny` marks a
+    // direction without data, left out of the solve.
+    let scale = (0..d).map(|i| system[i * d + i]).fold(0.0f64, f64::max);
+    let tiny = scale * 1e-12;
+    let mut usable = vec![true; d];
+    for j in 0..d {
+        let mut pivot = system[j * d + j];
+        for k in 0..j {
+            pivot -= system[j * d + k] * system[j * d + k];
+        }
+        if pivot.is_nan() || pivot <= tiny {
+            usable[j] = false;
+            for i in j..d {
+                system[i * d + j] = 0.0;
+            }
+            continue;
+        }
+        let root = pivot.sqrt();
+        system[j * d + j] = root;
+        for i in j + 1..d {
+            let mut v = system[i * d + j];
+            for k in 0..j {
+                v -= system[i * d + k] * system[j * d + k];
+            }
+            system[i * d + j] = v / root;
+        }
+    }
+    // Row r of J solves A x = row r of S_du (A is symmetric).
+    let mut x = vec![0.0f64; d];
+    for r in 0..d {
+        let b = &cross[r * d..(r + 1) * d];
+        for j in 0..d {
+            x[j] = if usable[j] {
+                let mut v = b[j];
+                for k in 0..j {
+                    v -= system[j * d + k] * x[k];
+                }
+                v / system[j * d + j]
+            } else {
+                0.0
+            };
+        }
+        for j in (0..d).rev() {
+            x[j] = if usable[j] {
+                let mut v = x[j];
+                for k in j + 1..d {
+                    v -= system[k * d + j] * x[k];
+                }
+                v / system[j * d + j]
+            } else {
+                0.0
+            };
+        }
+        for (o, &v) in out[r * d..(r + 1) * d].iter_mut().zip(&x) {
+            *o = v as f32;
+        }
+    }
+}
+
+/// The compiled continuous readouts: per action and unit, the anchor
+/// `mu_u`, the offset `mu_d` and the Jacobian `J` (see the module
+/// documentation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LocalMaps {
+    n_units: usize,
+    dim: usize,
+    known: Vec<bool>,
+    anchor: Vec<f32>,
+    offset: Vec<f32>,
+    jacobian: Vec<f32>,
+}
+
+impl LocalMaps {
+    /// Whether unit `s` has data for action `a`.
+    pub fn known(&self, a: usize, s: usize) -> bool {
+        self.known[a * self.n_units + s]
+    }
+
+    /// `mu_u(a, s)`.
+    pub fn anchor(&self, a: usize, s: usize) -> &[f32] {
+        let cell = a * self.n_units + s;
+        &self.anchor[cell * self.dim..(cell + 1) * self.dim]
+    }
+
+    /// `mu_d(a, s)`.
+    pub fn offset(&self, a: usize, s: usize) -> &[f32] {
+        let cell = a * self.n_units + s;
+        &self.offset[cell * self.dim..(cell + 1) * self.dim]
+    }
+
+    /// `J(a, s)`, row-major (row i: displacement component i).
+    pub fn jacobian(&self, a: usize, s: usize) -> &[f32] {
+        let (cell, d) = (a * self.n_units + s, self.dim);
+        &self.jacobian[cell * d * d..(cell + 1) * d * d]
+    }
+
+    /// Adds `weight * D_s(u)` to `out`: the displacement `mu_d`, plus
+    /// `J (u - mu_u)` when `linear`.
+    fn add_displacement(
+        &self,
+        a: usize,
+        s: usize,
+        u: &[f32],
+        linear: bool,
+        weight: f64,
+        out: &mut [f64],
+    ) {
+        let d = self.dim;
+        let (anchor, offset) = (self.anchor(a, s), self.offset(a, s));
+        let jac = self.jacobian(a, s);
+        for i in 0..d {
+            let mut v = f64::from(offset[i]);
+            if linear {
+                for k in 0..d {
+                    v += f64::from(jac[i * d + k]) * (f64::from(u[k]) - f64::from(anchor[k]));
+                }
+            }
+            out[i] += weight * v;
+        }
+    }
+}
+
+/// A continuous readout run on a map: what a rollout needs to predict.
+#[derive(Clone, Debug)]
+pub struct Predictor<'a> {
+    /// The map states are recognised with.
+    pub som: &'a Som,
+    /// The compiled local maps.
+    pub maps: &'a LocalMaps,
+    /// A continuous readout.
+    pub readout: Readout,
+    /// The width the density forms recognise with.
+    pub width: Width,
+    /// The support threshold the density forms recognise with.
+    pub support_threshold: f64,
+}
+
+/// Buffers a [`Predictor`] reuses from step to step.
+#[derive(Clone, Debug)]
+pub struct PredictorScratch {
+    rec: Recognition,
+    distances: Vec<f32>,
+    motion: Vec<f64>,
+}
+
+impl PredictorScratch {
+    /// Buffers for `som`.
+    pub fn new(som: &Som) -> Self {
+        Self {
+            rec: Recognition::new(som.grid()),
+            distances: vec![0.0; som.grid().len()],
+            motion: vec![0.0; som.dim()],
+        }
+    }
+}
+
+impl Predictor<'_> {
+    /// One step: `u' = u + D(u)` under action `a`, into `out`; returns
+    /// whether some unit the prediction read had data. `u` and `out` have
+    /// the map's dimension; `readout` is continuous.
+    pub fn step(
+        &self,
+        u: &[f32],
+        a: usize,
+        scratch: &mut PredictorScratch,
+        out: &mut [f32],
+    ) -> bool {
+        let linear = self.readout.linear();
+        let motion = &mut scratch.motion;
+        motion.fill(0.0);
+        let known = if self.readout.density() {
+            let rec = &mut scratch.rec;
+            self.som
+                .recognise(u, self.width, self.support_threshold, rec);
+            let mut total = 0.0f64;
+            for &s in rec.support() {
+                let p = f64::from(rec.density()[s]);
+                if p > 0.0 && self.maps.known(a, s) {
+                    self.maps.add_displacement(a, s, u, linear, p, motion);
+                    total += p;
+                }
+            }
+            if total > 0.0 {
+                motion.iter_mut().for_each(|m| *m /= total);
+            }
+            total > 0.0
+        } else {
+            let s = self.som.winner(u, &mut scratch.distances);
+            self.maps.add_displacement(a, s, u, linear, 1.0, motion);
+            self.maps.known(a, s)
+        };
+        for ((o, &ui), &m) in out.iter_mut().zip(u).zip(motion.iter()) {
+            *o = (f64::from(ui) + m) as f32;
+        }
+        known
+    }
+
+    /// The states after each action from `u` (rows of D, flat), each step
+    /// fed back through recognition. Fails if a prediction is not finite.
+    pub fn rollout(&self, u: &[f32], actions: &[usize], out: &mut [f32]) -> Result<()> {
+        let d = self.som.dim();
+        let mut scratch = PredictorScratch::new(self.som);
+        let mut current = u.to_vec();
+        for (row, &a) in out.chunks_exact_mut(d).zip(actions) {
+            self.step(&current, a, &mut scratch, row);
+            crate::error::check_finite("predicted state", row)?;
+            current.copy_from_slice(row);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_unknown_names_are_refused() {
+        for r in Readout::ALL {
+            assert_eq!(Readout::from_name(r.name()).unwrap(), r);
+        }
+        let err = Readout::from_name("linear").unwrap_err().to_string();
+        assert!(
+            err.contains("\"local_linear\"") && err.contains("\"linear\""),
+            "{err}"
+        );
+        assert!(!Readout::Mode.is_continuous() && Readout::LocalLinear.is_continuous());
+    }
+
+    /// West's one-pass update against the two-pass weighted means and
+    /// scatters of the same samples.
+    #[test]
+    fn one_pass_statistics_equal_two_pass_ones() {
+        let d = 2;
+        type Sample = (f64, [f64; 2], [f64; 2]);
+        let samples: Vec<Sample> = (0..40)
+            .map(|t| {
+                let x = f64::from(t);
+                let h = 0.1 + (x * 0.37).sin().abs();
+                let u = [(x * 0.7).cos(), 0.3 * x - 2.0];
+                (
+                    h,
+                    u,
+                    [0.5 * u[0] - 0.1 * u[1] + (x * 1.3).sin(), u[1] * u[1]],
+                )
+            })
+            .collect();
+        let mut stats = ReadoutStats::new(1, 1, d);
+        for (h, u, dd) in &samples {
+            stats.add(0, *h, &u.map(|v| v as f32), &dd.map(|v| v as f32));
+        }
+        let w: f64 = samples.iter().map(|s| s.0).sum();
+        let mean = |f: &dyn Fn(&Sample) -> f64| samples.iter().map(|s| s.0 * f(s)).sum::<f64>() / w;
+        let mu_u = [
+            mean(&|s| f64::from(s.1[0] as f32)),
+            mean(&|s| f64::from(s.1[1] as f32)),
+        ];
+        let mu_d = [
+            mean(&|s| f64::from(s.2[0] as f32)),
+            mean(&|s| f64::from(s.2[1] as f32)),
+        ];
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+        assert!(close(stats.weight(0, 0), w));
+        for i in 0..d {
+            assert!(close(stats.mean_state[i], mu_u[i]));
+            assert!(close(stats.mean_displacement[i], mu_d[i]));
+            for k in 0..d {
+                let s_uu: f64 = samples
+                    .iter()
+                    .map(|s| {
+                        s.0 * (f64::from(s.1[i] as f32) - mu_u[i])
+                            * (f64::from(s.1[k] as f32) - mu_u[k])
+                    })
+                    .sum();
+                let s_du: f64 = samples
+                    .iter()
+                    .map(|s| {
+                        s.0 * (f64::from(s.2[i] as f32) - mu_d[i])
+                            * (f64::from(s.1[k] as f32) - mu_u[k])
+                    })
+                    .sum();
+                assert!(close(stats.state_scatter[i * d + k], s_uu));
+                assert!(close(stats.cross_scatter[i * d + k], s_du));
+            }
+        }
+    }
+
+    /// On exactly linear data `d = c + A u` the local map is `A`, and it
+    /// predicts every sample exactly.
+    #[test]
+    fn a_local_map_recovers_linear_dynamics() {
+        let a = [[0.0, 0.02], [-0.3, 0.01]];
+        let c = [0.001, -0.05];
+        let mut stats = ReadoutStats::new(1, 1, 2);
+        for t in 0..30 {
+            let x = f64::from(t);
+            let u = [(x * 0.9).sin() as f32, (x * 0.4).cos() as f32];
+            let dd = [0, 1]
+                .map(|i| (c[i] + a[i][0] * f64::from(u[0]) + a[i][1] * f64::from(u[1])) as f32);
+            stats.add(0, 1.0, &u, &dd);
+        }
+        let maps = stats.compile(0.0);
+        let jac = maps.jacobian(0, 0);
+        for i in 0..2 {
+            for k in 0..2 {
+                assert!(
+                    (f64::from(jac[i * 2 + k]) - a[i][k]).abs() < 1e-4,
+                    "{jac:?}"
+                );
+            }
+        }
+        // A ridge shrinks the Jacobian towards the mean displacement.
+        let shrunk = stats.compile(1.0);
+        assert!(shrunk.jacobian(0, 0)[1].abs() < jac[1].abs());
+        assert!(maps.known(0, 0));
+        assert!(!ReadoutStats::new(1, 1, 2).compile(0.0).known(0, 0));
+    }
+
+    #[test]
+    fn the_jacobian_solves_the_normal_equations_and_skips_empty_directions() {
+        // A = [[2, 1, 0], [1, 3, 0], [0, 0, 0]], rows of S_du: J A = S_du on
+        // the first two components, J's third column 0.
+        let d = 3;
+        let a = [2.0, 1.0, 0.0, 1.0, 3.0, 0.0, 0.0, 0.0, 0.0];
+        let j_true = [[0.5, -1.0, 0.0], [2.0, 0.25, 0.0], [0.0, 0.0, 0.0]];
+        let mut cross = [0.0; 9];
+        for r in 0..d {
+            for c in 0..d {
+                cross[r * d + c] = (0..d).map(|k| j_true[r][k] * a[k * d + c]).sum();
+            }
+        }
+        let mut system = a;
+        let mut out = [0.0f32; 9];
+        jacobian(&mut system, &cross, d, &mut out);
+        for r in 0..d {
+            for c in 0..d {
+                assert!(
+                    (f64::from(out[r * d + c]) - j_true[r][c]).abs() < 1e-6,
+                    "{out:?}"
+                );
+            }
+        }
+    }
+}
