@@ -4,13 +4,16 @@ sapsom reproduce --out DIR [--seed S] [--backend gymnasium|native] [--quick]
 sapsom train --out MODEL [--seed S] [--backend ...] [--pretrain N] [--episodes N]
 sapsom evaluate MODEL [--experiments ...] [--out DIR] [--seed S] [--backend ...]
 sapsom plot RESULTS_JSON [--out DIR]
+sapsom study EXPERIMENT --seeds 0-19 [--grid FILE] [--backend ...] [--out DIR]
+             [--scheduler ADDRESS] [--workers N]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,6 +31,32 @@ State-action-prediction self-organizing maps (Stetter & Lang) on CartPole.
   train      train a model with the paper's schedule and save it
   evaluate   run experiments on a saved model
   plot       redraw the figures and the report from an existing results.json
+  study      run an experiment over seeds (and a grid of settings) on a local process
+             pool or a Dask cluster, resumably; writes runs/<id>.json per run,
+             summary.json (mean, median, IQM, std, 95 % bootstrap intervals) and report.md
+"""
+
+STUDY_EPILOG = """\
+Experiments: reproduce (the paper's experiments per seed, without figures), reproduce-som
+(the same without the Q-learning baseline) and beyond (the improved agent beside the
+faithful one, with its ablation). Each (setting, seed) is one
+run, written to OUT/runs/<id>.json as soon as it ends; rerunning the same command skips the
+finished runs and retries the failed ones. A grid file (TOML) names settings:
+
+  seeds = "0-9"
+  [base]
+  quick = true                    # every budget shrunk (ReproduceConfig.quick_config)
+  [grid]                          # the cartesian product of these values
+  rows = [8, 12]
+  "balancing.episodes" = [20, 50]
+  [[settings]]                    # and/or named settings
+  name = "value planner"
+  "beyond.recipe.planning.planner" = "value"
+
+Parameters are dotted fields of sapsom_rs.reproduce.ReproduceConfig.
+--scheduler sends the runs to a Dask cluster (pip install 'sapsom_rs[cluster]'); the run files
+are the same bits as the local pool's. The command exits 1 when a run failed (the report
+lists the failures; rerun to retry them).
 """
 
 
@@ -80,6 +109,30 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="figures and report from an existing results.json")
     p.add_argument("results", type=Path, help="a results.json")
     p.add_argument("--out", type=Path, help="output folder (default: beside results.json)")
+
+    from sapsom_rs.studies import EXPERIMENTS as STUDY_EXPERIMENTS
+
+    p = sub.add_parser(
+        "study",
+        help="an experiment over seeds and settings, with statistics",
+        epilog=STUDY_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("experiment", choices=sorted(STUDY_EXPERIMENTS), help="what each run runs")
+    p.add_argument("--seeds", help="seeds, e.g. 0-19 or 0-4,10 (default: the grid file's)")
+    p.add_argument("--grid", type=Path, help="a TOML grid file of settings")
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        help="CartPole backend of every run (default: the grid file's, else gymnasium)",
+    )
+    p.add_argument("--out", type=Path, default=Path("study"), help="output folder (./study)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://host:8786")
+    p.add_argument(
+        "--workers", type=int, help="local processes (default: one per CPU; 0: in this process)"
+    )
+    p.add_argument("--no-figures", action="store_true", help="no PNGs (faster)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or lines")
     return top
 
 
@@ -101,6 +154,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         print(message, file=sys.stderr)
 
     progress = False if getattr(args, "no_progress", False) else None
+    if args.command == "study":
+        return _study(args, progress, log)
     if args.command in ("reproduce", "evaluate", "train"):
         make = reproduce.ReproduceConfig.quick_config if getattr(args, "quick", False) else None
         config = (
@@ -141,6 +196,43 @@ def _dispatch(args: argparse.Namespace) -> int:
         for path in reproduce.write_figures_and_report(results, extras.get("frames"), out, log=log):
             print(path)
     return 0
+
+
+def _study(args: argparse.Namespace, progress: bool | None, log: Callable[[str], None]) -> int:
+    from sapsom_rs import studies
+    from sapsom_rs.studies.report import headline_table
+
+    seeds = studies.parse_seeds(args.seeds) if args.seeds is not None else None
+    if args.grid is not None:
+        grid = studies.read_grid(
+            args.grid, experiment=args.experiment, seeds=seeds, backend=args.backend
+        )
+    elif seeds is None:
+        raise studies.StudyError("give --seeds (e.g. --seeds 0-19) or a --grid file with seeds")
+    else:
+        backend = args.backend or "gymnasium"
+        grid = studies.Grid.single(args.experiment, seeds, {"backend": backend}, name=backend)
+    if args.scheduler is not None and args.workers is not None:
+        raise studies.StudyError("--workers is for the local pool; a Dask cluster sizes itself")
+    engine: studies.DaskEngine | studies.InlineEngine | studies.LocalEngine
+    if args.scheduler is not None:
+        engine = studies.DaskEngine(args.scheduler)
+    elif args.workers == 0:
+        engine = studies.InlineEngine()
+    else:
+        engine = studies.LocalEngine(args.workers)
+    outcome = studies.run_study(
+        grid, args.out, engine=engine, progress=progress, log=log, figures=not args.no_figures
+    )
+    for path in outcome.written:
+        print(path)
+    summary = json.loads((args.out / "summary.json").read_text())
+    print(headline_table(summary))
+    print(
+        f"{outcome.tasks} runs: {outcome.skipped} already done, {outcome.ran} run now "
+        f"({outcome.failed} failed) in {outcome.wall_s:.1f} s"
+    )
+    return 1 if outcome.failed else 0
 
 
 if __name__ == "__main__":
