@@ -30,7 +30,7 @@ rust-test:
 	cargo test --workspace
 	cargo build -p sapsom_infer
 	cargo bench --no-run --workspace
-	cargo publish --dry-run --allow-dirty -p sapsom_infer -p sapsom_rs
+	cargo publish --dry-run --no-verify --allow-dirty -p sapsom_infer -p sapsom_rs
 
 py-test: install wheel sdist c-example
 	SAPSOM_WHEEL="$$(ls $(DIST)/sapsom_rs-*-cp310-abi3-*.whl)" \

@@ -29,7 +29,9 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 BASE_STEMS = {
     "training",
     "fig2_intuitive_physics",
+    "fig2_intuitive_physics_local_linear",
     "fig3_virtual_episodes",
+    "fig3_virtual_episodes_local_linear",
     "table1_rmse",
     "fig4_traces",
     "fig5a_controlled_tilt",
@@ -41,7 +43,9 @@ BASE_STEMS = {
 UNITS = {
     "training": ["episode"],
     "fig2_intuitive_physics": ["(rad)", "(rad/s)"],
+    "fig2_intuitive_physics_local_linear": ["(rad)", "(rad/s)"],
     "fig3_virtual_episodes": ["(m)", "(rad)", "time (steps)"],
+    "fig3_virtual_episodes_local_linear": ["(m)", "(rad)", "time (steps)"],
     "table1_rmse": ["(rad)", "(steps)"],
     "fig4_traces": ["(m)", "(rad)", "time (steps)"],
     "fig5a_controlled_tilt": ["(rad/s)", "(steps)"],
