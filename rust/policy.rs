@@ -46,9 +46,17 @@ use crate::planner::Planner;
 
 impl Planner {
     /// The policy artifact of this planner (see the [module](crate::policy)
-    /// docs): fails only for a map too large for the format (more than 4 GiB
-    /// of data) or more than 256 actions.
+    /// docs): fails for a rollout planner (its decisions are searched, not
+    /// looked up: there is no table to write), a map too large for the format
+    /// (more than 4 GiB of data) or more than 256 actions.
     pub fn policy_bytes(&self) -> Result<Vec<u8>> {
+        if !self.is_tabular() {
+            return Err(value_error!(
+                "a policy artifact holds a table of decisions; the {} readout's rollout \
+                 planner searches each decision and has none (compile it with readout \"mode\")",
+                self.readout().name()
+            ));
+        }
         let som = self.som();
         let grid = som.grid();
         let n = grid.len();

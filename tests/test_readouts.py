@@ -201,6 +201,9 @@ def test_planning_refuses_what_it_cannot_do(learned: Any) -> None:
         model.planner(goal, readout="expectation")  # type: ignore[arg-type]
     with pytest.raises(SapSomError, match="more than 65536"):
         model.planner(goal, horizon=17, readout="local_linear")
+    rollout = model.planner(goal, horizon=2, readout="local_linear")
+    with pytest.raises(SapSomError, match="rollout planner searches each decision"):
+        rollout.save_policy("never-written.bin")
     bare = SapSom(rows=3, cols=3, learn_readouts=False)
     assert bare.readout_stats == {}
     with pytest.raises(SapSomError, match="learn_readouts"):

@@ -247,7 +247,8 @@ class Planner:
         """Writes the policy artifact (codebook, recognition weights, the table
         of first actions; the layout is ``sapsom_infer::format``) that the
         no_std crate and the C ABI decide from, atomically: its decisions are
-        ``act``'s."""
+        ``act``'s. A rollout planner (a continuous ``readout``) has no table
+        and is refused."""
 
     def plan(self, state: npt.ArrayLike, *, steps: int | None = None) -> Plan:
         """The planner's actions from ``state`` walked on the mode table for
