@@ -53,6 +53,8 @@
 //! of D finite entries, an action in range), which [`SapSom`] checks before
 //! calling them.
 
+#![deny(missing_docs)]
+
 pub mod cartpole;
 pub mod control;
 pub mod error;
