@@ -5,8 +5,10 @@
 //! is presented to the map exactly once; when `u_t` is presented its density
 //! `p_t` is computed with the codebook as it was before that presentation's
 //! learning step and kept; after action `a_t`, `u_{t+1}` is presented and then
-//! `T_{a_t}` learns from `(p_t, p_{t+1})`. The first state of an episode gets a
-//! map step but no transition update. Queries take `&self` and never learn.
+//! `T_{a_t}` learns from `(p_t, p_{t+1})`, and the continuous readouts
+//! ([`crate::readout`]) from `(u_t, a_t, u_{t+1})` weighted by `p_t`'s
+//! neighbourhood. The first state of an episode gets a map step but no
+//! transition update. Queries take `&self` and never learn.
 
 use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 

@@ -5,7 +5,8 @@
 //! mixture of them, so prediction is bounded by the map's quantization. The
 //! continuous readouts here predict a state that varies within a unit's cell.
 //! They are learned online from every transition `(u_t, a_t, u_{t+1})` of
-//! joint training, in the same pass as the map and `T_a`, weighted by the
+//! joint training (wherever `T_a` learns: `learn_transitions`), in the same
+//! pass as the map and `T_a`, weighted by the
 //! neighbourhood `h_s(u_t)` of `u_t`'s recognition (the winner's weight is 1;
 //! units below [`READOUT_FLOOR`] are skipped). Per unit `s` and action `a`,
 //! with `d_t = u_{t+1} - u_t`:
