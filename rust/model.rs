@@ -18,7 +18,7 @@ use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::grid::Grid;
 use crate::params::{CheckedParams, positive, unit_interval};
 use crate::planner::{Goal, Plan, Planner, PlannerKind, Prediction};
-use crate::readout::{LocalMaps, Predictor, Readout, ReadoutStats};
+use crate::readout::{LocalMaps, Predictor, Reading, Readout, ReadoutStats};
 use crate::som::{Recognition, Som, Width};
 use crate::transitions::{MarkovChain, NextUnits, Transitions};
 
@@ -542,14 +542,21 @@ impl SapSom {
             .get_or_init(|| stats.compile(self.params.readout_ridge())))
     }
 
+    /// How this model reads the continuous `readout`.
+    fn reading(&self, readout: Readout) -> Reading {
+        Reading {
+            readout,
+            width: self.adaptive_width(),
+            support_threshold: self.support_threshold(),
+        }
+    }
+
     /// `readout` on this model, for a continuous readout.
     pub(crate) fn predictor(&self, readout: Readout) -> Result<Predictor<'_>> {
         Ok(Predictor {
             som: &self.som,
             maps: self.local_maps()?,
-            readout,
-            width: self.adaptive_width(),
-            support_threshold: self.support_threshold(),
+            reading: self.reading(readout),
         })
     }
 
@@ -692,9 +699,7 @@ impl SapSom {
             }
             continuous => Some(Prediction {
                 maps: self.local_maps()?,
-                readout: continuous,
-                width: self.adaptive_width(),
-                support_threshold: self.support_threshold(),
+                reading: self.reading(continuous),
             }),
         };
         Planner::new(

@@ -193,18 +193,19 @@ impl ReadoutStats {
     /// Learns the transition `u -> u_next` under action `a`, weighted by
     /// the activation of `rec`, the recognition of `u`.
     pub(crate) fn learn(&mut self, a: usize, u: &[f32], u_next: &[f32], rec: &Recognition) {
-        let displacement: Vec<f32> = u_next.iter().zip(u).map(|(&v, &x)| v - x).collect();
         for &s in rec.support() {
             let h = rec.activation()[s];
             if h >= READOUT_FLOOR {
-                self.add(a * self.n_units + s, f64::from(h), u, &displacement);
+                self.add(a * self.n_units + s, f64::from(h), u, u_next);
             }
         }
     }
 
-    /// West's update of cell `a * N + s` with the sample `(u, d)` of weight `h`.
-    fn add(&mut self, cell: usize, h: f64, u: &[f32], displacement: &[f32]) {
+    /// West's update of cell `a * N + s` with the sample `(u, u_next - u)`
+    /// of weight `h` (the displacement taken in f32, as the states are).
+    fn add(&mut self, cell: usize, h: f64, u: &[f32], u_next: &[f32]) {
         let d = self.dim;
+        let displacement = |i: usize| f64::from(u_next[i] - u[i]);
         let total = self.weight[cell] + h;
         let f = h * self.weight[cell] / total;
         let step = h / total;
@@ -214,7 +215,7 @@ impl ReadoutStats {
         let s_uu = &mut self.state_scatter[cell * d * d..(cell + 1) * d * d];
         let s_du = &mut self.cross_scatter[cell * d * d..(cell + 1) * d * d];
         for i in 0..d {
-            let di = f64::from(displacement[i]) - mean_d[i];
+            let di = displacement(i) - mean_d[i];
             for k in 0..d {
                 let dk = f64::from(u[k]) - mean_u[k];
                 s_uu[i * d + k] += f * (f64::from(u[i]) - mean_u[i]) * dk;
@@ -223,7 +224,7 @@ impl ReadoutStats {
         }
         for i in 0..d {
             mean_u[i] += step * (f64::from(u[i]) - mean_u[i]);
-            mean_d[i] += step * (f64::from(displacement[i]) - mean_d[i]);
+            mean_d[i] += step * (displacement(i) - mean_d[i]);
         }
     }
 
@@ -459,6 +460,18 @@ impl LocalMaps {
     }
 }
 
+/// How a continuous readout is read: which one, and the recognition its
+/// density forms use (the model's adaptive width and support threshold).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reading {
+    /// A continuous readout.
+    pub readout: Readout,
+    /// The width the density forms recognise with.
+    pub width: Width,
+    /// The support threshold the density forms recognise with.
+    pub support_threshold: f64,
+}
+
 /// A continuous readout run on a map: what a rollout needs to predict.
 #[derive(Clone, Debug)]
 pub struct Predictor<'a> {
@@ -466,12 +479,8 @@ pub struct Predictor<'a> {
     pub som: &'a Som,
     /// The compiled local maps.
     pub maps: &'a LocalMaps,
-    /// A continuous readout.
-    pub readout: Readout,
-    /// The width the density forms recognise with.
-    pub width: Width,
-    /// The support threshold the density forms recognise with.
-    pub support_threshold: f64,
+    /// The readout and its recognition.
+    pub reading: Reading,
 }
 
 /// Buffers a [`Predictor`] reuses from step to step.
@@ -504,13 +513,17 @@ impl Predictor<'_> {
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
-        let linear = self.readout.linear();
+        let Reading {
+            readout,
+            width,
+            support_threshold,
+        } = self.reading;
+        let linear = readout.linear();
         let motion = &mut scratch.motion;
         motion.fill(0.0);
-        let known = if self.readout.density() {
+        let known = if readout.density() {
             let rec = &mut scratch.rec;
-            self.som
-                .recognise(u, self.width, self.support_threshold, rec);
+            self.som.recognise(u, width, support_threshold, rec);
             let mut total = 0.0f64;
             for &s in rec.support() {
                 let p = f64::from(rec.density()[s]);
@@ -571,33 +584,27 @@ mod tests {
     #[test]
     fn one_pass_statistics_equal_two_pass_ones() {
         let d = 2;
-        type Sample = (f64, [f64; 2], [f64; 2]);
+        // (h, u, d) with d the f32 displacement of the f32 states.
+        type Sample = (f64, [f32; 2], [f32; 2]);
+        let mut stats = ReadoutStats::new(1, 1, d);
         let samples: Vec<Sample> = (0..40)
             .map(|t| {
                 let x = f64::from(t);
                 let h = 0.1 + (x * 0.37).sin().abs();
-                let u = [(x * 0.7).cos(), 0.3 * x - 2.0];
-                (
-                    h,
-                    u,
-                    [0.5 * u[0] - 0.1 * u[1] + (x * 1.3).sin(), u[1] * u[1]],
-                )
+                let u = [(x * 0.7).cos() as f32, (0.3 * x - 2.0) as f32];
+                let (u0, u1) = (f64::from(u[0]), f64::from(u[1]));
+                let next = [
+                    (u0 + 0.5 * u0 - 0.1 * u1 + (x * 1.3).sin()) as f32,
+                    (u1 + u1 * u1) as f32,
+                ];
+                stats.add(0, h, &u, &next);
+                (h, u, [next[0] - u[0], next[1] - u[1]])
             })
             .collect();
-        let mut stats = ReadoutStats::new(1, 1, d);
-        for (h, u, dd) in &samples {
-            stats.add(0, *h, &u.map(|v| v as f32), &dd.map(|v| v as f32));
-        }
         let w: f64 = samples.iter().map(|s| s.0).sum();
         let mean = |f: &dyn Fn(&Sample) -> f64| samples.iter().map(|s| s.0 * f(s)).sum::<f64>() / w;
-        let mu_u = [
-            mean(&|s| f64::from(s.1[0] as f32)),
-            mean(&|s| f64::from(s.1[1] as f32)),
-        ];
-        let mu_d = [
-            mean(&|s| f64::from(s.2[0] as f32)),
-            mean(&|s| f64::from(s.2[1] as f32)),
-        ];
+        let mu_u = [mean(&|s| f64::from(s.1[0])), mean(&|s| f64::from(s.1[1]))];
+        let mu_d = [mean(&|s| f64::from(s.2[0])), mean(&|s| f64::from(s.2[1]))];
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
         assert!(close(stats.weight(0, 0), w));
         for i in 0..d {
@@ -606,17 +613,11 @@ mod tests {
             for k in 0..d {
                 let s_uu: f64 = samples
                     .iter()
-                    .map(|s| {
-                        s.0 * (f64::from(s.1[i] as f32) - mu_u[i])
-                            * (f64::from(s.1[k] as f32) - mu_u[k])
-                    })
+                    .map(|s| s.0 * (f64::from(s.1[i]) - mu_u[i]) * (f64::from(s.1[k]) - mu_u[k]))
                     .sum();
                 let s_du: f64 = samples
                     .iter()
-                    .map(|s| {
-                        s.0 * (f64::from(s.2[i] as f32) - mu_d[i])
-                            * (f64::from(s.1[k] as f32) - mu_u[k])
-                    })
+                    .map(|s| s.0 * (f64::from(s.2[i]) - mu_d[i]) * (f64::from(s.1[k]) - mu_u[k]))
                     .sum();
                 assert!(close(stats.state_scatter[i * d + k], s_uu));
                 assert!(close(stats.cross_scatter[i * d + k], s_du));
@@ -636,7 +637,7 @@ mod tests {
             let u = [(x * 0.9).sin() as f32, (x * 0.4).cos() as f32];
             let dd = [0, 1]
                 .map(|i| (c[i] + a[i][0] * f64::from(u[0]) + a[i][1] * f64::from(u[1])) as f32);
-            stats.add(0, 1.0, &u, &dd);
+            stats.add(0, 1.0, &u, &[u[0] + dd[0], u[1] + dd[1]]);
         }
         let maps = stats.compile(0.0);
         let jac = maps.jacobian(0, 0);

@@ -150,29 +150,19 @@ fn assert_same_model(a: &SapSom, b: &SapSom) {
             b.plan(u, &goal, 4).unwrap().0
         );
     }
-    let seeds = [1, 2, 3, 4];
-    assert_eq!(
-        a.control_cartpole(
+    let control = |m: &SapSom| {
+        m.control_cartpole(
             &goal,
-            &seeds,
+            &[1, 2, 3, 4],
             None,
             PlannerKind::search(1),
             Readout::Mode,
-            100
-        )
-        .unwrap()
-        .actions,
-        b.control_cartpole(
-            &goal,
-            &seeds,
-            None,
-            PlannerKind::search(1),
-            Readout::Mode,
-            100
+            100,
         )
         .unwrap()
         .actions
-    );
+    };
+    assert_eq!(control(a), control(b));
 }
 
 /// Runs `call`, failing the test if it panics; returns its result.

@@ -39,19 +39,17 @@ pub use goal::Goal;
 pub(crate) use goal::weighted_distance;
 
 use crate::error::{Result, check_rows, check_vector, value_error};
-use crate::readout::{LocalMaps, Readout};
-use crate::som::{Som, Width};
+use crate::readout::{LocalMaps, Reading, Readout};
+use crate::som::Som;
 use crate::transitions::{MarkovChain, NextUnits};
 use rollout::Rollouts;
 
 /// What a rollout planner predicts with: the model's compiled local maps
-/// and the recognition the density readouts use.
+/// and how the readout is read.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Prediction<'a> {
     pub(crate) maps: &'a LocalMaps,
-    pub(crate) readout: Readout,
-    pub(crate) width: Width,
-    pub(crate) support_threshold: f64,
+    pub(crate) reading: Reading,
 }
 
 /// Largest horizon accepted (the tables take `horizon * N` bytes).
@@ -292,7 +290,7 @@ impl Planner {
                     return Err(value_error!(
                         "the {} readout plans with the search or path planner, not the value \
                          planner",
-                        prediction.readout.name()
+                        prediction.reading.readout.name()
                     ));
                 }
             };
@@ -318,9 +316,7 @@ impl Planner {
             None => None,
             Some(r) => Some(Prediction {
                 maps: maps()?,
-                readout: r.readout,
-                width: r.width,
-                support_threshold: r.support_threshold,
+                reading: r.reading,
             }),
         };
         Ok(Self::build(
@@ -368,9 +364,7 @@ impl Planner {
             iterations: tables.iterations,
             rollouts: prediction.map(|p| Rollouts {
                 maps: p.maps.clone(),
-                readout: p.readout,
-                width: p.width,
-                support_threshold: p.support_threshold,
+                reading: p.reading,
             }),
         }
     }
@@ -383,7 +377,9 @@ impl Planner {
     /// The readout decisions are planned on: [`Readout::Mode`] for the
     /// table planners, a continuous one for a rollout planner.
     pub fn readout(&self) -> Readout {
-        self.rollouts.as_ref().map_or(Readout::Mode, |r| r.readout)
+        self.rollouts
+            .as_ref()
+            .map_or(Readout::Mode, |r| r.reading.readout)
     }
 
     /// Whether decisions come from the compiled tables (a winner search and

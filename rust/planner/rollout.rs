@@ -17,8 +17,8 @@
 
 use super::weighted_distance;
 use crate::error::{Result, value_error};
-use crate::readout::{LocalMaps, Predictor, PredictorScratch, Readout};
-use crate::som::{Som, Width};
+use crate::readout::{LocalMaps, Predictor, PredictorScratch, Reading};
+use crate::som::Som;
 
 /// Most action sequences (`K^H`) a rollout search enumerates per decision.
 pub const MAX_ROLLOUT_SEQUENCES: usize = 1 << 16;
@@ -28,14 +28,13 @@ pub const MAX_ROLLOUT_SEQUENCES: usize = 1 << 16;
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Rollouts {
     pub(super) maps: LocalMaps,
-    pub(super) readout: Readout,
-    pub(super) width: Width,
-    pub(super) support_threshold: f64,
+    pub(super) reading: Reading,
 }
 
 /// What a sequence is scored against: the target and precision of the goal
 /// distance, the horizon, and `None` for the final cost or `Some(beta)` for
 /// the path cost.
+#[derive(Clone, Copy)]
 pub(super) struct Scoring<'a> {
     pub(super) target: &'a [f32],
     pub(super) precision: &'a [f32],
@@ -69,12 +68,8 @@ pub(super) fn check_size(n_actions: usize, horizon: usize) -> Result<()> {
 struct Search<'a> {
     predictor: Predictor<'a>,
     scratch: PredictorScratch,
-    target: &'a [f32],
-    precision: &'a [f32],
+    scoring: Scoring<'a>,
     n_actions: usize,
-    horizon: usize,
-    /// `None` for the final cost, `Some(beta)` for the path cost.
-    discount: Option<f64>,
     /// `states[k * D..]`: the state after `k` actions (`k = 0` the start).
     states: Vec<f32>,
     actions: Vec<usize>,
@@ -93,29 +88,18 @@ impl Rollouts {
         u: &[f32],
         scoring: Scoring<'_>,
     ) -> Best {
-        let Scoring {
-            target,
-            precision,
-            horizon,
-            discount,
-        } = scoring;
-        let d = som.dim();
+        let (d, horizon) = (som.dim(), scoring.horizon);
         let mut states = vec![0.0; (horizon + 1) * d];
         states[..d].copy_from_slice(u);
         let mut search = Search {
             predictor: Predictor {
                 som,
                 maps: &self.maps,
-                readout: self.readout,
-                width: self.width,
-                support_threshold: self.support_threshold,
+                reading: self.reading,
             },
             scratch: PredictorScratch::new(som),
-            target,
-            precision,
+            scoring,
             n_actions,
-            horizon,
-            discount,
             states,
             actions: vec![0; horizon],
             best: Best {
@@ -134,26 +118,32 @@ impl Search<'_> {
     /// Tries every action at `depth` (with `cost` accumulated so far and
     /// `weight = beta^depth` for the next state's cost).
     fn descend(&mut self, depth: usize, cost: f64, weight: f64) {
-        let d = self.target.len();
+        let Scoring {
+            target,
+            precision,
+            horizon,
+            discount,
+        } = self.scoring;
+        let d = target.len();
         for a in 0..self.n_actions {
             let (done, rest) = self.states.split_at_mut((depth + 1) * d);
             let next = &mut rest[..d];
             self.predictor
                 .step(&done[depth * d..], a, &mut self.scratch, next);
             self.actions[depth] = a;
-            let here = weighted_distance(next, self.target, self.precision);
+            let here = weighted_distance(next, target, precision);
             // A prediction that left the finite numbers scores infinitely bad.
             let here = if here.is_finite() {
                 here
             } else {
                 f64::INFINITY
             };
-            let cost = match self.discount {
+            let cost = match discount {
                 None => here,
                 Some(_) => cost + weight * here,
             };
-            if depth + 1 < self.horizon {
-                let weight = weight * self.discount.unwrap_or(1.0);
+            if depth + 1 < horizon {
+                let weight = weight * discount.unwrap_or(1.0);
                 self.descend(depth + 1, cost, weight);
             } else if cost < self.best.cost || !self.found {
                 self.found = true;
