@@ -9,10 +9,18 @@
 >>> agent.predict(obs, goal) in (0, 1)
 True
 
-Training collects each episode in Python (random pushes, the paper's
+Training collects each episode in Python (random actions, the paper's
 "playful exploration", or goal babbling: control towards goals drawn at
 random, see :meth:`SapSomAgent.babble`) and hands it to the Rust core in one
-call. One seed fixes the whole run: the codebook initialisation, the
+call. Any gymnasium environment with a ``Box`` observation space and a
+``Discrete`` action space works, or a ``Box`` action space through a named
+discretization:
+
+>>> pendulum = SapSomAgent(env_id="Pendulum-v1", actions=[-2, 0, 2], scale="auto",
+...                        exploration_steps=50, rows=6, cols=6, progress=False)
+>>> pendulum = pendulum.pretrain(4).learn(4)
+>>> pendulum.model.dim, pendulum.model.n_actions
+(3, 3) One seed fixes the whole run: the codebook initialisation, the
 exploration environment's resets (seeded once, on the first episode, as
 gymnasium intends) and the action draws. ``env_steps`` counts every
 environment step the agent learned from.
@@ -23,8 +31,9 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import Any
+from typing import Any, Literal
 
+import gymnasium
 import numpy as np
 import numpy.typing as npt
 
@@ -34,7 +43,9 @@ from sapsom_rs.env import (
     MAX_EXPLORATION_STEPS,
     PAPER_PLANNING,
     Backend,
+    Environment,
     Episode,
+    GymnasiumEnvironment,
     Planning,
     ReadoutName,
     Symmetry,
@@ -50,6 +61,27 @@ Callback = Callable[[int, EpisodeStats], None]
 
 #: Draws the goal of one goal-babbling episode from the agent's generator.
 GoalSampler = Callable[[np.random.Generator], Goal]
+
+#: Observation scaling: ``"auto"`` (learned from the pretraining episodes),
+#: one scale per component (in the environment's units), or None (none).
+Scale = Literal["auto"] | Sequence[float] | None
+
+
+def scale_weights(scale: npt.ArrayLike) -> list[float]:
+    """Recognition weights ``lambda_i = 1 / s_i^2`` for component scales ``s``
+    (a component of scale 0 is not recognised: weight 0)."""
+    s = np.asarray(scale, dtype=np.float64)
+    if s.ndim != 1 or not np.all(np.isfinite(s)) or np.any(s < 0) or not np.any(s > 0):
+        raise SapSomError(f"scales must be finite, >= 0 and not all 0, got {scale!r}")
+    with np.errstate(divide="ignore"):
+        return [float(w) for w in np.where(s > 0, 1.0 / np.square(s), 0.0)]
+
+
+def learned_scale(episodes: Sequence[Episode]) -> npt.NDArray[np.float64]:
+    """Each component's standard deviation over the states of ``episodes``."""
+    states = np.vstack([e.states for e in episodes]).astype(np.float64)
+    spread: npt.NDArray[np.float64] = states.std(axis=0)
+    return spread
 
 
 def _progress(
@@ -85,6 +117,24 @@ class SapSomAgent:
     map's recognition metric (``goal.in_metric(recognition_weights)``: the
     planner then weighs each component as recognition does; default: no, the
     paper's raw units). Hyperparameters are those of :class:`sapsom_rs.SapSom`.
+
+    Beyond CartPole: ``env`` is an environment object to use instead of
+    ``gymnasium.make(env_id)``; ``actions`` the discretization of a ``Box``
+    action space and ``action_repeat`` the environment steps each action is
+    held for (:class:`sapsom_rs.env.GymnasiumEnvironment`); the map's ``dim``
+    and ``n_actions`` follow from the spaces. ``scale`` scales the
+    observations *inside the model*: with scales ``s_i`` (given, or ``"auto"``:
+    each component's standard deviation over the pretraining episodes) the map
+    recognises in the metric ``lambda_i = 1 / s_i^2`` (its recognition weights,
+    stored in the model file), so the winner, the neighbourhood width and the
+    density do not depend on each component's units while the codebook, the
+    predictions and the goals stay in the environment's own units.
+    ``exploration_steps`` caps an exploration episode (default: none, episodes
+    end by termination as the paper's CartPole episodes do), ``hold`` keeps a
+    random action for a mean of that many steps (default 1: the paper's), and
+    ``absorb_terminal`` teaches the transitions that a terminated episode stays
+    where it ended (each action leads from the last state to itself: the
+    episode's end is part of the dynamics, no reward is involved; default no).
     """
 
     def __init__(
@@ -100,22 +150,60 @@ class SapSomAgent:
         learn_during_control: bool = False,
         symmetry: Symmetry | None = None,
         goals_in_metric: bool = False,
+        env: gymnasium.Env[Any, Any] | None = None,
+        actions: Sequence[float] | Sequence[Sequence[float]] | None = None,
+        action_repeat: int = 1,
+        scale: Scale = None,
+        exploration_steps: int | None = None,
+        hold: float = 1.0,
+        absorb_terminal: bool = False,
         **hyperparameters: Any,
     ) -> None:
         if backend not in BACKENDS:
             raise SapSomError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        self.env_id = env_id
+        if exploration_steps is not None and exploration_steps < 1:
+            raise SapSomError(f"exploration_steps must be >= 1, got {exploration_steps}")
+        if hold < 1.0:
+            raise SapSomError(f"hold must be >= 1, got {hold}")
+        if scale is not None and "recognition_weights" in hyperparameters:
+            raise SapSomError("give scale or recognition_weights, not both")
+        if env is not None and backend != "gymnasium":
+            raise SapSomError("an environment object needs backend='gymnasium'")
         self.backend: Backend = backend
         self.planning = planning
         self.learn_during_control = learn_during_control
         self.seed = seed
         self.progress = progress
-        self.model = SapSom(rows=rows, cols=cols, seed=seed, **hyperparameters)
+        self._gymnasium_options: dict[str, Any] = {
+            "actions": actions,
+            "action_repeat": action_repeat,
+        }
+        if env is not None:
+            self.env: Environment = GymnasiumEnvironment(env_id, env=env, **self._gymnasium_options)
+        else:
+            self.env = make_environment(backend, env_id, seed, **self._gymnasium_options)
+        self._env_given = env is not None
+        if isinstance(self.env, GymnasiumEnvironment):
+            env_id = self.env.env_id
+            for name, value in (("dim", self.env.dim), ("n_actions", self.env.n_actions)):
+                if hyperparameters.setdefault(name, value) != value:
+                    raise SapSomError(f"{env_id} has {name} {value}, not {hyperparameters[name]}")
+        self.env_id = env_id
+        if scale is not None and not isinstance(scale, str):
+            hyperparameters["recognition_weights"] = scale_weights(scale)
+        elif scale not in (None, "auto"):
+            raise SapSomError(f"scale must be 'auto', a sequence of scales or None, got {scale!r}")
+        #: How observations are scaled: ``"auto"`` until pretraining learns it.
+        self.scale = scale
+        self._hyperparameters = dict(rows=rows, cols=cols, seed=seed, **hyperparameters)
+        self.model = SapSom(**self._hyperparameters)
         if symmetry is not None:
             symmetry.check(self.model.dim, self.model.n_actions)
         self.symmetry = symmetry
         self.goals_in_metric = goals_in_metric
-        self.env = make_environment(backend, env_id, seed)
+        self.exploration_steps = exploration_steps
+        self.hold = hold
+        self.absorb_terminal = absorb_terminal
         self._rng = np.random.default_rng(seed)
         self._episodes = 0
         #: Environment steps learned from (exploration and control with learning).
@@ -135,8 +223,11 @@ class SapSomAgent:
         backend: Backend = "gymnasium",
         progress: bool | None = None,
         planning: Planning = PAPER_PLANNING,
+        **environment: Any,
     ) -> SapSomAgent:
-        """An agent around an existing (e.g. loaded) model."""
+        """An agent around an existing (e.g. loaded) model; ``environment``
+        takes the keywords ``env``, ``actions`` and ``action_repeat`` (the
+        model's scaling is in its recognition weights)."""
         agent = cls(
             env_id=env_id,
             rows=model.rows,
@@ -147,6 +238,7 @@ class SapSomAgent:
             planning=planning,
             dim=model.dim,
             n_actions=model.n_actions,
+            **environment,
         )
         agent.model = model
         return agent
@@ -166,15 +258,46 @@ class SapSomAgent:
         return goal.in_metric(weights)
 
     def _learned(self, episode: Episode) -> list[Episode]:
-        """``episode`` and, with a symmetry, its mirror image: what is learned."""
+        """``episode`` and, with a symmetry, its mirror image: what is learned
+        (with ``absorb_terminal``, a terminated episode ends in one step per
+        action from its last state to itself)."""
+        if self.absorb_terminal and episode.terminated:
+            n = self.model.n_actions
+            states = np.vstack([episode.states, np.repeat(episode.states[-1:], n, axis=0)])
+            actions = np.concatenate([episode.actions, np.arange(n, dtype=np.int64)])
+            episode = Episode(states, actions, True)
         if self.symmetry is None:
             return [episode]
         return [episode, self.symmetry.mirror(episode)]
 
     def _explore(self) -> Episode:
-        episode = random_episode(self.env, self._rng, seed=self._reset_seed())
-        self.env_steps += episode.steps
+        episode = random_episode(
+            self.env,
+            self._rng,
+            seed=self._reset_seed(),
+            n_actions=self.model.n_actions,
+            max_steps=self.exploration_steps,
+            hold=self.hold,
+        )
+        self._count(episode)
         return episode
+
+    def _count(self, episode: Episode) -> None:
+        """Counts ``episode``'s environment steps (each action's repeats too)."""
+        repeat = self.env.action_repeat if isinstance(self.env, GymnasiumEnvironment) else 1
+        self.env_steps += episode.steps * repeat
+
+    def _learn_scale(self, episodes: Sequence[Episode]) -> None:
+        """With ``scale="auto"``: the model rebuilt (same seed, so the same
+        initial codebook) with the recognition weights of the scales learned
+        from ``episodes``."""
+        if self.scale != "auto":
+            return
+        if self.model.episodes_pretrained or self.model.episodes_trained:
+            raise SapSomError("scale='auto' is learned before any training")
+        scale = learned_scale(episodes)
+        self.model = SapSom(**self._hyperparameters, recognition_weights=scale_weights(scale))
+        self.scale = [float(v) for v in scale]
 
     def pretrain(
         self,
@@ -191,8 +314,11 @@ class SapSomAgent:
             raise SapSomError(f"episodes must be >= 1, got {episodes}")
         sigmas = exponential_schedule(sigma[0], sigma[1], episodes)
         etas = exponential_schedule(eta[0], eta[1], episodes)
+        # Learning the scale needs the episodes first (they do not depend on the model).
+        collected = [self._explore() for _ in range(episodes)] if self.scale == "auto" else []
+        self._learn_scale(collected)
         for k in _progress(range(episodes), total=episodes, label="pretrain", show=self.progress):
-            episode = self._explore()
+            episode = collected[k] if collected else self._explore()
             stats, *_ = [
                 self.model.pretrain_episode(e.states, sigma=sigmas[k], eta=etas[k])
                 for e in self._learned(episode)
@@ -234,8 +360,10 @@ class SapSomAgent:
                 return self.model.curious_action(obs)
             return int(self._rng.integers(self.model.n_actions))
 
-        episode = exploration_episode(self.env, choose, seed=self._reset_seed())
-        self.env_steps += episode.steps
+        episode = exploration_episode(
+            self.env, choose, seed=self._reset_seed(), max_steps=self.exploration_steps
+        )
+        self._count(episode)
         return episode
 
     def babble(
@@ -279,7 +407,7 @@ class SapSomAgent:
                 self.model.train_episode(e.states, e.actions) for e in self._learned(episode)
             ]
             spent += episode.steps
-            self.env_steps += episode.steps
+            self._count(episode)
             if callback is not None:
                 callback(k, stats)
             k += 1
@@ -326,9 +454,12 @@ class SapSomAgent:
             planning=planning or self.planning,
             max_steps=max_steps,
             learn=learn,
+            env=self.env if self._env_given else None,
+            **self._gymnasium_options,
         )
         if learn:
-            self.env_steps += sum(e.steps for e in episodes)
+            for episode in episodes:
+                self._count(episode)
         return episodes
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -343,6 +474,10 @@ class SapSomAgent:
         env_id: str = "CartPole-v1",
         backend: Backend = "gymnasium",
         progress: bool | None = None,
+        **environment: Any,
     ) -> SapSomAgent:
-        """An agent around the model saved at ``path``."""
-        return cls.from_model(SapSom.load(path), env_id=env_id, backend=backend, progress=progress)
+        """An agent around the model saved at ``path`` (``environment`` as
+        for :meth:`from_model`)."""
+        return cls.from_model(
+            SapSom.load(path), env_id=env_id, backend=backend, progress=progress, **environment
+        )

@@ -110,6 +110,29 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("results", type=Path, help="a results.json")
     p.add_argument("--out", type=Path, help="output folder (default: beside results.json)")
 
+    from sapsom_rs.tasks import TASKS
+
+    p = sub.add_parser(
+        "solve",
+        help="train for a task of any gymnasium environment, evaluate, compare",
+        description="Trains a SapSom agent by the task's recipe (no reward), evaluates it "
+        "on the task's goal and writes results.json, report.md, figures and episode.gif. "
+        f"Registered tasks: {', '.join(sorted(TASKS))}.",
+    )
+    p.add_argument("env_id", help="a registered task's environment id, e.g. MountainCar-v0")
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole run (0)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--episodes", type=int, default=100, help="evaluation episodes (100)")
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="gymnasium",
+        help="exploration backend (native: CartPole's Rust simulator); evaluation is on gymnasium",
+    )
+    p.add_argument("--quick", action="store_true", help="the task's quick budgets (tests, demos)")
+    p.add_argument("--no-figures", action="store_true", help="no PNGs or GIF")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
     from sapsom_rs.studies import EXPERIMENTS as STUDY_EXPERIMENTS
 
     p = sub.add_parser(
@@ -121,6 +144,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", choices=sorted(STUDY_EXPERIMENTS), help="what each run runs")
     p.add_argument("--seeds", help="seeds, e.g. 0-19 or 0-4,10 (default: the grid file's)")
     p.add_argument("--grid", type=Path, help="a TOML grid file of settings")
+    p.add_argument("--env", metavar="ENV_ID", help="the task of the solve experiment")
     p.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -156,6 +180,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     progress = False if getattr(args, "no_progress", False) else None
     if args.command == "study":
         return _study(args, progress, log)
+    if args.command == "solve":
+        return _solve(args, progress, log)
     if args.command in ("reproduce", "evaluate", "train"):
         make = reproduce.ReproduceConfig.quick_config if getattr(args, "quick", False) else None
         config = (
@@ -198,11 +224,28 @@ def _dispatch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str], None]) -> int:
+    from sapsom_rs import solve
+
+    config = solve.SolveConfig(
+        args.env_id, seed=args.seed, episodes=args.episodes, backend=args.backend, quick=args.quick
+    )
+    results, solved = solve.run(config, log=log, progress=progress)
+    for path in solve.write_outputs(
+        results, solved, args.out, figures=not args.no_figures, log=log
+    ):
+        print(path)
+    print(solve.summary(results))
+    return 0
+
+
 def _study(args: argparse.Namespace, progress: bool | None, log: Callable[[str], None]) -> int:
     from sapsom_rs import studies
     from sapsom_rs.studies.report import headline_table
 
     seeds = studies.parse_seeds(args.seeds) if args.seeds is not None else None
+    if args.grid is not None and args.env is not None:
+        raise studies.StudyError("with a --grid file, give env_id in the grid, not --env")
     if args.grid is not None:
         grid = studies.read_grid(
             args.grid, experiment=args.experiment, seeds=seeds, backend=args.backend
@@ -211,7 +254,10 @@ def _study(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
         raise studies.StudyError("give --seeds (e.g. --seeds 0-19) or a --grid file with seeds")
     else:
         backend = args.backend or "gymnasium"
-        grid = studies.Grid.single(args.experiment, seeds, {"backend": backend}, name=backend)
+        params: dict[str, str] = {"backend": backend}
+        if args.env is not None:
+            params["env_id"] = args.env
+        grid = studies.Grid.single(args.experiment, seeds, params, name=args.env or backend)
     if args.scheduler is not None and args.workers is not None:
         raise studies.StudyError("--workers is for the local pool; a Dask cluster sizes itself")
     engine: studies.DaskEngine | studies.InlineEngine | studies.LocalEngine

@@ -1,15 +1,17 @@
-"""Episode loops on CartPole: backends, seeding and episode records.
+"""Episode loops: backends, seeding and episode records.
 
-Two backends give the same dynamics (the native one is gymnasium's CartPole
+Two backends give CartPole's dynamics (the native one is gymnasium's CartPole
 ported bit for bit, see ``tests/test_cartpole_parity.py``):
 
-- ``"gymnasium"`` drives ``gymnasium.make(env_id)``;
+- ``"gymnasium"`` drives ``gymnasium.make(env_id)``, for any environment with
+  a ``Box`` observation space and a ``Discrete`` action space, or a ``Box``
+  action space through a named discretization (:class:`GymnasiumEnvironment`);
 - ``"native"`` drives the Rust :class:`sapsom_rs.CartPole` (its own random
   reset streams; greedy control runs entirely in Rust, parallel across cores).
 
 Exploration episodes run on the unwrapped environment and end by termination
-only, as the paper trained; evaluation episodes are capped (200 steps, the
-paper's ``CartPole-v0`` setting).
+(as the paper trained on CartPole) or at a step cap; evaluation episodes are
+capped (200 steps, the paper's ``CartPole-v0`` setting).
 """
 
 from __future__ import annotations
@@ -72,11 +74,15 @@ PAPER_PLANNING = Planning()
 
 @dataclass(frozen=True)
 class Episode:
-    """One episode: ``states`` (T + 1, 4) float32 observations, ``actions`` (T,)."""
+    """One episode: ``states`` (T + 1, D) float32 observations, ``actions`` (T,)
+    (indices of the model's actions), and, where the loop recorded them, the
+    environment's ``rewards`` (T,) (summed over an action's repeats; used to
+    score, never to learn)."""
 
     states: npt.NDArray[np.float32]
     actions: npt.NDArray[np.int64]
     terminated: bool
+    rewards: npt.NDArray[np.float64] | None = None
 
     @property
     def steps(self) -> int:
@@ -105,7 +111,7 @@ class Symmetry:
         """The mirror image of ``episode``."""
         signs = np.asarray(self.signs, dtype=np.float32)
         actions = np.asarray(self.actions, dtype=np.int64)[episode.actions]
-        return Episode(episode.states * signs, actions, episode.terminated)
+        return Episode(episode.states * signs, actions, episode.terminated, episode.rewards)
 
 
 #: CartPole's mirror symmetry: every state component changes sign, left and
@@ -114,12 +120,13 @@ CARTPOLE_MIRROR = Symmetry((-1.0, -1.0, -1.0, -1.0), (1, 0))
 
 
 class Environment(Protocol):
-    """The few verbs the experiments need from a CartPole."""
+    """The few verbs the experiments need from an environment."""
 
     def reset(self, seed: int | None = None) -> npt.NDArray[np.float32]: ...
 
     def step(self, action: int) -> tuple[npt.NDArray[np.float32], bool]:
-        """Returns the observation and whether the pole fell (termination)."""
+        """Returns the observation and whether the episode terminated (for
+        CartPole: the pole fell)."""
         ...
 
     @property
@@ -130,24 +137,73 @@ class Environment(Protocol):
 
 
 class GymnasiumEnvironment:
-    """``gymnasium.make(env_id).unwrapped``: termination only, no time limit.
+    """A gymnasium environment behind the verbs the loops use.
 
-    Step caps are applied by the loops below, so one environment serves
-    exploration (uncapped) and evaluation (capped) alike.
+    ``env_id`` is made with ``gymnasium.make`` (or ``env``, an environment
+    object, is used as it is). Its observation space must be a ``Box``; its
+    action space ``Discrete`` (the model's actions are its actions) or a
+    ``Box``, whose model actions are the entries of ``actions`` (the
+    discretization, one value or one vector each: for example Pendulum's
+    torques ``[-2, 0, 2]``). ``action_repeat`` k holds each action for k
+    environment steps (the model sees every k-th observation; k = 1 is the
+    paper's). Without ``max_steps`` the loops drive the unwrapped environment
+    (termination only; step caps are applied by the loops, so one
+    environment serves exploration and evaluation alike); with it they drive
+    gymnasium's ``TimeLimit`` of that many environment steps, whose
+    truncation ends an evaluation episode as gymnasium's own loop does.
     """
 
-    def __init__(self, env_id: str = "CartPole-v1", *, render: bool = False) -> None:
-        env = gymnasium.make(env_id, render_mode="rgb_array" if render else None)
+    def __init__(
+        self,
+        env_id: str = "CartPole-v1",
+        *,
+        env: gymnasium.Env[Any, Any] | None = None,
+        actions: Sequence[float] | Sequence[Sequence[float]] | None = None,
+        action_repeat: int = 1,
+        max_steps: int | None = None,
+        render: bool = False,
+    ) -> None:
+        if action_repeat < 1:
+            raise SapSomError(f"action_repeat must be >= 1, got {action_repeat}")
+        if env is None:
+            kwargs: dict[str, Any] = {"render_mode": "rgb_array"} if render else {}
+            if max_steps is not None:
+                kwargs["max_episode_steps"] = max_steps
+            env = gymnasium.make(env_id, **kwargs)
+        elif max_steps is not None:
+            env = gymnasium.wrappers.TimeLimit(env, max_steps)
+        self.env_id = env_id if env.spec is None else env.spec.id
+        self._wrapped = env
         # CartPoleEnv's state and steps_beyond_terminated are not on gymnasium's Env type.
         self._env: Any = env.unwrapped
-        self._wrapped = env
+        self._driven: Any = env if max_steps is not None else env.unwrapped
+        self.dim = observation_dim(env.observation_space)
+        self._actions = discretization(env.action_space, actions)
+        self.n_actions = len(self._actions)
+        self.action_repeat = action_repeat
+        #: The environment's reward of the last :meth:`step` (summed over its repeats).
+        self.reward = 0.0
+        #: Whether the last :meth:`step` was truncated by the time limit.
+        self.truncated = False
+        #: Environment steps since the last reset (repeats counted).
+        self.steps = 0
 
     def reset(self, seed: int | None = None) -> npt.NDArray[np.float32]:
-        obs, _ = self._env.reset(seed=seed)
+        obs, _ = self._driven.reset(seed=seed)
+        self.reward, self.truncated, self.steps = 0.0, False, 0
         return np.asarray(obs, dtype=np.float32)
 
     def step(self, action: int) -> tuple[npt.NDArray[np.float32], bool]:
-        obs, _, terminated, _, _ = self._env.step(action)
+        """Model action ``action`` held for ``action_repeat`` environment
+        steps, or until the episode terminates or is truncated."""
+        self.reward, terminated = 0.0, False
+        for _ in range(self.action_repeat):
+            obs, reward, terminated, truncated, _ = self._driven.step(self._actions[action])
+            self.reward += float(reward)
+            self.truncated = bool(truncated)
+            self.steps += 1
+            if terminated or truncated:
+                break
         return np.asarray(obs, dtype=np.float32), bool(terminated)
 
     @property
@@ -161,11 +217,45 @@ class GymnasiumEnvironment:
         self._env.steps_beyond_terminated = None
 
     def render(self) -> npt.NDArray[np.uint8]:
-        """An RGB frame of the current state (needs ``gymnasium[classic-control]``)."""
+        """An RGB frame of the current state (needs ``gymnasium[classic-control]``
+        and ``render=True``)."""
         return np.asarray(self._env.render(), dtype=np.uint8)
 
     def close(self) -> None:
         self._wrapped.close()
+
+
+def observation_dim(space: gymnasium.Space[Any]) -> int:
+    """D of a flat ``Box`` observation space (what a map can recognise)."""
+    if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
+        raise SapSomError(f"SapSom needs a flat Box observation space, got {space}")
+    return int(space.shape[0])
+
+
+def discretization(
+    space: gymnasium.Space[Any], actions: Sequence[float] | Sequence[Sequence[float]] | None
+) -> list[Any]:
+    """The environment action of each model action: ``0 .. n - 1`` for a
+    ``Discrete`` space (``actions`` must then be None), the entries of
+    ``actions`` (each inside the space's bounds) for a ``Box`` space."""
+    if isinstance(space, gymnasium.spaces.Discrete):
+        if actions is not None:
+            raise SapSomError("a Discrete action space takes no discretization (actions=None)")
+        return [int(space.start) + a for a in range(int(space.n))]
+    if not isinstance(space, gymnasium.spaces.Box):
+        raise SapSomError(f"SapSom needs a Discrete or Box action space, got {space}")
+    if actions is None or len(actions) < 2:
+        raise SapSomError(
+            f"a Box action space {space} needs a discretization of at least 2 actions, "
+            "for example actions=[-2, 0, 2]"
+        )
+    out = []
+    for value in actions:
+        a = np.broadcast_to(np.asarray(value, dtype=space.dtype), space.shape).copy()
+        if not space.contains(a):
+            raise SapSomError(f"action {value!r} is outside the action space {space}")
+        out.append(a)
+    return out
 
 
 class NativeEnvironment:
@@ -189,13 +279,21 @@ class NativeEnvironment:
         self._pole.state = value
 
 
-def make_environment(backend: Backend, env_id: str = "CartPole-v1", seed: int = 0) -> Environment:
-    """An environment of ``backend``; the native one only knows CartPole."""
+def make_environment(
+    backend: Backend, env_id: str = "CartPole-v1", seed: int = 0, **gymnasium_options: Any
+) -> Environment:
+    """An environment of ``backend``; the native one only knows CartPole
+    (``gymnasium_options`` go to :class:`GymnasiumEnvironment`)."""
     if backend == "gymnasium":
-        return GymnasiumEnvironment(env_id)
+        return GymnasiumEnvironment(env_id, **gymnasium_options)
     if backend == "native":
-        if not env_id.startswith("CartPole"):
-            raise SapSomError(f"the native backend simulates CartPole only, not {env_id!r}")
+        if not env_id.startswith("CartPole") or any(
+            v not in (None, 1) for v in gymnasium_options.values()
+        ):
+            raise SapSomError(
+                f"the native backend simulates CartPole only (no discretization or action "
+                f"repeat), not {env_id!r} with {gymnasium_options}"
+            )
         return NativeEnvironment(seed)
     raise SapSomError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
@@ -207,34 +305,74 @@ def rollout(
     max_steps: int,
 ) -> Episode:
     """Steps ``env`` from observation ``first`` with ``choose(obs)`` until the
-    pole falls or ``max_steps`` steps have been made."""
+    episode terminates (the pole falls), is truncated (an environment with a
+    time limit) or ``max_steps`` actions have been taken; the rewards are
+    recorded where the environment reports them (:class:`GymnasiumEnvironment`)."""
+    scored = env if isinstance(env, GymnasiumEnvironment) else None
     states = [first]
     actions: list[int] = []
-    obs, terminated = first, False
-    while not terminated and len(actions) < max_steps:
+    rewards: list[float] = []
+    obs, terminated, truncated = first, False, False
+    while not (terminated or truncated) and len(actions) < max_steps:
         action = choose(obs)
         obs, terminated = env.step(action)
         actions.append(action)
         states.append(obs)
-    return Episode(np.asarray(states, dtype=np.float32), np.asarray(actions, np.int64), terminated)
+        if scored is not None:
+            rewards.append(scored.reward)
+            truncated = scored.truncated
+    return Episode(
+        np.asarray(states, dtype=np.float32),
+        np.asarray(actions, np.int64),
+        terminated,
+        None if scored is None else np.asarray(rewards, np.float64),
+    )
 
 
 def exploration_episode(
-    env: Environment, choose: Callable[[npt.NDArray[np.float32]], int], *, seed: int | None = None
+    env: Environment,
+    choose: Callable[[npt.NDArray[np.float32]], int],
+    *,
+    seed: int | None = None,
+    max_steps: int | None = None,
 ) -> Episode:
-    """An exploration episode: ``choose(obs)`` from a reset until the pole falls."""
+    """An exploration episode: ``choose(obs)`` from a reset until the episode
+    terminates (the pole falls), or for at most ``max_steps`` actions."""
     first = env.reset(seed)
-    episode = rollout(env, first, choose, MAX_EXPLORATION_STEPS)
-    if not episode.terminated:
+    episode = rollout(env, first, choose, max_steps or MAX_EXPLORATION_STEPS)
+    if max_steps is None and not episode.terminated:
         raise SapSomError(f"an exploration episode lasted {MAX_EXPLORATION_STEPS} steps")
     return episode
 
 
 def random_episode(
-    env: Environment, rng: np.random.Generator, *, seed: int | None = None
+    env: Environment,
+    rng: np.random.Generator,
+    *,
+    seed: int | None = None,
+    n_actions: int = 2,
+    max_steps: int | None = None,
+    hold: float = 1.0,
 ) -> Episode:
-    """Playful exploration: uniformly random pushes until the pole falls."""
-    return exploration_episode(env, lambda _: int(rng.integers(2)), seed=seed)
+    """Playful exploration: uniformly random actions (for CartPole: pushes)
+    until the episode terminates or ``max_steps`` actions. With ``hold`` h > 1
+    an action is kept for a geometric number of steps of mean h (a new one is
+    drawn with probability 1 / h at each step); h = 1 draws each step's action
+    (the paper's, and the same random stream)."""
+    if hold < 1.0:
+        raise SapSomError(f"hold must be >= 1, got {hold}")
+    if hold == 1.0:
+        return exploration_episode(
+            env, lambda _: int(rng.integers(n_actions)), seed=seed, max_steps=max_steps
+        )
+    held = [int(rng.integers(n_actions))]
+
+    def choose(_: npt.NDArray[np.float32]) -> int:
+        if rng.random() < 1.0 / hold:
+            held[0] = int(rng.integers(n_actions))
+        return held[0]
+
+    return exploration_episode(env, choose, seed=seed, max_steps=max_steps)
 
 
 def replay(env: Environment, start: npt.ArrayLike, actions: Sequence[int]) -> Episode:
@@ -256,17 +394,21 @@ def control_episodes(
     planning: Planning = PAPER_PLANNING,
     max_steps: int = 200,
     learn: bool = False,
+    env: Environment | None = None,
+    **gymnasium_options: Any,
 ) -> list[Episode]:
     """Control towards ``goal``, one episode per reset seed: compiled once
     for ``planning``, or, with ``learn=True``, learning on (each episode
     streamed into the model, each decision by the planner refreshed on the
     model as it is then).
 
-    The gymnasium backend steps gymnasium in Python, asking the planner for
-    each action; the native backend runs every episode in one Rust call.
+    The gymnasium backend steps gymnasium in Python (``env`` when given, else
+    ``env_id`` made with ``gymnasium_options``), asking the planner for each
+    action; the native backend runs every episode in one Rust call.
+    ``max_steps`` caps the actions taken.
     """
     settings = planning.as_dict()
-    if backend == "native":
+    if backend == "native" and env is None:
         if learn:
             run = model.control_cartpole_online(goal, seeds, max_steps=max_steps, **settings)
         else:
@@ -279,7 +421,8 @@ def control_episodes(
             )
             for i, steps in enumerate(run.steps.tolist())
         ]
-    env = make_environment(backend, env_id)
+    if env is None:
+        env = make_environment(backend, env_id, **gymnasium_options)
     episodes = []
     for seed in seeds:
         first = env.reset(int(seed))

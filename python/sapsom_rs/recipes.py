@@ -46,7 +46,7 @@ The recipes' seeds are the run's seed: one seed fixes everything.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -109,6 +109,15 @@ class Recipe:
     goals_in_metric: bool = False
     #: Whether learning stays on while the agent controls.
     learn_during_control: bool = False
+    #: Observation scaling (:class:`sapsom_rs.agent.SapSomAgent`'s ``scale``);
+    #: None uses ``recognition_weights`` as they are.
+    scale: Literal["auto"] | tuple[float, ...] | None = None
+    #: The step cap of an exploration episode (None: until termination, the paper's).
+    exploration_steps: int | None = None
+    #: Mean number of steps a random exploration action is held (1: the paper's).
+    hold: float = 1.0
+    #: Whether a terminated episode's end is learned as absorbing.
+    absorb_terminal: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -193,11 +202,13 @@ def train_agent(
     backend: Backend = "gymnasium",
     progress: bool | None = None,
     callback: Callback | None = None,
+    **environment: Any,
 ) -> SapSomAgent:
     """An agent trained by ``recipe``: the paper's pretraining and joint
-    learning on exploration episodes (random or curious pushes, each also
+    learning on exploration episodes (random or curious actions, each also
     learned mirrored when the recipe has a symmetry), then goal babbling if
-    the recipe has it."""
+    the recipe has it. ``environment`` takes the agent's ``env_id``, ``env``,
+    ``actions`` and ``action_repeat`` (default: CartPole-v1)."""
     hyperparameters: dict[str, Any] = {}
     if recipe.recognition_weights is not None:
         hyperparameters["recognition_weights"] = list(recipe.recognition_weights)
@@ -211,6 +222,11 @@ def train_agent(
         learn_during_control=recipe.learn_during_control,
         symmetry=recipe.symmetry,
         goals_in_metric=recipe.goals_in_metric,
+        scale=recipe.scale,
+        exploration_steps=recipe.exploration_steps,
+        hold=recipe.hold,
+        absorb_terminal=recipe.absorb_terminal,
+        **environment,
         **hyperparameters,
     )
     agent.pretrain(recipe.pretrain_episodes, callback=callback)

@@ -11,6 +11,8 @@ its results. :data:`EXPERIMENTS` holds
 - ``reproduce-som``: ``reproduce`` without the Q-learning baseline, a named
   lighter experiment for grids over SapSom settings (the baseline depends on
   none of them, and takes about 40 % of a run on the native backend);
+- ``solve``: ``sapsom solve`` of a registered task (``env_id``) on each seed
+  (:func:`solve_config` reads its parameters);
 - ``beyond``: the paper's agent trained as above, then
   :func:`sapsom_rs.beyond.run` (the improved recipe on the control
   experiments, beside the faithful agent, and its ablation; set
@@ -449,6 +451,88 @@ register(
             "improved.controlled_tilt.within_0.15",
             "improved.tilted_balancing.slope",
             "improved.tilted_balancing.steps_mean",
+        ),
+    )
+)
+
+
+# -- solve ----------------------------------------------------------------------------------
+
+
+def solve_config(params: Mapping[str, Value], seed: int) -> tuple[Any, Any]:
+    """The task and :class:`sapsom_rs.solve.SolveConfig` of a ``solve``
+    setting: ``env_id`` (required) names the registered task, ``quick``,
+    ``episodes`` and ``backend`` are the command's options, and every other
+    dotted name overrides a field of the task (``recipe.rows``,
+    ``recipe.planning.discount``, ``action_repeat``, ``precision``)."""
+    from sapsom_rs import solve, tasks
+    from sapsom_rs._core import SapSomError
+
+    params = dict(params)
+    if "seed" in params:
+        raise StudyError("seed is not a parameter: a study's seeds are given by --seeds")
+    env_id = params.pop("env_id", None)
+    if not isinstance(env_id, str):
+        raise StudyError("solve needs env_id (sapsom study solve --env ENV_ID, or in the grid)")
+    options = {k: params.pop(k) for k in ("quick", "episodes", "backend") if k in params}
+    try:
+        task = apply_overrides(tasks.get(env_id), params)
+        config = solve.SolveConfig(env_id, seed=seed, **options)  # type: ignore[arg-type]
+    except (SapSomError, TypeError) as e:
+        raise StudyError(str(e)) from None
+    return task, config
+
+
+def _check_solve(params: Mapping[str, Value]) -> None:
+    solve_config(params, 0)
+
+
+def run_solve(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
+    """``sapsom solve`` on ``seed`` without files: its ``results.json``."""
+    from sapsom_rs import solve
+
+    task, config = solve_config(params, seed)
+    results, _ = solve.run(config, task=task)
+    return {**results, "timings": {"total": results["wall_s"]}}
+
+
+def solve_metrics(results: dict[str, Any]) -> dict[str, float]:
+    """One seed's evaluation of SapSom and of both baselines, flat."""
+    out: dict[str, float] = {}
+    for key in ("success_rate", "mean_return", "mean_steps"):
+        out[f"sapsom.{key}"] = results["evaluation"][key]
+        for name, scores in results["baselines"].items():
+            out[f"{name}.{key}"] = scores[key]
+    out["training.env_steps"] = float(results["training"]["env_steps"])
+    out["training.wall_s"] = results["training"]["wall_s"]
+    return out
+
+
+def describe_solve(name: str) -> MetricInfo:
+    """Success and return are better higher; steps depend on the task."""
+    if name.endswith(("success_rate", "mean_return")):
+        return MetricInfo("higher")
+    return MetricInfo(None)
+
+
+register(
+    Experiment(
+        "solve",
+        "sapsom solve on each seed: a registered task (env_id) trained without reward and "
+        "evaluated, beside a random policy and tabular Q-learning on the same steps",
+        run_solve,
+        solve_metrics,
+        describe_solve,
+        _check_solve,
+        headline=(
+            "sapsom.success_rate",
+            "sapsom.mean_return",
+            "sapsom.mean_steps",
+            "random.mean_return",
+            "q_learning.mean_return",
+            "q_learning.success_rate",
+            "training.env_steps",
+            "training.wall_s",
         ),
     )
 )

@@ -1,0 +1,318 @@
+"""``sapsom solve``: train a SapSom agent for a task, evaluate it, compare it.
+
+:func:`run` trains an agent by the task's recipe (no reward: random or held
+exploration, the map and the transition matrices), compiles the task's goal
+once, and evaluates 100 episodes (by default) on the environment with its
+time limit, scoring each by the task's success test and the environment's
+own return (summed for comparison only). Beside it, on the same evaluation
+resets: a random policy, and tabular Q-learning (:mod:`sapsom_rs.tabular`)
+trained on the environment's reward for as many environment steps as the
+agent explored. :func:`write_outputs` writes ``results.json``, ``report.md``
+(with the reward-trained agents of rl-baselines3-zoo beside ours) and, with
+matplotlib, the figures (:mod:`sapsom_rs.solve_figures`) and an animated GIF
+of one evaluated episode, real beside imagined.
+
+One seed fixes a run: the agent's training, the evaluation resets (derived
+with :func:`sapsom_rs.env.seeds_for`), the random policy and Q-learning.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from sapsom_rs._core import EpisodeStats, SapSomError
+from sapsom_rs.agent import SapSomAgent
+from sapsom_rs.env import BACKENDS, Backend, Episode, rollout, seeds_for
+from sapsom_rs.recipes import train_agent
+from sapsom_rs.reproduce import write_results
+from sapsom_rs.tabular import QTable, learn_q
+from sapsom_rs.tasks import Task, get
+
+__all__ = ["SolveConfig", "Solved", "evaluate", "run", "summary", "write_outputs"]
+
+#: A policy: observation -> model action.
+Policy = Callable[[npt.NDArray[np.float32]], int]
+
+
+@dataclass(frozen=True)
+class SolveConfig:
+    """One ``sapsom solve`` run: the task's environment id, the seed, the
+    number of evaluation episodes, the exploration backend (``native`` is
+    CartPole's Rust simulator; evaluation is on gymnasium either way) and
+    whether to use the task's quick budgets."""
+
+    env_id: str
+    seed: int = 0
+    episodes: int = 100
+    backend: Backend = "gymnasium"
+    quick: bool = False
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise SapSomError(f"episodes must be >= 1, got {self.episodes}")
+        if self.backend not in BACKENDS:
+            raise SapSomError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+
+
+@dataclass
+class Evaluated:
+    """Evaluation episodes of one policy and the environment steps of each."""
+
+    episodes: list[Episode]
+    env_steps: list[int]
+
+    def scores(self, task: Task) -> dict[str, Any]:
+        """``episodes``, ``success_rate``, ``mean_steps``, ``mean_return`` (and
+        its standard deviation)."""
+        returns = [
+            float(np.sum(e.rewards)) if e.rewards is not None else 0.0 for e in self.episodes
+        ]
+        return {
+            "episodes": len(self.episodes),
+            "success_rate": float(np.mean([task.success(e) for e in self.episodes])),
+            "mean_steps": float(np.mean(self.env_steps)),
+            "mean_return": float(np.mean(returns)),
+            "std_return": float(np.std(returns)),
+        }
+
+
+@dataclass
+class Solved:
+    """What a run leaves for the figures and the GIF (not written as JSON)."""
+
+    task: Task
+    agent: SapSomAgent
+    sapsom: Evaluated
+    random: Evaluated
+    qtable: QTable
+    training_curve: list[dict[str, float]] = field(default_factory=list)
+
+
+def evaluate(task: Task, policy: Policy, seeds: Sequence[int]) -> Evaluated:
+    """One episode of ``policy`` per reset seed on the task's environment
+    with its time limit (``task.max_steps`` environment steps)."""
+    env = task.environment(max_steps=task.max_steps)
+    episodes, steps = [], []
+    for s in seeds:
+        first = env.reset(int(s))
+        episodes.append(rollout(env, first, policy, task.max_steps))
+        steps.append(env.steps)
+    return Evaluated(episodes, steps)
+
+
+def _train(
+    task: Task, config: SolveConfig, progress: bool | None
+) -> tuple[SapSomAgent, list[dict[str, float]]]:
+    curve: list[dict[str, float]] = []
+    recipe = task.quick_recipe() if config.quick else task.recipe
+
+    def record(_: int, stats: EpisodeStats) -> None:
+        curve.append(stats.as_dict())
+
+    agent = train_agent(
+        recipe,
+        seed=config.seed,
+        backend=config.backend,
+        progress=progress,
+        callback=record,
+        env_id=task.env_id,
+        actions=None if task.actions is None else list(task.actions),
+        action_repeat=task.action_repeat,
+    )
+    return agent, curve
+
+
+def run(
+    config: SolveConfig,
+    *,
+    task: Task | None = None,
+    log: Callable[[str], None] = lambda _: None,
+    progress: bool | None = None,
+) -> tuple[dict[str, Any], Solved]:
+    """Trains, evaluates and compares (see the module); ``task`` defaults to
+    the one registered for ``config.env_id``."""
+    task = task or get(config.env_id)
+    started = time.perf_counter()
+    agent, curve = _train(task, config, progress)
+    trained = time.perf_counter()
+    log(f"trained on {agent.env_steps} environment steps in {trained - started:.1f} s")
+    planner = agent.model.planner(agent.planned(task.goal()), **agent.planning.as_dict())
+    seeds = seeds_for(config.seed, "evaluation", config.episodes)
+    ours = evaluate(task, planner.act, seeds)
+    rng = np.random.default_rng([config.seed, 1])
+    n_actions = agent.model.n_actions
+    random = evaluate(task, lambda _: int(rng.integers(n_actions)), seeds)
+    explored = np.vstack([e.states for e in agent.explored])
+    qtable = learn_q(
+        task.environment(max_steps=task.max_steps),
+        agent.env_steps,
+        low=explored.min(axis=0),
+        high=explored.max(axis=0),
+        seed=config.seed,
+    )
+    tabular = evaluate(task, qtable.act, seeds)
+    finished = time.perf_counter()
+    results = {
+        "env_id": task.env_id,
+        "seed": config.seed,
+        "quick": config.quick,
+        "backend": config.backend,
+        "task": {
+            "description": task.description,
+            "target": list(task.target),
+            "precision": list(task.precision),
+            "max_steps": task.max_steps,
+            "actions": None if task.actions is None else list(task.actions),
+            "action_repeat": task.action_repeat,
+            "recipe": agent_recipe(task, config),
+            "target_return": task.target_return,
+            "target_success": task.target_success,
+        },
+        "training": {
+            "env_steps": agent.env_steps,
+            "episodes": len(curve),
+            "wall_s": trained - started,
+            "scale": agent.scale if agent.scale != "auto" else None,
+        },
+        "evaluation": ours.scores(task),
+        "baselines": {
+            "random": random.scores(task),
+            "q_learning": {
+                **tabular.scores(task),
+                "env_steps": agent.env_steps,
+                "bins": qtable.bins,
+            },
+        },
+        "references": [
+            {
+                "agent": r.agent,
+                "mean_return": r.mean_return,
+                "std_return": r.std_return,
+                "env_steps": r.env_steps,
+                "source": r.source,
+            }
+            for r in task.references
+        ],
+        "wall_s": finished - started,
+    }
+    return results, Solved(task, agent, ours, random, qtable, curve)
+
+
+def agent_recipe(task: Task, config: SolveConfig) -> dict[str, Any]:
+    """The recipe a run trained by, as JSON."""
+    recipe = task.quick_recipe() if config.quick else task.recipe
+    d = recipe.to_dict()
+    d["planning"] = recipe.planning.as_dict()
+    return d
+
+
+def _fmt(value: float | None, digits: int = 1) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def summary(results: dict[str, Any]) -> str:
+    """A few lines for the terminal."""
+    ev = results["evaluation"]
+    lines = [
+        f"{results['env_id']} seed {results['seed']}: success {ev['success_rate']:.2f}, "
+        f"mean return {ev['mean_return']:.1f}, mean steps {ev['mean_steps']:.1f} "
+        f"({ev['episodes']} episodes; {results['training']['env_steps']} environment steps "
+        f"of learning, {results['wall_s']:.1f} s)"
+    ]
+    for name, b in results["baselines"].items():
+        lines.append(
+            f"  {name}: success {b['success_rate']:.2f}, mean return {b['mean_return']:.1f}"
+        )
+    return "\n".join(lines)
+
+
+def report(results: dict[str, Any]) -> str:
+    """``report.md``: the evaluation, the baselines and the zoo's figures."""
+    task, ev, training = results["task"], results["evaluation"], results["training"]
+    rows = [
+        ("SapSom (no reward)", ev, training["env_steps"]),
+        ("random policy", results["baselines"]["random"], 0),
+        ("tabular Q-learning (reward)", results["baselines"]["q_learning"], training["env_steps"]),
+    ]
+    out = [
+        f"# sapsom solve {results['env_id']} (seed {results['seed']})",
+        "",
+        f"Task: {task['description']}. Goal target {task['target']}, precision "
+        f"{task['precision']}; evaluation capped at {task['max_steps']} environment steps"
+        + (f"; actions {task['actions']}" if task["actions"] else "")
+        + (f"; each action held {task['action_repeat']} steps" if task["action_repeat"] > 1 else "")
+        + ".",
+        "",
+        f"Training: {training['env_steps']} environment steps, {training['episodes']} "
+        f"episodes, {training['wall_s']:.1f} s; the whole run {results['wall_s']:.1f} s"
+        + (" (quick budgets)" if results["quick"] else "")
+        + ".",
+        "",
+        "| agent | episodes | success | mean steps | mean return (std) | env steps of learning |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, s, steps in rows:
+        out.append(
+            f"| {name} | {s['episodes']} | {s['success_rate']:.2f} | {s['mean_steps']:.1f} | "
+            f"{s['mean_return']:.1f} ({s['std_return']:.1f}) | {steps} |"
+        )
+    for r in results["references"]:
+        spread = f" (+- {r['std_return']:.1f})" if r["std_return"] is not None else ""
+        out.append(
+            f"| {r['agent']} ({r['source']}) | | | | {r['mean_return']:.1f}{spread} | "
+            f"{r['env_steps']} |"
+        )
+    targets = []
+    if task["target_return"] is not None:
+        met = ev["mean_return"] >= task["target_return"]
+        targets.append(f"mean return >= {task['target_return']:g}: {'met' if met else 'not met'}")
+    if task["target_success"] is not None:
+        met = ev["success_rate"] >= task["target_success"]
+        targets.append(f"success >= {task['target_success']:g}: {'met' if met else 'not met'}")
+    if targets:
+        out += ["", "Targets (issue 10): " + "; ".join(targets) + "."]
+    out += [
+        "",
+        "The SapSom agent never sees a reward: its return is summed only to compare it. "
+        "The zoo's agents are trained on the reward (their figures are published, not run here).",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def write_outputs(
+    results: dict[str, Any],
+    solved: Solved | None,
+    out: Path,
+    *,
+    figures: bool = True,
+    log: Callable[[str], None] = lambda _: None,
+) -> list[Path]:
+    """Writes ``results.json`` (atomically), ``report.md``, the trained model
+    (``model.safetensors``) and, with matplotlib (and ``figures``), the
+    figures and the GIF into ``out``; returns the paths written."""
+    written = [write_results(results, out), out / "report.md"]
+    written[1].write_text(report(results))
+    if solved is None:
+        return written
+    solved.agent.save(out / "model.safetensors")
+    written.append(out / "model.safetensors")
+    if figures:
+        if importlib.util.find_spec("matplotlib") is None:
+            log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
+        else:
+            from sapsom_rs import solve_figures
+
+            written += solve_figures.save_all(solved, out, log=log)
+    return written

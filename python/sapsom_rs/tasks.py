@@ -1,0 +1,268 @@
+"""Tasks: what ``sapsom solve`` trains for and how it scores.
+
+A :class:`Task` names a gymnasium environment, the goal shown to the agent
+(a target and a precision in the environment's own units: the planner's cost
+is ``c(s) = sum_i precision_i (w_s,i - target_i)^2``), the action
+discretization of a ``Box`` action space, the action repeat, the evaluation
+step cap, the :class:`~sapsom_rs.recipes.Recipe` the agent learns by (its
+exploration budget) and a success test. The success test and the
+environment's reward only *score* evaluation episodes; nothing the agent
+learns sees either.
+
+>>> from sapsom_rs import tasks
+>>> sorted(tasks.TASKS)
+['Acrobot-v1', 'CartPole-v1', 'MountainCar-v0', 'Pendulum-v1']
+>>> tasks.get("MountainCar-v0").max_steps
+200
+
+Users add their own with :func:`register` (an environment registered with
+gymnasium, or one ``gymnasium.make`` finds by its entry point).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from sapsom_rs._core import Goal, SapSomError
+from sapsom_rs.env import Episode, GymnasiumEnvironment, Planning
+from sapsom_rs.recipes import IMPROVED, Recipe
+
+__all__ = ["TASKS", "Reference", "Task", "get", "register"]
+
+#: Decides from an evaluation episode (observations, actions, the
+#: environment's rewards, termination) whether the task was solved.
+SuccessTest = Callable[[Episode], bool]
+
+
+def survives(episode: Episode) -> bool:
+    """Success for balancing tasks: the episode was not terminated (it ran
+    to the time limit)."""
+    return not episode.terminated
+
+
+def terminates(episode: Episode) -> bool:
+    """Success for reaching tasks: the environment ended the episode
+    (MountainCar's flag, Acrobot's line)."""
+    return episode.terminated
+
+
+def upright_at_end(episode: Episode, *, share: float = 0.25, cos_theta: float = 0.9) -> bool:
+    """Pendulum's success: over the last ``share`` of the episode every
+    observation has ``cos(theta) >= cos_theta`` (swung up and held)."""
+    k = max(1, round(share * (len(episode.states) - 1)))
+    return bool(np.all(episode.states[-k:, 0] >= cos_theta))
+
+
+def observed_state(u: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
+    """The state of an environment that observes it (CartPole, MountainCar)."""
+    return np.asarray(u, dtype=np.float64)
+
+
+def pendulum_state(u: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
+    """Pendulum's ``(theta, theta_dot)`` from ``(cos theta, sin theta, theta_dot)``."""
+    return np.array([np.arctan2(u[1], u[0]), u[2]], dtype=np.float64)
+
+
+def acrobot_state(u: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
+    """Acrobot's ``(theta1, theta2, theta1_dot, theta2_dot)`` from its observation
+    ``(cos theta1, sin theta1, cos theta2, sin theta2, theta1_dot, theta2_dot)``."""
+    return np.array([np.arctan2(u[1], u[0]), np.arctan2(u[3], u[2]), u[4], u[5]], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A reward-trained agent's published figure beside ours (mean episode
+    return, its spread, and the environment steps it was trained for)."""
+
+    agent: str
+    mean_return: float
+    std_return: float | None
+    env_steps: int
+    source: str = "rl-baselines3-zoo benchmark.md"
+
+
+@dataclass(frozen=True)
+class Task:
+    """One environment and goal ``sapsom solve`` trains for (see the module)."""
+
+    env_id: str
+    target: tuple[float, ...]
+    precision: tuple[float, ...]
+    #: Evaluation episodes end here (environment steps: gymnasium's TimeLimit).
+    max_steps: int
+    success: SuccessTest
+    recipe: Recipe
+    description: str = ""
+    #: The environment action of each model action (``Box`` action spaces).
+    actions: tuple[float, ...] | None = None
+    #: Environment steps each model action is held for.
+    action_repeat: int = 1
+    #: ``(pretrain episodes, train episodes)`` of the quick run (CI, ``--quick``).
+    quick: tuple[int, int] = (20, 40)
+    #: The environment's state for an observation (to render imagined
+    #: observations: ``env.unwrapped.state = state_of(u)``); None: not renderable.
+    state_of: Callable[[npt.NDArray[np.float32]], npt.NDArray[np.float64]] | None = None
+    #: Published figures of reward-trained agents, for the report.
+    references: tuple[Reference, ...] = field(default_factory=tuple)
+    #: The mean return and success rate the task is judged against (reported, not learned).
+    target_return: float | None = None
+    target_success: float | None = None
+
+    def goal(self) -> Goal:
+        """The goal shown to the agent (raw: not imprinted)."""
+        return Goal(list(self.target), list(self.precision), imprint=False)
+
+    def environment(self, *, max_steps: int | None = None, render: bool = False) -> Any:
+        """The task's environment behind the loops' verbs (with the time
+        limit ``max_steps`` when given)."""
+        return GymnasiumEnvironment(
+            self.env_id,
+            actions=None if self.actions is None else list(self.actions),
+            action_repeat=self.action_repeat,
+            max_steps=max_steps,
+            render=render,
+        )
+
+    def quick_recipe(self) -> Recipe:
+        """The recipe with the quick budgets."""
+        return self.recipe.scaled(pretrain_episodes=self.quick[0], train_episodes=self.quick[1])
+
+    def __post_init__(self) -> None:
+        if len(self.target) != len(self.precision):
+            raise SapSomError(
+                f"{self.env_id}: the target has {len(self.target)} components, the precision "
+                f"{len(self.precision)}"
+            )
+        if self.max_steps < 1 or self.action_repeat < 1:
+            raise SapSomError(f"{self.env_id}: max_steps and action_repeat must be >= 1")
+
+
+#: The registered tasks by environment id.
+TASKS: dict[str, Task] = {}
+
+
+def register(task: Task, *, overwrite: bool = False) -> Task:
+    """Adds ``task`` under its environment id (an existing entry only with
+    ``overwrite``)."""
+    if task.env_id in TASKS and not overwrite:
+        raise SapSomError(f"a task for {task.env_id!r} is registered (overwrite=True replaces it)")
+    TASKS[task.env_id] = task
+    return task
+
+
+def get(env_id: str) -> Task:
+    """The task registered for ``env_id``."""
+    try:
+        return TASKS[env_id]
+    except KeyError:
+        known = ", ".join(sorted(TASKS))
+        raise SapSomError(f"no task is registered for {env_id!r}; known: {known}") from None
+
+
+#: A generic recipe for a task beyond CartPole: the paper's map and budgets
+#: scheme with the observations scaled to unit spread, capped exploration
+#: episodes and the value planner (its discount per task).
+GENERIC = replace(
+    IMPROVED,
+    name="generic",
+    recognition_weights=None,
+    symmetry=None,
+    scale="auto",
+    planning=Planning("value", discount=0.99),
+)
+
+register(
+    Task(
+        env_id="CartPole-v1",
+        target=(0.0, 0.0, 0.0, 0.0),
+        precision=(0.0, 0.0, 1.0, 1.0),
+        max_steps=500,
+        success=survives,
+        recipe=IMPROVED,
+        description="balance the pole for 500 steps (the improved recipe)",
+        state_of=observed_state,
+        references=(Reference("every zoo algorithm", 500.0, 0.0, 50_000),),
+        target_return=475.0,
+    )
+)
+register(
+    Task(
+        env_id="MountainCar-v0",
+        target=(0.5, 0.0),
+        precision=(1.0, 0.0),
+        max_steps=200,
+        success=terminates,
+        recipe=replace(
+            GENERIC,
+            name="mountain car",
+            pretrain_episodes=100,
+            train_episodes=300,
+            exploration_steps=1000,
+            hold=8.0,
+            absorb_terminal=True,
+        ),
+        description="reach the flag (position 0.5) within 200 steps",
+        state_of=observed_state,
+        quick=(4, 8),
+        references=(
+            Reference("DQN", -100.8, 9.9, 120_000),
+            Reference("PPO", -110.4, 19.5, 1_000_000),
+        ),
+        target_return=-120.0,
+        target_success=0.9,
+    )
+)
+register(
+    Task(
+        env_id="Acrobot-v1",
+        target=(-1.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+        precision=(1.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+        max_steps=500,
+        success=terminates,
+        recipe=replace(
+            GENERIC,
+            name="acrobot",
+            pretrain_episodes=100,
+            train_episodes=300,
+            exploration_steps=500,
+            hold=4.0,
+            absorb_terminal=True,
+        ),
+        description="swing the tip above the line within 500 steps",
+        state_of=acrobot_state,
+        quick=(4, 8),
+        references=(
+            Reference("DQN", -76.6, 11.8, 100_000),
+            Reference("PPO", -73.5, 18.2, 1_000_000),
+        ),
+        target_return=-100.0,
+        target_success=0.9,
+    )
+)
+register(
+    Task(
+        env_id="Pendulum-v1",
+        target=(1.0, 0.0, 0.0),
+        precision=(1.0, 1.0, 0.1),
+        max_steps=200,
+        success=upright_at_end,
+        recipe=replace(
+            GENERIC,
+            name="pendulum",
+            pretrain_episodes=100,
+            train_episodes=300,
+            exploration_steps=200,
+        ),
+        description="swing up and hold upright, torques -2, 0, 2",
+        state_of=pendulum_state,
+        actions=(-2.0, 0.0, 2.0),
+        quick=(4, 8),
+        references=(Reference("SAC (continuous torques)", -157.0, 89.0, 20_000),),
+        target_return=-250.0,
+    )
+)

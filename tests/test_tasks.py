@@ -1,0 +1,343 @@
+"""SapSom beyond CartPole: the generic agent (spaces, discretization, action
+repeat, held exploration, absorbing ends, observation scaling), the task
+registry, tabular Q-learning, and ``sapsom solve`` end to end on a tiny
+environment this module registers with gymnasium, and on every registered
+task's quick budget."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pytest
+from sapsom_rs import Goal, SapSom, SapSomError, cli, solve, tasks
+from sapsom_rs.agent import SapSomAgent, learned_scale, scale_weights
+from sapsom_rs.env import Episode, GymnasiumEnvironment, Planning, random_episode, rollout
+from sapsom_rs.recipes import Recipe
+from sapsom_rs.tabular import QLearningSettings, learn_q
+
+WALK_ID = "SapsomTestWalk-v0"
+
+
+class Walk(gymnasium.Env[np.ndarray, np.int64]):
+    """A cart on a rail: position in [-1, 1] and velocity; action 0 brakes
+    left, 1 coasts, 2 pushes right; the episode terminates at the right wall
+    (x >= 0.9). Reward -1 per step (scored only)."""
+
+    metadata = {"render_modes": ["rgb_array"]}  # noqa: RUF012 (gymnasium's convention)
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        self.render_mode = render_mode
+        self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.action_space = gymnasium.spaces.Discrete(3)
+        self.state = np.zeros(2)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.state = np.array([self.np_random.uniform(-0.6, -0.2), 0.0])
+        return self.state.astype(np.float32), {}
+
+    def step(self, action: np.int64) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        x, v = self.state
+        v = float(np.clip(0.8 * v + 0.02 * (int(action) - 1), -0.1, 0.1))
+        x = float(np.clip(x + v, -1.0, 1.0))
+        self.state = np.array([x, v])
+        return self.state.astype(np.float32), -1.0, x >= 0.9, False, {}
+
+    def render(self) -> np.ndarray:
+        """The cart as a white column on a 40 x 100 black strip."""
+        frame = np.zeros((40, 100, 3), np.uint8)
+        column = int(np.clip((self.state[0] + 1.0) * 49.5, 0, 99))
+        frame[:, column] = 255
+        return frame
+
+
+gymnasium.register(id=WALK_ID, entry_point=Walk, max_episode_steps=200)
+
+WALK = tasks.Task(
+    env_id=WALK_ID,
+    target=(0.9, 0.0),
+    precision=(1.0, 0.0),
+    max_steps=100,
+    success=tasks.terminates,
+    recipe=Recipe(
+        name="walk",
+        rows=8,
+        cols=8,
+        pretrain_episodes=30,
+        train_episodes=60,
+        scale="auto",
+        exploration_steps=60,
+        hold=4.0,
+        absorb_terminal=True,
+        planning=Planning("value", discount=0.95),
+        imprint=False,
+        goals_in_metric=True,
+    ),
+    description="walk to the right wall",
+    quick=(10, 20),
+    state_of=tasks.observed_state,
+    target_success=0.9,
+)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _walk_task() -> Any:
+    tasks.register(WALK, overwrite=True)
+    yield
+    tasks.TASKS.pop(WALK_ID, None)
+
+
+def test_spaces_give_the_models_dimensions() -> None:
+    agent = SapSomAgent(env_id="Acrobot-v1", rows=4, cols=4, progress=False)
+    assert (agent.model.dim, agent.model.n_actions) == (6, 3)
+    pendulum = SapSomAgent(env_id="Pendulum-v1", actions=[-2, 0, 2], rows=4, cols=4)
+    assert (pendulum.model.dim, pendulum.model.n_actions) == (3, 3)
+    with pytest.raises(SapSomError, match="dim 6, not 4"):
+        SapSomAgent(env_id="Acrobot-v1", dim=4)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "actions", "match"),
+    [
+        ("Pendulum-v1", None, "needs a discretization"),
+        ("Pendulum-v1", [-2], "needs a discretization"),
+        ("Pendulum-v1", [-3, 0, 2], "outside the action space"),
+        ("CartPole-v1", [0, 1], "takes no discretization"),
+        ("FrozenLake-v1", None, "flat Box observation space"),
+    ],
+)
+def test_spaces_and_discretizations_are_checked(
+    env_id: str, actions: list[float] | None, match: str
+) -> None:
+    with pytest.raises(SapSomError, match=match):
+        GymnasiumEnvironment(env_id, actions=actions)
+
+
+def test_the_discretization_and_the_repeat_drive_the_environment() -> None:
+    env = GymnasiumEnvironment("Pendulum-v1", actions=[-2, 0, 2], action_repeat=3)
+    env.reset(5)
+    env.state = [np.pi, 0.0]  # hanging down, at rest
+    obs, terminated = env.step(2)
+    assert env.steps == 3
+    assert not terminated
+    reference = gymnasium.make("Pendulum-v1").unwrapped
+    reference.reset(seed=5)
+    reference.state = np.array([np.pi, 0.0])
+    for _ in range(3):
+        expected, *_ = reference.step(np.array([2.0], np.float32))
+    np.testing.assert_array_equal(obs, expected)
+    assert obs[2] > 0  # the torque turned it
+
+
+def test_limited_environment_truncates_and_records_rewards() -> None:
+    env = GymnasiumEnvironment("Pendulum-v1", actions=[-2, 0, 2], action_repeat=4, max_steps=10)
+    first = env.reset(1)
+    episode = rollout(env, first, lambda _: 1, 100)
+    assert env.steps == 10
+    assert env.truncated
+    assert not episode.terminated
+    assert episode.steps == 3
+    assert episode.rewards is not None
+    assert len(episode.rewards) == 3
+    assert np.all(episode.rewards < 0)
+
+
+def test_held_exploration_keeps_actions_and_hold_one_is_the_papers_stream() -> None:
+    env = GymnasiumEnvironment("CartPole-v1")
+    papers = random_episode(env, np.random.default_rng(3), seed=9)
+    rng = np.random.default_rng(3)
+    env.reset(9)
+    expected = []
+    while True:
+        expected.append(int(rng.integers(2)))
+        _, terminated = env.step(expected[-1])
+        if terminated:
+            break
+    assert papers.actions.tolist() == expected
+    held = random_episode(
+        GymnasiumEnvironment("MountainCar-v0"),
+        np.random.default_rng(3),
+        seed=9,
+        n_actions=3,
+        max_steps=400,
+        hold=20.0,
+    )
+    switches = int(np.count_nonzero(np.diff(held.actions)))
+    assert held.steps == 400
+    assert 5 < switches < 60
+    with pytest.raises(SapSomError, match="hold"):
+        random_episode(env, np.random.default_rng(0), hold=0.5)
+
+
+def test_scales_become_recognition_weights() -> None:
+    assert scale_weights([2.0, 0.5, 0.0]) == [0.25, 4.0, 0.0]
+    for bad in ([0.0, 0.0], [1.0, np.inf], [-1.0, 1.0], [[1.0]]):
+        with pytest.raises(SapSomError, match="scales"):
+            scale_weights(bad)
+    given = SapSomAgent(env_id="MountainCar-v0", scale=[0.2, 0.01], rows=4, cols=4)
+    np.testing.assert_allclose(given.model.recognition_weights, [25.0, 1e4])
+    with pytest.raises(SapSomError, match="not both"):
+        SapSomAgent(scale=[1, 1, 1, 1], recognition_weights=[1, 1, 1, 1])
+    with pytest.raises(SapSomError, match="scale must be"):
+        SapSomAgent(scale="sometimes")  # type: ignore[arg-type]
+
+
+def test_learned_scale_round_trips_through_the_model_file(tmp_path: Path) -> None:
+    agent = SapSomAgent(
+        env_id="MountainCar-v0", scale="auto", exploration_steps=100, hold=5.0, rows=6, cols=6
+    )
+    agent.pretrain(5)
+    scale = np.asarray(agent.scale)
+    np.testing.assert_allclose(agent.model.recognition_weights, 1.0 / scale**2, rtol=1e-12)
+    assert 0.0 < scale[1] < 0.07 < scale[0] < 1.0  # velocity and position spreads
+    agent.learn(5)
+    np.testing.assert_allclose(
+        learned_scale(agent.explored), np.vstack([e.states for e in agent.explored]).std(axis=0)
+    )
+    agent.save(tmp_path / "car.safetensors")
+    loaded = SapSomAgent.load(tmp_path / "car.safetensors", env_id="MountainCar-v0")
+    np.testing.assert_array_equal(loaded.model.recognition_weights, agent.model.recognition_weights)
+    goal = Goal([0.5, 0.0], [1.0, 0.0], imprint=False).in_metric(agent.model.recognition_weights)
+    states = np.vstack([e.states for e in agent.explored])
+    planner = agent.model.planner(goal, planner="value", discount=0.9)
+    assert (
+        loaded.model.planner(goal, planner="value", discount=0.9).act_batch(states).tolist()
+        == planner.act_batch(states).tolist()
+    )
+    np.testing.assert_array_equal(
+        loaded.model.predict(states[0], [2, 2, 0]), agent.model.predict(states[0], [2, 2, 0])
+    )
+    again = SapSomAgent(env_id="MountainCar-v0", scale="auto", exploration_steps=20)
+    again.model.pretrain_episode(states[:5], sigma=1.0, eta=0.1)
+    with pytest.raises(SapSomError, match="before any training"):
+        again.pretrain(1)
+
+
+def test_absorbing_ends_teach_every_action_to_stay() -> None:
+    def trained(absorb: bool) -> SapSomAgent:
+        agent = SapSomAgent(
+            env_id=WALK_ID, exploration_steps=200, hold=8.0, absorb_terminal=absorb, rows=5, cols=5
+        )
+        return agent.pretrain(20).learn(40)
+
+    with_ends, without = trained(True), trained(False)
+    # the same exploration (it does not depend on the model), and the added
+    # self-steps are not counted as environment steps
+    assert with_ends.env_steps == without.env_steps
+    assert sum(e.terminated for e in with_ends.explored) > 10
+    end = np.array([0.95, 0.1], np.float32)
+    stay = [
+        m.transitions[:, m.winner(end), m.winner(end)] for m in (with_ends.model, without.model)
+    ]
+    assert np.all(stay[0] > 0.3), stay
+    assert np.all(stay[0] > stay[1]), stay
+
+
+def test_registry() -> None:
+    assert {"CartPole-v1", "MountainCar-v0", "Acrobot-v1", "Pendulum-v1"} <= set(tasks.TASKS)
+    assert tasks.get(WALK_ID) is WALK
+    with pytest.raises(SapSomError, match="no task is registered"):
+        tasks.get("Nothing-v0")
+    with pytest.raises(SapSomError, match="is registered"):
+        tasks.register(WALK)
+    with pytest.raises(SapSomError, match="components"):
+        tasks.Task(WALK_ID, (0.0,), (1.0, 0.0), 10, tasks.terminates, WALK.recipe)
+    upright = np.array([[1.0, 0.0, 0.0]] * 8, np.float32)
+    down = upright * [-1, 1, 1]
+    episode = Episode(np.vstack([down[:4], upright]), np.zeros(11, np.int64), False)
+    assert tasks.upright_at_end(episode)
+    assert not tasks.upright_at_end(Episode(np.vstack([upright, down[:4]]), episode.actions, False))
+    np.testing.assert_allclose(
+        tasks.acrobot_state(np.array([0.0, 1.0, -1.0, 0.0, 0.5, -0.5], np.float32)),
+        [np.pi / 2, np.pi, 0.5, -0.5],
+    )
+
+
+def test_tabular_q_learning_bins_and_learns_on_the_reward() -> None:
+    env = GymnasiumEnvironment(WALK_ID, max_steps=100)
+    with pytest.raises(SapSomError, match="low <= high"):
+        learn_q(env, 10, low=[0.0, 0.0], high=[-1.0, 1.0], seed=0)
+    table = learn_q(
+        env, 20_000, low=[-1.0, -0.1], high=[1.0, 0.1], seed=0, settings=QLearningSettings(bins=6)
+    )
+    assert table.index([-1.0, -0.1]) == 0
+    assert table.index([5.0, 5.0]) == 35
+    assert table.index([0.0, 0.0]) == 3 * 6 + 3
+    assert table.ends[-1] == 20_000
+    scored = solve.evaluate(WALK, table.act, range(20))
+    assert scored.scores(WALK)["success_rate"] == 1.0  # the walk is easy with a reward
+
+
+def test_solve_reaches_the_goal_of_a_registered_environment(tmp_path: Path) -> None:
+    results, solved = solve.run(solve.SolveConfig(WALK_ID, seed=1, episodes=30))
+    assert results["env_id"] == WALK_ID
+    assert results["seed"] == 1
+    assert results["training"]["env_steps"] == solved.agent.env_steps > 0
+    assert results["training"]["episodes"] == 90
+    ev = results["evaluation"]
+    assert set(ev) >= {"episodes", "success_rate", "mean_steps", "mean_return"}
+    assert ev["episodes"] == 30
+    assert ev["success_rate"] >= 0.9, ev
+    assert ev["mean_return"] == pytest.approx(-ev["mean_steps"])
+    assert results["baselines"]["random"]["success_rate"] < ev["success_rate"]
+    assert results["baselines"]["q_learning"]["env_steps"] == results["training"]["env_steps"]
+    written = solve.write_outputs(results, solved, tmp_path)
+    names = {p.name for p in written}
+    assert {"results.json", "report.md", "model.safetensors", "episode.gif"} <= names
+    assert {f"{s}.png" for s in ("learning_curves", "codebook", "traces")} <= names
+    assert json.loads((tmp_path / "results.json").read_text())["evaluation"] == ev
+    assert "| SapSom (no reward) | 30 |" in (tmp_path / "report.md").read_text()
+    loaded = SapSom.load(tmp_path / "model.safetensors")
+    assert loaded.recognition_weights is not None
+
+
+def test_solve_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["solve", WALK_ID, "--seed", "2", "--out", str(tmp_path), "--episodes", "5"]
+    assert cli.main([*argv, "--quick", "--no-figures", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert f"{WALK_ID} seed 2: success" in out
+    assert json.loads((tmp_path / "results.json").read_text())["quick"] is True
+    assert cli.main(["solve", "Nothing-v0", "--out", str(tmp_path)]) == 1
+    assert "no task is registered" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "MountainCar-v0", "Acrobot-v1", "Pendulum-v1"])
+def test_every_task_runs_its_quick_budget(env_id: str) -> None:
+    results, solved = solve.run(solve.SolveConfig(env_id, episodes=3, quick=True))
+    task = tasks.get(env_id)
+    ev = results["evaluation"]
+    assert ev["episodes"] == 3
+    assert 0.0 <= ev["success_rate"] <= 1.0
+    assert 1 <= ev["mean_steps"] <= task.max_steps
+    assert len(solved.training_curve) == sum(task.quick)
+    assert results["training"]["env_steps"] > 0
+    assert "mean return" in solve.summary(results)
+
+
+def test_a_study_runs_solve_over_seeds_with_task_overrides(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    grid = tmp_path / "solve.toml"
+    grid.write_text(
+        'experiment = "solve"\nseeds = "0-1"\n[base]\nenv_id = "Pendulum-v1"\nquick = true\n'
+        'episodes = 2\n"recipe.rows" = 5\n[grid]\n"recipe.planning.discount" = [0.9, 0.99]\n'
+    )
+    argv = ["study", "solve", "--grid", str(grid), "--out", str(tmp_path / "s"), "--workers", "0"]
+    assert cli.main([*argv, "--no-figures", "--no-progress"]) == 0
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    text = json.dumps(summary)
+    assert "sapsom.mean_return" in text
+    assert "q_learning.mean_return" in text
+    runs = sorted((tmp_path / "s" / "runs").glob("*.json"))
+    assert len(runs) == 4
+    assert {json.loads(r.read_text())["results"]["seed"] for r in runs} == {0, 1}
+    with pytest.raises(SystemExit):
+        cli.main(["study", "solve", "--seeds", "0", "--env"])
+    assert cli.main(["study", "solve", "--seeds", "0", "--out", str(tmp_path / "x")]) == 1
+    assert "solve needs env_id" in capsys.readouterr().err
