@@ -2,8 +2,10 @@
 //! random codebook, Euclidean and weighted): `cargo bench -p sapsom_infer`
 //! (the no_std build: baseline instructions) and `cargo bench -p
 //! sapsom_infer --features std` (AVX2 where the CPU has it, as the main crate
-//! and the C ABI run it); the 16 x 16 rows also time the blocked winner
-//! search against the full-buffer search the main crate used before.
+//! and the C ABI run it); the 16 x 16 rows also time the winner search alone
+//! (`winner_16x16_*`, the fused search every decision runs) against the
+//! blocked two-pass search it replaced (`winner_blocked_*`) and the
+//! full-buffer search the main crate used before that (`winner_full_buffer_*`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sapsom_infer::{Policy, format, kernels};
@@ -63,14 +65,17 @@ fn benches(c: &mut Criterion) {
                 b.iter(|| policy.decide(black_box(&u)).expect("ok"))
             });
             if side == 16 {
-                // The main crate's search before it moved here: every distance
-                // into an N-entry buffer, then the first minimum.
                 let n = policy.n_units();
                 let mut scratch = vec![0.0f32; n];
                 let (codebook, weights) = (policy.codebook(), policy.weights());
-                c.bench_function(&format!("winner_blocked_{side}x{side}_{metric}"), |b| {
+                c.bench_function(&format!("winner_{side}x{side}_{metric}"), |b| {
                     b.iter(|| kernels::winner(codebook, n, weights, black_box(&u)))
                 });
+                c.bench_function(&format!("winner_blocked_{side}x{side}_{metric}"), |b| {
+                    b.iter(|| kernels::winner_blocked(codebook, n, weights, black_box(&u)))
+                });
+                // The main crate's search before it moved here: every distance
+                // into an N-entry buffer, then the first minimum.
                 c.bench_function(&format!("winner_full_buffer_{side}x{side}_{metric}"), |b| {
                     b.iter(|| {
                         kernels::squared_distances(

@@ -3,11 +3,13 @@
 //!
 //! ```sh
 //! cargo build --release -p sapsom_infer --features std --example decide_loop
-//! valgrind --tool=callgrind target/release/examples/decide_loop blocked 16 weighted 100000
+//! valgrind --tool=callgrind target/release/examples/decide_loop winner 16 weighted 100000
 //! ```
 //!
-//! `blocked` is [`kernels::winner`] (the search every decision runs),
-//! `full` the full-buffer search the main crate ran before (every distance
+//! `winner` is [`kernels::winner`] (the fused search every decision runs),
+//! `blocked` the blocked two-pass search it replaced (256 distances into a
+//! stack buffer, then the first minimum: `kernels::winner_blocked`), `full`
+//! the full-buffer search the main crate ran before that (every distance
 //! into an N-entry buffer, then the first minimum), `decide` a whole
 //! [`Policy::decide`].
 
@@ -15,7 +17,7 @@ use sapsom_infer::{Policy, format, kernels};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: decide_loop blocked|full|decide SIDE euclidean|weighted COUNT";
+    let usage = "usage: decide_loop winner|blocked|full|decide SIDE euclidean|weighted COUNT";
     let [_, method, side, metric, count] = &args[..] else {
         panic!("{usage}");
     };
@@ -51,7 +53,8 @@ fn main() {
     for k in 0..count {
         let u = std::hint::black_box(&states[k % states.len()]);
         sum += match method.as_str() {
-            "blocked" => kernels::winner(&codebook, n, weights, u),
+            "winner" => kernels::winner(&codebook, n, weights, u),
+            "blocked" => kernels::winner_blocked(&codebook, n, weights, u),
             "full" => {
                 kernels::squared_distances(&codebook, n, weights, u, &mut scratch);
                 kernels::argmin(&scratch)

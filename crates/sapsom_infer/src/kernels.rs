@@ -17,13 +17,26 @@
 //! the lowest index; when the smallest f32 distance is not finite (a square
 //! overflowed, for inputs beyond about 1e19) it is recomputed in f64.
 //!
+//! On x86-64, [`winner`] is one fused pass: for each chunk of 4 units (SSE2,
+//! the x86-64 baseline, so also without `std`) or 8 units (AVX2) the
+//! distances `d_j` stay in a vector register, summed over all features, and
+//! update a running per-lane minimum and index (`d_j < best`, so each lane
+//! keeps its first minimum); the lanes are merged by (value, index), which
+//! sends ties to the lowest unit, and the last `N mod lanes` units are
+//! searched in scalar code. Up to 4 features (of nonzero weight) are
+//! unrolled, with `u_i` and `lambda_i` in registers. Elsewhere the search is
+//! blocked: the distances of [`BLOCK`] units at a time into a stack buffer,
+//! then [`argmin`] over it.
+//!
 //! With the `std` feature the entry points run an AVX2 copy on x86-64 CPUs
 //! that have it (detected at run time); without it they use the baseline
-//! target's instructions, or AVX2 when the build enables it. The AVX2 copies
-//! use no fused multiply-add, so every copy gives the same bits.
+//! target's instructions (SSE2 on x86-64), or AVX2 when the build enables it.
+//! No copy uses fused multiply-add, and each adds the same terms in the same
+//! order, so every copy gives the same bits.
 
-/// Units whose distances are computed together: the search keeps one block of
-/// distances on the stack (1 KiB), whatever the map's size.
+/// Units whose distances the blocked search (the portable path) computes
+/// together: it keeps one block of distances on the stack (1 KiB), whatever
+/// the map's size.
 pub const BLOCK: usize = 256;
 
 /// Whether the AVX2 copies of the kernels may run on this CPU: detected at
@@ -150,13 +163,76 @@ pub fn squared_distance_f64(
     d
 }
 
+/// The winner `s*(u) = argmin_j d_j(u)`, ties to the lowest index, with no
+/// allocation: `codebook` is feature-major N x D with `n = N >= 1`, `u`
+/// (finite) and `weights` have D entries (`weights` finite and >= 0).
+///
+/// Distances are compared squared in f32, `d_j = sum_i lambda_i (u_i -
+/// w_j,i)^2` accumulated from 0 in the order `i = 0 .. D-1` (features of
+/// weight 0 skipped), in one pass: on x86-64 each chunk of 4 (SSE2) or 8
+/// (AVX2) units gets its distances in vector registers and updates a running
+/// per-lane minimum and index (strict `<`, so each lane keeps its first
+/// minimum); the lanes are merged by (value, index) and the `N mod lanes`
+/// last units are searched in scalar code. Elsewhere the search is the
+/// blocked two-pass one (see the module docs). When the smallest f32
+/// distance is not finite, all distances are compared again in f64
+/// ([`squared_distance_f64`]). Every path performs the same f32 operations in
+/// the same order (no fused multiply-add), so every path returns the same
+/// unit.
+#[inline]
+pub fn winner(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) -> usize {
+    if n == 0 {
+        return 0;
+    }
+    let (d, j) = nearest_f32(codebook, n, weights, u);
+    if d.is_finite() {
+        return j;
+    }
+    winner_f64(codebook, n, weights, u)
+}
+
+/// `(min_j d_j(u), first j attaining it)` in f32: the fused search on
+/// x86-64, the blocked one elsewhere (and for maps of 2^30 units or more,
+/// whose indices do not fit the i32 lanes).
+#[inline]
+fn nearest_f32(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) -> (f32, usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if n < fused::MAX_UNITS {
+            if has_avx2() {
+                // SAFETY: the running CPU has AVX2 (detected at run time, or
+                // enabled for the whole build).
+                return unsafe { fused::avx2::nearest(codebook, n, weights, u) };
+            }
+            // SAFETY: SSE2 is part of the x86-64 baseline: every x86-64 CPU
+            // has it.
+            return unsafe { fused::sse2::nearest(codebook, n, weights, u) };
+        }
+    }
+    nearest_blocked(codebook, n, weights, u)
+}
+
+/// `argmin_j d_j(u)` in f64 over every unit, ties to the lowest index.
+fn winner_f64(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) -> usize {
+    let mut best = (f64::INFINITY, 0usize);
+    for j in 0..n {
+        let d = squared_distance_f64(codebook, n, weights, u, j);
+        if j == 0 || d < best.0 {
+            best = (d, j);
+        }
+    }
+    best.1
+}
+
 dispatched! {
-    /// The winner `s*(u) = argmin_j d_j(u)`, ties to the lowest index, with
-    /// no allocation and a fixed stack of [`BLOCK`] distances: `codebook` is
-    /// feature-major N x D with `n = N >= 1`, `u` (finite) and `weights` have
-    /// D entries. Distances are compared squared in f32; when the smallest is
-    /// not finite, all of them are compared again in f64.
-    pub fn winner(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) -> usize {
+    /// `(min_j d_j(u), first j attaining it)` in f32, two passes per block:
+    /// the distances of [`BLOCK`] units into a stack buffer, then [`argmin`].
+    fn nearest_blocked(
+        codebook: &[f32],
+        n: usize,
+        weights: Option<&[f32]>,
+        u: &[f32],
+    ) -> (f32, usize) {
         let mut block = [0.0f32; BLOCK];
         let mut best = (f32::INFINITY, 0usize);
         let mut j0 = 0;
@@ -170,17 +246,502 @@ dispatched! {
             }
             j0 += len;
         }
-        if best.0.is_finite() {
-            return best.1;
-        }
-        let mut best = (f64::INFINITY, 0usize);
-        for j in 0..n {
-            let d = squared_distance_f64(codebook, n, weights, u, j);
-            if j == 0 || d < best.0 {
-                best = (d, j);
+        best
+    }
+}
+
+/// The winner by the blocked two-pass search (the portable path of
+/// [`winner`], and its x86-64 path before the fused search): the distances of
+/// [`BLOCK`] units at a time into a stack buffer, then [`argmin`] over it;
+/// the f64 comparison when the smallest f32 distance is not finite. The same
+/// unit as [`winner`]; kept for comparisons and benchmarks.
+#[doc(hidden)]
+pub fn winner_blocked(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) -> usize {
+    if n == 0 {
+        return 0;
+    }
+    let (d, j) = nearest_blocked(codebook, n, weights, u);
+    if d.is_finite() {
+        return j;
+    }
+    winner_f64(codebook, n, weights, u)
+}
+
+/// The fused winner search on x86-64: one copy in 4-lane SSE2 (`__m128`, the
+/// baseline of x86-64, usable without `std`) and one in 8-lane AVX2
+/// (`__m256`), written once in `fused_search!` over each one's primitives.
+#[cfg(target_arch = "x86_64")]
+mod fused {
+    /// Units the i32 index lanes can count (with room for the last steps).
+    pub(super) const MAX_UNITS: usize = 1 << 30;
+
+    /// Features held in registers whole (their `u_i` and `lambda_i` splat
+    /// once per search); a search over more features splats them per chunk.
+    const UNROLLED: usize = 4;
+
+    /// The features of one search: with `K > 0`, the `K` features of nonzero
+    /// weight, unrolled (`w[k]` points at feature k's N weights); with
+    /// `K = 0`, all `dim` features of `codebook`, looped over.
+    struct Features<'a, const K: usize> {
+        w: [*const f32; K],
+        u: [f32; K],
+        lambda: [f32; K],
+        codebook: *const f32,
+        n: usize,
+        dim: usize,
+        u_all: &'a [f32],
+        lambda_all: &'a [f32],
+    }
+
+    /// `nearest(codebook, n, weights, u) -> (min_j d_j(u), first j)`, the
+    /// fused search, over the vector type `V` of `LANES` f32 and the index
+    /// type `I` of `LANES` i32 and the primitives the invoking module
+    /// defines (`zero splat load sub mul add min lt select splat_i lanes_i
+    /// add_i hmin eq_mask store_i`), each function carrying `$attr`.
+    macro_rules! fused_search {
+        ($(#[$attr:meta])*) => {
+            /// `d_j` for the `LANES` units from `j`: `sum_k lambda_k (u_k -
+            /// w_j,k)^2` from 0, feature by feature in order.
+            ///
+            /// # Safety
+            /// `j + LANES <= n` and every pointer of `f` covers `n` f32.
+            $(#[$attr])*
+            unsafe fn chunk<const K: usize, const WEIGHTED: bool>(
+                f: &Features<'_, K>,
+                us: &[V; K],
+                lambdas: &[V; K],
+                j: usize,
+            ) -> V {
+                debug_assert!(j + LANES <= f.n);
+                let mut acc = zero();
+                if K > 0 {
+                    for k in 0..K {
+                        // SAFETY: `w[k]` covers n f32 and j + LANES <= n.
+                        let e = sub(us[k], unsafe { load(f.w[k].add(j)) });
+                        let sq = mul(e, e);
+                        acc = add(acc, if WEIGHTED { mul(lambdas[k], sq) } else { sq });
+                    }
+                } else {
+                    for i in 0..f.dim {
+                        let lambda = if WEIGHTED { f.lambda_all[i] } else { 1.0 };
+                        if lambda == 0.0 {
+                            continue;
+                        }
+                        // SAFETY: i < dim <= codebook.len() / n, so feature
+                        // i's n f32 start at i * n, and j + LANES <= n.
+                        let w = unsafe { load(f.codebook.add(i * f.n + j)) };
+                        let e = sub(splat(f.u_all[i]), w);
+                        let sq = mul(e, e);
+                        acc = add(acc, if WEIGHTED { mul(splat(lambda), sq) } else { sq });
+                    }
+                }
+                acc
             }
+
+            /// `d_j` of one unit `j < n` in scalar f32, the same operations.
+            ///
+            /// # Safety
+            /// `j < n` and every pointer of `f` covers `n` f32.
+            $(#[$attr])*
+            unsafe fn scalar<const K: usize, const WEIGHTED: bool>(
+                f: &Features<'_, K>,
+                j: usize,
+            ) -> f32 {
+                debug_assert!(j < f.n);
+                let mut d = 0.0f32;
+                if K > 0 {
+                    for k in 0..K {
+                        // SAFETY: `w[k]` covers n f32 and j < n.
+                        let e = f.u[k] - unsafe { *f.w[k].add(j) };
+                        d += if WEIGHTED { f.lambda[k] * (e * e) } else { e * e };
+                    }
+                } else {
+                    for i in 0..f.dim {
+                        let lambda = if WEIGHTED { f.lambda_all[i] } else { 1.0 };
+                        if lambda == 0.0 {
+                            continue;
+                        }
+                        // SAFETY: as in `chunk`, with j < n.
+                        let e = f.u_all[i] - unsafe { *f.codebook.add(i * f.n + j) };
+                        d += if WEIGHTED { lambda * (e * e) } else { e * e };
+                    }
+                }
+                d
+            }
+
+            /// `(min_j d_j, first j)` over the `n` units of `f`: two running
+            /// (minimum, index) pairs per lane, for even and odd chunks
+            /// (independent dependency chains), merged by (value, index);
+            /// then the last `n mod LANES` units in scalar code.
+            ///
+            /// # Safety
+            /// Every pointer of `f` covers `n` f32, `n < MAX_UNITS`.
+            $(#[$attr])*
+            unsafe fn search<const K: usize, const WEIGHTED: bool>(
+                f: &Features<'_, K>,
+            ) -> (f32, usize) {
+                let n = f.n;
+                let mut us = [zero(); K];
+                let mut lambdas = [zero(); K];
+                for k in 0..K {
+                    us[k] = splat(f.u[k]);
+                    lambdas[k] = splat(f.lambda[k]);
+                }
+                let mut value = [splat(f32::INFINITY); 2];
+                let mut index = [splat_i(0); 2];
+                let step = splat_i(LANES as i32);
+                let mut at = lanes_i();
+                let mut j = 0;
+                while j + 2 * LANES <= n {
+                    for s in 0..2 {
+                        // SAFETY: j + LANES <= n (j grows by LANES per chunk,
+                        // from at most n - 2 * LANES).
+                        let d = unsafe { chunk::<K, WEIGHTED>(f, &us, &lambdas, j) };
+                        let better = lt(d, value[s]);
+                        value[s] = min(d, value[s]);
+                        index[s] = select(better, at, index[s]);
+                        at = add_i(at, step);
+                        j += LANES;
+                    }
+                }
+                if j + LANES <= n {
+                    // SAFETY: j + LANES <= n.
+                    let d = unsafe { chunk::<K, WEIGHTED>(f, &us, &lambdas, j) };
+                    let better = lt(d, value[0]);
+                    value[0] = min(d, value[0]);
+                    index[0] = select(better, at, index[0]);
+                    j += LANES;
+                }
+                // The smallest value, then the lowest index among the lanes
+                // holding it (each lane holds its first index of its minimum).
+                let mut best = (hmin(min(value[0], value[1])), usize::MAX);
+                for s in 0..2 {
+                    let lanes = store_i(index[s]);
+                    let mut mask = eq_mask(value[s], best.0);
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        best.1 = best.1.min(lanes[lane] as usize);
+                        mask &= mask - 1;
+                    }
+                }
+                while j < n {
+                    // SAFETY: j < n.
+                    let d = unsafe { scalar::<K, WEIGHTED>(f, j) };
+                    if d < best.0 {
+                        best = (d, j);
+                    }
+                    j += 1;
+                }
+                best
+            }
+
+            /// The first `K` of the `UNROLLED` features gathered in `w, u,
+            /// lambda`, searched unrolled.
+            ///
+            /// # Safety
+            /// As [`search`], `K <= UNROLLED`.
+            $(#[$attr])*
+            unsafe fn unrolled<const K: usize, const WEIGHTED: bool>(
+                gathered: (&[*const f32; UNROLLED], &[f32; UNROLLED], &[f32; UNROLLED]),
+                n: usize,
+            ) -> (f32, usize) {
+                let (w, u, lambda) = gathered;
+                let mut f = Features::<'_, K> {
+                    w: [core::ptr::null(); K],
+                    u: [0.0; K],
+                    lambda: [0.0; K],
+                    codebook: core::ptr::null(),
+                    n,
+                    dim: 0,
+                    u_all: &[],
+                    lambda_all: &[],
+                };
+                f.w.copy_from_slice(&w[..K]);
+                f.u.copy_from_slice(&u[..K]);
+                f.lambda.copy_from_slice(&lambda[..K]);
+                // SAFETY: the caller's pointers each cover n f32.
+                unsafe { search::<K, WEIGHTED>(&f) }
+            }
+
+            /// `(min_j d_j(u), first j attaining it)` in f32, the fused
+            /// search; `n` in `1 .. MAX_UNITS`, D the fewest of
+            /// `codebook.len() / n`, `u.len()` and `weights.len()`.
+            $(#[$attr])*
+            pub(in super::super) fn nearest(
+                codebook: &[f32],
+                n: usize,
+                weights: Option<&[f32]>,
+                u: &[f32],
+            ) -> (f32, usize) {
+                debug_assert!(n > 0 && n < MAX_UNITS);
+                let dim = u.len().min(weights.map_or(usize::MAX, <[f32]>::len));
+                // (no division unless the codebook is short)
+                let dim = if dim.checked_mul(n).is_some_and(|len| len <= codebook.len()) {
+                    dim
+                } else {
+                    dim.min(codebook.len() / n)
+                };
+                let base = codebook.as_ptr();
+                // The features of nonzero weight, in order, if few enough.
+                let mut w = [core::ptr::null::<f32>(); UNROLLED];
+                let mut ui = [0.0f32; UNROLLED];
+                let mut lambda = [0.0f32; UNROLLED];
+                let mut active = 0;
+                for i in 0..dim {
+                    let l = weights.map_or(1.0, |weights| weights[i]);
+                    if l == 0.0 {
+                        continue;
+                    }
+                    if active == UNROLLED {
+                        active += 1;
+                        break;
+                    }
+                    // SAFETY: i < dim <= codebook.len() / n: feature i's n
+                    // f32 start at i * n inside `codebook`.
+                    w[active] = unsafe { base.add(i * n) };
+                    (ui[active], lambda[active]) = (u[i], l);
+                    active += 1;
+                }
+                let g = (&w, &ui, &lambda);
+                // SAFETY (every arm): the gathered pointers, and `codebook`
+                // for `dim` features, each cover n f32 inside `codebook`;
+                // n < MAX_UNITS.
+                unsafe {
+                    match (weights.is_some(), active) {
+                        (_, 0) => (0.0, 0),
+                        (false, 1) => unrolled::<1, false>(g, n),
+                        (false, 2) => unrolled::<2, false>(g, n),
+                        (false, 3) => unrolled::<3, false>(g, n),
+                        (false, 4) => unrolled::<4, false>(g, n),
+                        (true, 1) => unrolled::<1, true>(g, n),
+                        (true, 2) => unrolled::<2, true>(g, n),
+                        (true, 3) => unrolled::<3, true>(g, n),
+                        (true, 4) => unrolled::<4, true>(g, n),
+                        (weighted, _) => {
+                            let f = Features::<'_, 0> {
+                                w: [],
+                                u: [],
+                                lambda: [],
+                                codebook: base,
+                                n,
+                                dim,
+                                u_all: u,
+                                lambda_all: weights.unwrap_or(&[]),
+                            };
+                            if weighted {
+                                search::<0, true>(&f)
+                            } else {
+                                search::<0, false>(&f)
+                            }
+                        }
+                    }
+                }
+            }
+        };
+    }
+
+    /// The search in 4 lanes of SSE2, the baseline of every x86-64 CPU.
+    pub(super) mod sse2 {
+        use super::{Features, MAX_UNITS, UNROLLED};
+        use core::arch::x86_64::*;
+
+        type V = __m128;
+        type I = __m128i;
+        const LANES: usize = 4;
+
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn zero() -> V {
+            _mm_setzero_ps()
         }
-        best.1
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn splat(x: f32) -> V {
+            _mm_set1_ps(x)
+        }
+        /// # Safety
+        /// `p` points at `LANES` readable f32.
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        unsafe fn load(p: *const f32) -> V {
+            // SAFETY: the caller's; no alignment is needed.
+            unsafe { _mm_loadu_ps(p) }
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn sub(a: V, b: V) -> V {
+            _mm_sub_ps(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn mul(a: V, b: V) -> V {
+            _mm_mul_ps(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn add(a: V, b: V) -> V {
+            _mm_add_ps(a, b)
+        }
+        /// `a < b ? a : b` per lane (b where a is NaN).
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn min(a: V, b: V) -> V {
+            _mm_min_ps(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn lt(a: V, b: V) -> V {
+            _mm_cmplt_ps(a, b)
+        }
+        /// `mask ? a : b` per lane.
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn select(mask: V, a: I, b: I) -> I {
+            let mask = _mm_castps_si128(mask);
+            _mm_or_si128(_mm_and_si128(mask, a), _mm_andnot_si128(mask, b))
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn splat_i(x: i32) -> I {
+            _mm_set1_epi32(x)
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn lanes_i() -> I {
+            _mm_setr_epi32(0, 1, 2, 3)
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn add_i(a: I, b: I) -> I {
+            _mm_add_epi32(a, b)
+        }
+        /// The smallest lane (of lanes holding no NaN).
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn hmin(v: V) -> f32 {
+            let t = _mm_min_ps(v, _mm_movehl_ps(v, v));
+            _mm_cvtss_f32(_mm_min_ps(t, _mm_shuffle_ps::<0b01>(t, t)))
+        }
+        /// Bit k set where lane k equals `x`.
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn eq_mask(v: V, x: f32) -> u32 {
+            _mm_movemask_ps(_mm_cmpeq_ps(v, splat(x))) as u32
+        }
+        #[inline]
+        #[target_feature(enable = "sse2")]
+        fn store_i(v: I) -> [i32; LANES] {
+            let mut out = [0i32; LANES];
+            // SAFETY: `out` has room for LANES i32; no alignment is needed.
+            unsafe { _mm_storeu_si128(out.as_mut_ptr().cast(), v) };
+            out
+        }
+
+        fused_search!(#[inline] #[target_feature(enable = "sse2")]);
+    }
+
+    /// The search in 8 lanes of AVX2 (where [`super::has_avx2`] says so).
+    pub(super) mod avx2 {
+        use super::{Features, MAX_UNITS, UNROLLED};
+        use core::arch::x86_64::*;
+
+        type V = __m256;
+        type I = __m256i;
+        const LANES: usize = 8;
+
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn zero() -> V {
+            _mm256_setzero_ps()
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn splat(x: f32) -> V {
+            _mm256_set1_ps(x)
+        }
+        /// # Safety
+        /// `p` points at `LANES` readable f32.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn load(p: *const f32) -> V {
+            // SAFETY: the caller's; no alignment is needed.
+            unsafe { _mm256_loadu_ps(p) }
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn sub(a: V, b: V) -> V {
+            _mm256_sub_ps(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn mul(a: V, b: V) -> V {
+            _mm256_mul_ps(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn add(a: V, b: V) -> V {
+            _mm256_add_ps(a, b)
+        }
+        /// `a < b ? a : b` per lane (b where a is NaN).
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn min(a: V, b: V) -> V {
+            _mm256_min_ps(a, b)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn lt(a: V, b: V) -> V {
+            _mm256_cmp_ps::<_CMP_LT_OQ>(a, b)
+        }
+        /// `mask ? a : b` per lane.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn select(mask: V, a: I, b: I) -> I {
+            _mm256_castps_si256(_mm256_blendv_ps(
+                _mm256_castsi256_ps(b),
+                _mm256_castsi256_ps(a),
+                mask,
+            ))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn splat_i(x: i32) -> I {
+            _mm256_set1_epi32(x)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn lanes_i() -> I {
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn add_i(a: I, b: I) -> I {
+            _mm256_add_epi32(a, b)
+        }
+        /// The smallest lane (of lanes holding no NaN).
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn hmin(v: V) -> f32 {
+            let t = _mm_min_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+            let t = _mm_min_ps(t, _mm_movehl_ps(t, t));
+            _mm_cvtss_f32(_mm_min_ps(t, _mm_shuffle_ps::<0b01>(t, t)))
+        }
+        /// Bit k set where lane k equals `x`.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn eq_mask(v: V, x: f32) -> u32 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(v, splat(x))) as u32
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn store_i(v: I) -> [i32; LANES] {
+            let mut out = [0i32; LANES];
+            // SAFETY: `out` has room for LANES i32; no alignment is needed.
+            unsafe { _mm256_storeu_si256(out.as_mut_ptr().cast(), v) };
+            out
+        }
+
+        fused_search!(#[inline] #[target_feature(enable = "avx2")]);
     }
 }
 
