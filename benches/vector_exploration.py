@@ -14,7 +14,6 @@ import time
 
 import gymnasium
 import numpy as np
-
 from sapsom_rs.env import GymnasiumEnvironment, random_episode
 
 

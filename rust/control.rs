@@ -11,7 +11,7 @@ use std::num::NonZeroUsize;
 
 use crate::cartpole::CartPole;
 use crate::error::{Result, value_error};
-use crate::model::SapSom;
+use crate::model::{Ending, SapSom};
 use crate::planner::{Goal, Planner, PlannerKind};
 use crate::readout::Readout;
 
@@ -62,7 +62,8 @@ impl SapSom {
     /// Control with learning on: the episodes of
     /// [`Self::control_cartpole`], one after the other, each streamed into
     /// the model as it happens ([`Self::begin_episode`], one
-    /// [`Self::observe`] per step, [`Self::end_episode`]), every decision
+    /// [`Self::observe`] per step, [`Self::end_episode_as`], terminated where
+    /// the pole fell), every decision
     /// taken by the planner refreshed on the model as it is at that step
     /// ([`Self::planner`]: the next-unit table and the chain are kept
     /// current column by column, value iteration restarts from the last
@@ -88,18 +89,22 @@ impl SapSom {
             out.states[..4].copy_from_slice(&pole.state());
             let mut obs = pole.observation();
             self.begin_episode(&obs, true)?;
+            let mut ending = Ending::Truncated;
             for t in 0..out.actions.len() {
                 let action = self
                     .planner_for(goal, kind, readout)?
                     .decide(&obs, &mut scratch);
                 let (next, fell) = pole.step(action).expect("the planner returns 0 or 1");
                 self.observe(action, &next)?;
+                if fell {
+                    ending = Ending::Terminated;
+                }
                 if out.record(t, action, &pole, fell) {
                     break;
                 }
                 obs = next;
             }
-            self.end_episode()?;
+            self.end_episode_as(ending)?;
         }
         Ok(run)
     }

@@ -15,10 +15,13 @@
 //! `readout_mean_displacement` (K, N, D), `readout_state_scatter` and
 //! `readout_cross_scatter` (K, N, D, D), and the key `learn_readouts`
 //! (`true` or `false`; a model that does not learn them holds no readout
-//! tensors). A file is written with the lowest
+//! tensors); 4 adds where episodes end ([`crate::transitions::Ends`]): the
+//! key `learn_termination` (`true` or `false`) and, when it is true, the f32
+//! tensor `ends` (N). A file is written with the lowest
 //! version that holds the model, so a model that learned no readout (and has
 //! the default ridge) still gives the bytes earlier readers load; this
-//! library reads all three (an earlier file's model has learned no readout).
+//! library reads all four (an earlier file's model has learned no readout
+//! and no ends).
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
@@ -36,12 +39,12 @@ use crate::model::{Counters, SapSom};
 use crate::params::{CheckedParams, Params};
 use crate::readout::{DEFAULT_READOUT_RIDGE, ReadoutStats, statistic_shapes};
 use crate::som::Som;
-use crate::transitions::Transitions;
+use crate::transitions::{Ends, Transitions};
 
 /// The `format` metadata value of every sapsom_rs model file.
 pub const FORMAT: &str = "sapsom_rs";
 /// The newest file format version this library writes and reads.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// The readout tensors of a version-3 file: the statistics
 /// [`crate::readout::STATISTICS`], in that order.
@@ -214,6 +217,21 @@ fn header_params(meta: &HashMap<String, String>) -> Result<Header> {
             )));
         }
     };
+    let learn_termination = match (version, meta.get("learn_termination").map(String::as_str)) {
+        (_, None) => false,
+        (4.., Some("true")) => true,
+        (4.., Some("false")) => false,
+        (4.., Some(other)) => {
+            return Err(format_error(format!(
+                "metadata \"learn_termination\" = {other:?} is not true or false"
+            )));
+        }
+        (_, Some(_)) => {
+            return Err(format_error(format!(
+                "a version-{version} file cannot hold \"learn_termination\""
+            )));
+        }
+    };
     let params = Params {
         rows: field(meta, "rows")?,
         cols: field(meta, "cols")?,
@@ -228,6 +246,7 @@ fn header_params(meta: &HashMap<String, String>) -> Result<Header> {
         recognition_weights,
         readout_ridge,
         learn_readouts,
+        learn_termination,
     }
     .check()
     .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
@@ -257,7 +276,8 @@ fn data_bytes(version: u32, params: &CheckedParams) -> u64 {
     } else {
         0
     };
-    model + readouts
+    let ends = if params.learn_termination() { 4 * n } else { 0 };
+    model + readouts + ends
 }
 
 /// Reads a model file without trusting it: a header of at most
@@ -323,9 +343,14 @@ impl SapSom {
         let weights = p
             .recognition_weights()
             .map(|w| w.iter().map(f64::to_string).collect::<Vec<_>>().join(","));
+        let ends = self.ends();
+        // Version 4 holds all of version 3 (its readers expect the readouts' keys).
         let readouts = self.readout_stats().is_none_or(|r| !r.is_empty())
-            || p.readout_ridge() != DEFAULT_READOUT_RIDGE;
-        let version = if readouts {
+            || p.readout_ridge() != DEFAULT_READOUT_RIDGE
+            || ends.is_some();
+        let version = if ends.is_some() {
+            4
+        } else if readouts {
             3
         } else if weights.is_some() {
             2
@@ -372,6 +397,10 @@ impl SapSom {
             meta.insert("readout_ridge", p.readout_ridge().to_string());
             meta.insert("learn_readouts", p.learn_readouts().to_string());
         }
+        if let Some(ends) = ends {
+            meta.insert("learn_termination", true.to_string());
+            tensors.push(("ends", "F32", vec![n], f32_bytes(ends.tau())));
+        }
         if let Some(stats) = self.readout_stats().filter(|_| readouts) {
             let shapes = statistic_shapes(k, n, d);
             for ((name, shape), values) in READOUT_TENSORS
@@ -406,6 +435,9 @@ impl SapSom {
         let stored = version >= 3 && params.learn_readouts();
         if stored {
             expected.extend(READOUT_TENSORS);
+        }
+        if params.learn_termination() {
+            expected.push("ends");
         }
         expected.sort_unstable();
         if names != expected {
@@ -443,11 +475,18 @@ impl SapSom {
         } else {
             params.learn_readouts().then(|| ReadoutStats::new(k, n, d))
         };
+        let ends = if params.learn_termination() {
+            let tau = f32_values(&tensor("ends")?, "ends", &[n])?;
+            Some(Ends::from_vec(tau).map_err(|e| format_error(e.to_string()))?)
+        } else {
+            None
+        };
         Ok(SapSom::from_parts(
             params,
             som,
             transitions,
             readout,
+            ends,
             counters,
         ))
     }

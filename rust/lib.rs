@@ -78,7 +78,7 @@ mod python;
 pub use cartpole::CartPole;
 pub use control::ControlRun;
 pub use error::{Error, Result};
-pub use model::{Counters, EpisodeStats, SapSom};
+pub use model::{Counters, Ending, EpisodeStats, SapSom};
 pub use params::{CheckedParams, Params};
 pub use planner::{Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
 pub use readout::Readout;

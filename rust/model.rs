@@ -20,7 +20,20 @@ use crate::params::{CheckedParams, positive, unit_interval};
 use crate::planner::{Goal, Plan, Planner, PlannerKind, Prediction};
 use crate::readout::{LocalMaps, Predictor, Reading, Readout, ReadoutStats};
 use crate::som::{Recognition, Som, Width};
-use crate::transitions::{MarkovChain, NextUnits, Transitions};
+use crate::transitions::{Ends, MarkovChain, NextUnits, Transitions};
+
+/// How an episode of joint learning ended.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Ending {
+    /// It stopped without the environment ending it (a step cap, a time
+    /// limit, or the caller stopped): nothing is learned about its end.
+    #[default]
+    Truncated,
+    /// The environment ended it (gymnasium's `terminated`: the pole fell, the
+    /// car reached the flag): with [`Params::learn_termination`](crate::Params)
+    /// the last state's units learn that entering them ends an episode.
+    Terminated,
+}
 
 /// Training counters, saved with the model.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -159,6 +172,8 @@ pub struct SapSom {
     /// What the continuous readouts are computed from (`None` when the
     /// model does not learn them).
     readout: Option<ReadoutStats>,
+    /// Where episodes terminate (`None` when the model does not learn it).
+    ends: Option<Ends>,
     counters: Counters,
     /// The continuous readouts, compiled on first use and dropped when they
     /// learn.
@@ -181,11 +196,15 @@ impl SapSom {
         let readout = params
             .learn_readouts()
             .then(|| ReadoutStats::new(params.n_actions(), params.n_units(), params.dim()));
+        let ends = params
+            .learn_termination()
+            .then(|| Ends::new(params.n_units()));
         Self::from_parts(
             params.clone(),
             som,
             transitions,
             readout,
+            ends,
             Counters::default(),
         )
     }
@@ -196,6 +215,7 @@ impl SapSom {
         som: Som,
         transitions: Transitions,
         readout: Option<ReadoutStats>,
+        ends: Option<Ends>,
         counters: Counters,
     ) -> Self {
         let work = Workspace::new(som.grid(), som.dim());
@@ -204,6 +224,7 @@ impl SapSom {
             som,
             transitions,
             readout,
+            ends,
             counters,
             local_maps: OnceLock::new(),
             next_units: OnceLock::new(),
@@ -227,6 +248,11 @@ impl SapSom {
     /// The transition matrices.
     pub fn transitions(&self) -> &Transitions {
         &self.transitions
+    }
+
+    /// Where episodes terminate (`None` when the model does not learn it).
+    pub fn ends(&self) -> Option<&Ends> {
+        self.ends.as_ref()
     }
 
     /// The statistics the continuous readouts are computed from (`None`
@@ -367,12 +393,25 @@ impl SapSom {
     /// One episode of joint learning: `states` holds T+1 rows of D, `actions`
     /// T entries. Everything is checked before anything is learned. Identical,
     /// bit for bit, to [`Self::begin_episode`], T x [`Self::observe`] and
-    /// [`Self::end_episode`], which it calls.
+    /// [`Self::end_episode`], which it calls. The episode is taken as
+    /// truncated; [`Self::train_episode_to`] says how it ended.
     pub fn train_episode(
         &mut self,
         states: &[f32],
         actions: &[usize],
         learn_transitions: bool,
+    ) -> Result<EpisodeStats> {
+        self.train_episode_to(states, actions, learn_transitions, Ending::Truncated)
+    }
+
+    /// [`Self::train_episode`] of an episode that ended as `ending` says
+    /// ([`Self::end_episode_as`]).
+    pub fn train_episode_to(
+        &mut self,
+        states: &[f32],
+        actions: &[usize],
+        learn_transitions: bool,
+        ending: Ending,
     ) -> Result<EpisodeStats> {
         self.refuse_open_episode("train an episode")?;
         let d = self.params.dim();
@@ -390,7 +429,7 @@ impl SapSom {
         for (&a, u) in actions.iter().zip(states[d..].chunks_exact(d)) {
             self.observe_unchecked(a, u);
         }
-        self.end_episode()
+        self.end_episode_as(ending)
     }
 
     /// Streaming form: opens an episode with its first state `u_0` (one map
@@ -413,14 +452,39 @@ impl SapSom {
         Ok(())
     }
 
-    /// Streaming form: closes the episode and returns its statistics.
+    /// Streaming form: closes the episode (as truncated) and returns its
+    /// statistics.
     pub fn end_episode(&mut self) -> Result<EpisodeStats> {
+        self.end_episode_as(Ending::Truncated)
+    }
+
+    /// Streaming form: closes the episode, which ended as `ending` says: with
+    /// [`Ends`] learned, the last state's units learn whether entering them
+    /// ends an episode (every earlier state learned that it did not).
+    pub fn end_episode_as(&mut self, ending: Ending) -> Result<EpisodeStats> {
         let episode = self
             .episode
             .take()
             .ok_or_else(|| value_error!("no episode is open; call begin_episode first"))?;
+        if episode.learn_transitions {
+            self.learn_end(ending == Ending::Terminated);
+        }
         self.counters.episodes_trained += 1;
         Ok(episode.tally.finish())
+    }
+
+    /// `tau` learns on the state in `work.prev` (see [`Ends`]).
+    fn learn_end(&mut self, ended: bool) {
+        let Some(ends) = &mut self.ends else {
+            return;
+        };
+        let gamma = self.params.transition_learning_rate() as f32;
+        let last = &self.work.prev;
+        ends.learn(last, ended, gamma);
+        if let Some(chain) = self.chain.get_mut() {
+            chain.refresh_ends(ends, last.support());
+        }
+        self.changed();
     }
 
     fn begin_unchecked(&mut self, u0: &[f32], learn_transitions: bool) {
@@ -450,6 +514,10 @@ impl SapSom {
         let Some(mut episode) = self.episode.take() else {
             return;
         };
+        if episode.learn_transitions {
+            // An episode goes on after `u_t`: it was not an end.
+            self.learn_end(false);
+        }
         self.present(u_next, &mut episode.tally);
         let Workspace {
             prev,
@@ -563,7 +631,8 @@ impl SapSom {
     /// The learned chain `P_a(s' | s)` the value planner reads: compiled on
     /// first use, then kept current column by column as the transitions learn.
     pub fn chain(&self) -> &MarkovChain {
-        self.chain.get_or_init(|| self.transitions.chain())
+        self.chain
+            .get_or_init(|| self.transitions.chain().with_ends(self.ends.as_ref()))
     }
 
     // -- prediction -------------------------------------------------------
@@ -735,13 +804,14 @@ impl SapSom {
 }
 
 impl PartialEq for SapSom {
-    /// Equal learned state: parameters, codebook, transitions, readouts and
-    /// counters.
+    /// Equal learned state: parameters, codebook, transitions, readouts,
+    /// ends and counters.
     fn eq(&self, other: &Self) -> bool {
         self.params == other.params
             && self.som == other.som
             && self.transitions == other.transitions
             && self.readout == other.readout
+            && self.ends == other.ends
             && self.counters == other.counters
     }
 }

@@ -63,6 +63,11 @@ pub struct Params {
     /// [`crate::readout`]); they take `8 K N (1 + 2 D + 2 D^2)` bytes, at
     /// most [`MAX_READOUT_BYTES`]. Off, the model is the paper's alone.
     pub learn_readouts: bool,
+    /// Whether joint training learns how often entering each unit ends an
+    /// episode (termination, [`crate::transitions::Ends`]), which the value
+    /// planner then treats as absorbing. Off (the default), the model is the
+    /// paper's.
+    pub learn_termination: bool,
 }
 
 impl Default for Params {
@@ -81,6 +86,7 @@ impl Default for Params {
             recognition_weights: None,
             readout_ridge: crate::readout::DEFAULT_READOUT_RIDGE,
             learn_readouts: true,
+            learn_termination: false,
         }
     }
 }
@@ -290,6 +296,10 @@ impl CheckedParams {
     /// Whether joint training learns the continuous readouts.
     pub fn learn_readouts(&self) -> bool {
         self.params.learn_readouts
+    }
+    /// Whether joint training learns where episodes terminate.
+    pub fn learn_termination(&self) -> bool {
+        self.params.learn_termination
     }
     /// The recognition weights in the map's precision.
     pub(crate) fn som_weights(&self) -> Option<Vec<f32>> {

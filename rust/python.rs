@@ -18,7 +18,7 @@ use pyo3::types::{PyBytes, PyDict};
 use crate::cartpole::CartPole;
 use crate::control::ControlRun;
 use crate::error::Error;
-use crate::model::{EpisodeStats, SapSom};
+use crate::model::{Ending, EpisodeStats, SapSom};
 use crate::params::Params;
 use crate::planner::{Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
 use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
@@ -754,6 +754,15 @@ impl PyControlResult {
 #[pyclass(name = "SapSom", module = "sapsom_rs._core")]
 struct PySapSom(SapSom);
 
+/// How an episode ended, from gymnasium's `terminated`.
+fn ending(terminated: bool) -> Ending {
+    if terminated {
+        Ending::Terminated
+    } else {
+        Ending::Truncated
+    }
+}
+
 #[pymethods]
 impl PySapSom {
     #[new]
@@ -763,13 +772,13 @@ impl PySapSom {
             n_actions = Count::of(2), seed = Count::of(0), sigma0 = None, sigma_min = 1.0,
             som_learning_rate = 0.05, transition_learning_rate = 0.05, support_threshold = 1e-6,
             recognition_weights = None, readout_ridge = DEFAULT_READOUT_RIDGE,
-            learn_readouts = true
+            learn_readouts = true, learn_termination = false
         ),
         text_signature = "(*, rows=16, cols=16, dim=4, n_actions=2, seed=0, sigma0=None, \
                           sigma_min=1.0, som_learning_rate=0.05, \
                           transition_learning_rate=0.05, support_threshold=1e-6, \
                           recognition_weights=None, readout_ridge=0.001, \
-                          learn_readouts=True)"
+                          learn_readouts=True, learn_termination=False)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -786,6 +795,7 @@ impl PySapSom {
         recognition_weights: Option<&Bound<'_, PyAny>>,
         readout_ridge: f64,
         learn_readouts: bool,
+        learn_termination: bool,
     ) -> PyResult<Self> {
         let recognition_weights = match recognition_weights {
             None => None,
@@ -814,6 +824,7 @@ impl PySapSom {
             recognition_weights,
             readout_ridge,
             learn_readouts,
+            learn_termination,
         }
         .check()
         .map_err(to_py)?;
@@ -878,6 +889,14 @@ impl PySapSom {
     #[getter]
     fn learn_readouts(&self) -> bool {
         self.0.params().learn_readouts()
+    }
+    #[getter]
+    fn learn_termination(&self) -> bool {
+        self.0.params().learn_termination()
+    }
+    #[getter]
+    fn ends<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f32>>> {
+        self.0.ends().map(|e| PyArray1::from_slice(py, e.tau()))
     }
     #[getter]
     fn readout_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -1008,18 +1027,20 @@ impl PySapSom {
             .map_err(to_py)
     }
 
-    #[pyo3(signature = (states, actions, *, learn_transitions = true))]
+    #[pyo3(signature = (states, actions, *, learn_transitions = true, terminated = false))]
     fn train_episode(
         &mut self,
         py: Python<'_>,
         states: &Bound<'_, PyAny>,
         actions: &Bound<'_, PyAny>,
         learn_transitions: bool,
+        terminated: bool,
     ) -> PyResult<PyEpisodeStats> {
         let states = rows(states, "states", self.0.params().dim())?;
         let actions = indices(actions, "actions")?;
         let model = &mut self.0;
-        py.detach(|| model.train_episode(&states, &actions, learn_transitions))
+        let ending = ending(terminated);
+        py.detach(|| model.train_episode_to(&states, &actions, learn_transitions, ending))
             .map(PyEpisodeStats)
             .map_err(to_py)
     }
@@ -1040,8 +1061,12 @@ impl PySapSom {
         self.0.observe(action, &u).map_err(to_py)
     }
 
-    fn end_episode(&mut self) -> PyResult<PyEpisodeStats> {
-        self.0.end_episode().map(PyEpisodeStats).map_err(to_py)
+    #[pyo3(signature = (*, terminated = false))]
+    fn end_episode(&mut self, terminated: bool) -> PyResult<PyEpisodeStats> {
+        self.0
+            .end_episode_as(ending(terminated))
+            .map(PyEpisodeStats)
+            .map_err(to_py)
     }
 
     // -- inspection -----------------------------------------------------------

@@ -163,6 +163,7 @@ impl Transitions {
         let mut chain = MarkovChain {
             n_units: n,
             columns: vec![0.0; k * n * n],
+            ends: None,
         };
         for a in 0..k {
             for s in 0..n {
@@ -262,6 +263,9 @@ pub struct MarkovChain {
     n_units: usize,
     /// Column `s` of action `a` at `[(a * N + s) * N ..][.. N]`.
     columns: Vec<f32>,
+    /// `tau_s`, the chance that entering unit `s` ends the episode, when the
+    /// model learns terminations ([`Ends`]).
+    ends: Option<Vec<f32>>,
 }
 
 impl MarkovChain {
@@ -282,6 +286,27 @@ impl MarkovChain {
         &self.columns[(a * n + s) * n..(a * n + s + 1) * n]
     }
 
+    /// `tau_s` of every unit, where the chain knows how episodes end (the
+    /// value planner then treats ending as absorbing).
+    pub fn ends(&self) -> Option<&[f32]> {
+        self.ends.as_deref()
+    }
+
+    /// The chain with the ends of `ends`.
+    pub(crate) fn with_ends(mut self, ends: Option<&Ends>) -> Self {
+        self.ends = ends.map(|e| e.tau.clone());
+        self
+    }
+
+    /// Copies `tau_s` for the units `support` from `ends` (after they learned).
+    pub(crate) fn refresh_ends(&mut self, ends: &Ends, support: &[usize]) {
+        if let Some(tau) = &mut self.ends {
+            for &s in support {
+                tau[s] = ends.tau[s];
+            }
+        }
+    }
+
     /// Recomputes column `(a, s)` from `transitions` (after it learned).
     pub(crate) fn refresh(&mut self, transitions: &Transitions, a: usize, s: usize) {
         let n = self.n_units;
@@ -295,6 +320,60 @@ impl MarkovChain {
         }
         for (p, &t) in out.iter_mut().zip(column) {
             *p = (f64::from(t.max(0.0)) / mass) as f32;
+        }
+    }
+}
+
+/// Where episodes end: `tau_s`, how often a state recognised at unit `s`
+/// was the last of a *terminated* episode (the environment ended it; a time
+/// limit's truncation is not an end), learned by the delta rule of eq. 5 on
+/// the recognition density `p` of every state of joint learning:
+///
+/// ```text
+/// tau <- tau + gamma p (e - tau),   e = 1 for a terminated episode's last state, else 0
+/// ```
+///
+/// with the transition learning rate `gamma`, so `tau` stays in [0, 1] and
+/// follows the recent frequency of ending at each unit. No reward is
+/// involved: that an episode ended is part of the dynamics the agent sees.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ends {
+    tau: Vec<f32>,
+}
+
+impl Ends {
+    /// No unit ends an episode yet (`tau = 0`).
+    pub fn new(n_units: usize) -> Self {
+        Self {
+            tau: vec![0.0; n_units],
+        }
+    }
+
+    /// Ends from `tau` (N values in [0, 1]).
+    pub fn from_vec(tau: Vec<f32>) -> Result<Self> {
+        if let Some((s, t)) = tau
+            .iter()
+            .enumerate()
+            .find(|(_, t)| !(0.0..=1.0).contains(*t))
+        {
+            return Err(value_error!("ends must be in [0, 1], but unit {s} has {t}"));
+        }
+        Ok(Self { tau })
+    }
+
+    /// `tau_s` for every unit.
+    pub fn tau(&self) -> &[f32] {
+        &self.tau
+    }
+
+    /// One delta-rule step on the state recognised as `rec`: `ended` says
+    /// whether it was the last state of a terminated episode.
+    pub(crate) fn learn(&mut self, rec: &Recognition, ended: bool, gamma: f32) {
+        let e = if ended { 1.0 } else { 0.0 };
+        let density = rec.density();
+        for &s in rec.support() {
+            let t = &mut self.tau[s];
+            *t = (*t + gamma * density[s] * (e - *t)).clamp(0.0, 1.0);
         }
     }
 }

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
-use sapsom_rs::{CartPole, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
+use sapsom_rs::{CartPole, Ending, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
 
 /// A fresh directory under the system temp dir, removed on drop.
 struct TempDir(PathBuf);
@@ -290,6 +290,7 @@ fn bytes_round_trip_and_unusual_hyperparameters() {
         recognition_weights: None,
         readout_ridge: 0.25,
         learn_readouts: true,
+        learn_termination: false,
     }
     .check()
     .unwrap();
@@ -518,17 +519,17 @@ fn a_newer_format_version_is_refused() {
     let bytes = trained_model().to_bytes();
     let newer = with_metadata(&bytes, |meta| {
         assert_eq!(meta.get("format_version").map(String::as_str), Some("3"));
-        meta.insert("format_version".into(), "4".into());
+        meta.insert("format_version".into(), "5".into());
     });
-    match no_panic("format_version 4", || SapSom::from_bytes(&newer)) {
+    match no_panic("format_version 5", || SapSom::from_bytes(&newer)) {
         Err(Error::Format(message)) => assert!(
-            message.contains("version 4"),
+            message.contains("version 5"),
             "the message {message:?} should name the version"
         ),
-        other => panic!("format_version 4: expected Error::Format, got {other:?}"),
+        other => panic!("format_version 5: expected Error::Format, got {other:?}"),
     }
     let dir = TempDir::new("version");
-    assert_file_refused(&dir, "file of format_version 4", &newer);
+    assert_file_refused(&dir, "file of format_version 5", &newer);
 }
 
 fn weighted_model() -> SapSom {
@@ -850,4 +851,76 @@ fn a_model_without_readouts_round_trips_without_their_tensors() {
         meta.insert("learn_readouts".into(), "true".into());
     });
     assert_format_error("learn_readouts without the tensors", &claimed);
+}
+
+#[test]
+fn a_model_that_learns_where_episodes_end_round_trips_as_version_4() {
+    let params = Params {
+        rows: 4,
+        cols: 4,
+        learn_termination: true,
+        ..Default::default()
+    };
+    let mut model = SapSom::new(&params.check().unwrap());
+    let states = [
+        0.0, 0.0, 0.01, 0.0, 0.3, -0.2, 0.02, 0.3, 0.5, 0.1, 0.2, -0.2,
+    ];
+    model
+        .train_episode_to(&states, &[1, 0], true, Ending::Terminated)
+        .unwrap();
+    let tau = model.ends().expect("learned").tau().to_vec();
+    assert!(tau.iter().any(|&t| t > 0.0), "{tau:?}");
+    let bytes = model.to_bytes();
+    assert_eq!(format_version(&bytes).as_deref(), Some("4"));
+    let loaded = SapSom::from_bytes(&bytes).unwrap();
+    assert_eq!(loaded, model);
+    assert_eq!(bits(loaded.ends().unwrap().tau()), bits(&tau));
+    assert_same_model(&loaded, &model);
+    // A model without ends still writes an earlier version.
+    let mut plain = SapSom::new(
+        &Params {
+            rows: 4,
+            cols: 4,
+            ..Default::default()
+        }
+        .check()
+        .unwrap(),
+    );
+    plain.train_episode(&states, &[1, 0], true).unwrap();
+    assert_eq!(format_version(&plain.to_bytes()).as_deref(), Some("3"));
+    for bad in ["yes", ""] {
+        let edited = with_metadata(&bytes, |meta| {
+            meta.insert("learn_termination".into(), bad.into());
+        });
+        assert_format_error(&format!("learn_termination {bad:?}"), &edited);
+    }
+    let older = with_metadata(&bytes, |meta| {
+        meta.insert("format_version".into(), "3".into());
+    });
+    assert_format_error("learn_termination in version 3", &older);
+    let without = rewrite(
+        &bytes,
+        |_| {},
+        |t| t.into_iter().filter(|x| x.0 != "ends").collect(),
+    );
+    assert_format_error("learn_termination without the ends tensor", &without);
+    let out_of_range = rewrite(
+        &bytes,
+        |_| {},
+        |t| {
+            t.into_iter()
+                .map(|(name, dtype, shape, data)| {
+                    if name == "ends" {
+                        let data = std::iter::repeat_n(1.5f32.to_le_bytes(), shape[0])
+                            .flatten()
+                            .collect();
+                        (name, dtype, shape, data)
+                    } else {
+                        (name, dtype, shape, data)
+                    }
+                })
+                .collect()
+        },
+    );
+    assert_format_error("ends outside [0, 1]", &out_of_range);
 }

@@ -6,7 +6,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::{Arc, OnceLock};
 
 use nalgebra::DMatrix;
-use sapsom_rs::{CartPole, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
+use sapsom_rs::{CartPole, Ending, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
 
 /// A tiny xorshift64 for random pushes (deterministic, no dependency).
 struct XorShift(u64);
@@ -931,4 +931,65 @@ fn online_control_is_the_streaming_form_with_a_planner_per_step() {
         open.control_cartpole_online(&goal, &seeds, None, kind, Readout::Mode, 10)
             .is_err()
     );
+}
+
+#[test]
+fn ends_are_learned_where_terminated_episodes_end() {
+    let episodes = random_episodes(60, 5);
+    let learning = Params {
+        learn_termination: true,
+        ..params(6, 6, 5)
+    }
+    .check()
+    .unwrap();
+    let mut model = SapSom::new(&learning);
+    let mut truncated = SapSom::new(&learning);
+    let mut paper = SapSom::new(&params(6, 6, 5).check().unwrap());
+    for e in &episodes {
+        model
+            .train_episode_to(&e.states, &e.actions, true, Ending::Terminated)
+            .unwrap();
+        truncated
+            .train_episode(&e.states, &e.actions, true)
+            .unwrap();
+        paper
+            .train_episode_to(&e.states, &e.actions, true, Ending::Terminated)
+            .unwrap();
+    }
+    assert!(paper.ends().is_none(), "the paper's model learns no ends");
+    assert!(truncated.ends().unwrap().tau().iter().all(|&t| t == 0.0));
+    // The units of fallen poles end episodes; the upright ones do not.
+    let tau = model.ends().unwrap().tau();
+    let last = |e: &Episode| model.winner(&e.states[e.states.len() - 4..]).unwrap();
+    let fallen: Vec<usize> = episodes.iter().map(last).collect();
+    let upright = model.winner(&[0.0, 0.0, 0.0, 0.0]).unwrap();
+    let mean_fallen = fallen.iter().map(|&s| f64::from(tau[s])).sum::<f64>() / fallen.len() as f64;
+    assert!(mean_fallen > 0.04, "{mean_fallen}");
+    assert!(
+        f64::from(tau[upright]) < mean_fallen / 5.0,
+        "{} vs {mean_fallen}",
+        tau[upright]
+    );
+    // Learning the ends changes nothing else the model learns.
+    assert_eq!(model.som(), paper.som());
+    assert_eq!(model.transitions(), paper.transitions());
+    // The streaming form learns the same ends; without transition learning none.
+    let mut streamed = SapSom::new(&learning);
+    let mut frozen = SapSom::new(&learning);
+    for e in &episodes {
+        for (m, learn) in [(&mut streamed, true), (&mut frozen, false)] {
+            m.begin_episode(&e.states[..4], learn).unwrap();
+            for (&a, u) in e.actions.iter().zip(e.states[4..].chunks_exact(4)) {
+                m.observe(a, u).unwrap();
+            }
+            m.end_episode_as(Ending::Terminated).unwrap();
+        }
+    }
+    assert_eq!(streamed, model);
+    assert!(frozen.ends().unwrap().tau().iter().all(|&t| t == 0.0));
+    // The value planner on the chain with ends refuses to fall: entering a
+    // fallen unit costs its (large) cost at every step left.
+    let chain = model.chain();
+    assert_eq!(chain.ends().unwrap(), tau);
+    assert!(paper.chain().ends().is_none());
 }

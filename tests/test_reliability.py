@@ -1751,9 +1751,9 @@ BROKEN_FILES = {
         r"safetensors",
     ),
     "format is another": (meta(format="gguf"), r'metadata "format" is not "sapsom_rs"'),
-    "format_version 4": (
-        meta(format_version="4"),
-        r"format version 4, but this library reads versions 1 to 3",
+    "format_version 5": (
+        meta(format_version="5"),
+        r"format version 5, but this library reads versions 1 to 4",
     ),
     "format_version 0": (meta(format_version="0"), r"format version 0"),
     "format_version 1.0": (

@@ -1,5 +1,5 @@
 """SapSom beyond CartPole: the generic agent (spaces, discretization, action
-repeat, held exploration, absorbing ends, observation scaling), the task
+repeat, held exploration, learned ends, observation scaling), the task
 registry, tabular Q-learning, and ``sapsom solve`` end to end on a tiny
 environment this module registers with gymnasium, and on every registered
 task's quick budget."""
@@ -74,7 +74,7 @@ WALK = tasks.Task(
         scale="auto",
         exploration_steps=60,
         hold=4.0,
-        absorb_terminal=True,
+        learn_termination=True,
         planning=Planning("value", discount=0.95),
         imprint=False,
         goals_in_metric=True,
@@ -219,24 +219,39 @@ def test_learned_scale_round_trips_through_the_model_file(tmp_path: Path) -> Non
         again.pretrain(1)
 
 
-def test_absorbing_ends_teach_every_action_to_stay() -> None:
-    def trained(absorb: bool) -> SapSomAgent:
+def test_the_agent_tells_the_model_which_episodes_terminated() -> None:
+    def trained(**options: Any) -> SapSomAgent:
         agent = SapSomAgent(
-            env_id=WALK_ID, exploration_steps=200, hold=8.0, absorb_terminal=absorb, rows=5, cols=5
+            env_id=WALK_ID, exploration_steps=200, hold=8.0, rows=5, cols=5, **options
         )
         return agent.pretrain(20).learn(40)
 
-    with_ends, without = trained(True), trained(False)
-    # the same exploration (it does not depend on the model), and the added
-    # self-steps are not counted as environment steps
-    assert with_ends.env_steps == without.env_steps
-    assert sum(e.terminated for e in with_ends.explored) > 10
-    end = np.array([0.95, 0.1], np.float32)
-    stay = [
-        m.transitions[:, m.winner(end), m.winner(end)] for m in (with_ends.model, without.model)
-    ]
-    assert np.all(stay[0] > 0.3), stay
-    assert np.all(stay[0] > stay[1]), stay
+    learning, paper = trained(learn_termination=True), trained()
+    # the same exploration: it does not depend on the model
+    assert learning.env_steps == paper.env_steps
+    assert sum(e.terminated for e in learning.explored) > 10
+    assert paper.model.ends is None
+    ends = learning.model.ends
+    assert ends is not None
+    wall = learning.model.winner([0.95, 0.1])
+    start = learning.model.winner([-0.4, 0.0])
+    assert ends[wall] >= 0.5 * ends.max() > 0.0, ends
+    assert ends[start] < ends[wall] / 10, ends
+    np.testing.assert_array_equal(learning.model.transitions, paper.model.transitions)
+    # the value planner treats the wall as absorbing: its value is its own
+    # cost at every step left
+    goal = Goal([0.9, 0.0], [1.0, 0.0], imprint=False)
+    beta = 0.9
+    planner = learning.model.planner(goal, planner="value", discount=beta)
+    tau = ends.astype(np.float64)
+    costs = planner.costs
+    chain = np.clip(learning.model.transitions.astype(np.float64), 0, None)
+    chain /= chain.sum(axis=1, keepdims=True)
+    values = costs / (1 - beta)
+    for _ in range(3000):
+        z = (1 - tau) * (costs + beta * values) + tau * costs / (1 - beta)
+        values = np.einsum("ans,n->as", chain, z).min(axis=0)
+    np.testing.assert_allclose(planner.values, values, rtol=2e-3, atol=1e-4)
 
 
 def test_registry() -> None:
@@ -315,7 +330,8 @@ def test_every_task_runs_its_quick_budget(env_id: str) -> None:
     assert ev["episodes"] == 3
     assert 0.0 <= ev["success_rate"] <= 1.0
     assert 1 <= ev["mean_steps"] <= task.max_steps
-    assert len(solved.training_curve) == sum(task.quick)
+    assert len(solved.training_curve) == task.quick[0] + task.quick[1] * (1 + task.recipe.replays)
+    assert results["training"]["episodes"] == sum(task.quick)
     assert results["training"]["env_steps"] > 0
     assert "mean return" in solve.summary(results)
 

@@ -312,6 +312,7 @@ class SapSom:
         recognition_weights: npt.ArrayLike | None = None,
         readout_ridge: float = 0.001,
         learn_readouts: bool = True,
+        learn_termination: bool = False,
     ) -> SapSom:
         """``recognition_weights`` (``dim`` numbers >= 0, not all 0) replace
         the paper's Euclidean distance by ``sum_i lambda_i (u_i - w_j,i)^2`` in
@@ -321,7 +322,10 @@ class SapSom:
         paper's distance. ``readout_ridge`` (``rho >= 0``) regularises the
         local linear readout (see :meth:`predict`); ``learn_readouts=False``
         leaves the continuous readouts out (the paper's model alone: they take
-        ``8 n_actions n_units (1 + 2 dim + 2 dim^2)`` bytes, at most 1 GiB)."""
+        ``8 n_actions n_units (1 + 2 dim + 2 dim^2)`` bytes, at most 1 GiB).
+        ``learn_termination=True`` learns where episodes end (:attr:`ends`),
+        which the value planner then treats as absorbing; off (the default),
+        the model and its planners are as before."""
 
     # -- hyperparameters and counters ------------------------------------
     @property
@@ -352,6 +356,18 @@ class SapSom:
     def readout_ridge(self) -> float: ...
     @property
     def learn_readouts(self) -> bool: ...
+    @property
+    def learn_termination(self) -> bool: ...
+    @property
+    def ends(self) -> npt.NDArray[np.float32] | None:
+        """``tau_s``, how often a state recognised at unit ``s`` was the last
+        of a *terminated* episode (``terminated=True``: the environment ended
+        it, not a time limit), learned by the delta rule of eq. 5 on every
+        state of joint learning, ``tau += gamma p (e - tau)`` (``e`` = 1 for a
+        terminated episode's last state, else 0); None unless
+        ``learn_termination``. The value planner treats an end as absorbing:
+        the agent stays where it ended and pays that unit's cost at every
+        step left. No reward is involved."""
     @property
     def readout_stats(self) -> dict[str, npt.NDArray[np.float64]]:
         """What the continuous readouts learned, per action ``a`` and unit
@@ -405,8 +421,11 @@ class SapSom:
         actions: npt.ArrayLike,
         *,
         learn_transitions: bool = True,
+        terminated: bool = False,
     ) -> EpisodeStats:
-        """One episode of joint learning: ``states`` (T+1, dim), ``actions`` (T,)."""
+        """One episode of joint learning: ``states`` (T+1, dim), ``actions``
+        (T,); ``terminated`` says the environment ended it (learned into
+        :attr:`ends` when the model learns them)."""
 
     def begin_episode(self, state: npt.ArrayLike, *, learn_transitions: bool = True) -> None:
         """Streaming form of ``train_episode``: present the first state."""
@@ -414,8 +433,9 @@ class SapSom:
     def observe(self, action: int, next_state: npt.ArrayLike) -> None:
         """Streaming form: action ``a_t`` was taken and ``u_{t+1}`` observed."""
 
-    def end_episode(self) -> EpisodeStats:
-        """Close the streamed episode and return its statistics."""
+    def end_episode(self, *, terminated: bool = False) -> EpisodeStats:
+        """Close the streamed episode (``terminated`` as for
+        :meth:`train_episode`) and return its statistics."""
 
     @property
     def episode_open(self) -> bool: ...

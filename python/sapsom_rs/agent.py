@@ -130,11 +130,11 @@ class SapSomAgent:
     density do not depend on each component's units while the codebook, the
     predictions and the goals stay in the environment's own units.
     ``exploration_steps`` caps an exploration episode (default: none, episodes
-    end by termination as the paper's CartPole episodes do), ``hold`` keeps a
-    random action for a mean of that many steps (default 1: the paper's), and
-    ``absorb_terminal`` teaches the transitions that a terminated episode stays
-    where it ended (each action leads from the last state to itself: the
-    episode's end is part of the dynamics, no reward is involved; default no).
+    end by termination as the paper's CartPole episodes do) and ``hold`` keeps
+    a random action for a mean of that many steps (default 1: the paper's).
+    Every learned episode tells the model whether the environment terminated
+    it, which a model made with ``learn_termination=True`` learns
+    (:attr:`sapsom_rs.SapSom.ends`).
     """
 
     def __init__(
@@ -156,7 +156,6 @@ class SapSomAgent:
         scale: Scale = None,
         exploration_steps: int | None = None,
         hold: float = 1.0,
-        absorb_terminal: bool = False,
         **hyperparameters: Any,
     ) -> None:
         if backend not in BACKENDS:
@@ -203,7 +202,6 @@ class SapSomAgent:
         self.goals_in_metric = goals_in_metric
         self.exploration_steps = exploration_steps
         self.hold = hold
-        self.absorb_terminal = absorb_terminal
         self._rng = np.random.default_rng(seed)
         self._episodes = 0
         #: Environment steps learned from (exploration and control with learning).
@@ -258,14 +256,7 @@ class SapSomAgent:
         return goal.in_metric(weights)
 
     def _learned(self, episode: Episode) -> list[Episode]:
-        """``episode`` and, with a symmetry, its mirror image: what is learned
-        (with ``absorb_terminal``, a terminated episode ends in one step per
-        action from its last state to itself)."""
-        if self.absorb_terminal and episode.terminated:
-            n = self.model.n_actions
-            states = np.vstack([episode.states, np.repeat(episode.states[-1:], n, axis=0)])
-            actions = np.concatenate([episode.actions, np.arange(n, dtype=np.int64)])
-            episode = Episode(states, actions, True)
+        """``episode`` and, with a symmetry, its mirror image: what is learned."""
         if self.symmetry is None:
             return [episode]
         return [episode, self.symmetry.mirror(episode)]
@@ -348,7 +339,8 @@ class SapSomAgent:
             episode = self._explore() if curiosity == 0.0 else self._explore_curious(curiosity)
             self.explored.append(episode)
             stats, *_ = [
-                self.model.train_episode(e.states, e.actions) for e in self._learned(episode)
+                self.model.train_episode(e.states, e.actions, terminated=e.terminated)
+                for e in self._learned(episode)
             ]
             if callback is not None:
                 callback(k, stats)
@@ -404,13 +396,35 @@ class SapSomAgent:
             episode = rollout(self.env, first, choose, min(max_steps, env_steps - spent))
             self.explored.append(episode)
             stats, *_ = [
-                self.model.train_episode(e.states, e.actions) for e in self._learned(episode)
+                self.model.train_episode(e.states, e.actions, terminated=e.terminated)
+                for e in self._learned(episode)
             ]
             spent += episode.steps
             self._count(episode)
             if callback is not None:
                 callback(k, stats)
             k += 1
+        return self
+
+    def replay(self, passes: int = 1, *, callback: Callback | None = None) -> SapSomAgent:
+        """Experience replay: every episode of joint learning so far
+        (:attr:`explored`, each with its mirror image under a symmetry)
+        learned again, in order, ``passes`` times; no environment steps. Each
+        pass moves the transition columns on from where they are, so the
+        uniform start of ``T_a`` (which the value planner reads as jumps to
+        any unit) fades faster than by one pass at the same rate."""
+        if passes < 1:
+            raise SapSomError(f"passes must be >= 1, got {passes}")
+        k = 0
+        for _ in range(passes):
+            for episode in list(self.explored):
+                stats, *_ = [
+                    self.model.train_episode(e.states, e.actions, terminated=e.terminated)
+                    for e in self._learned(episode)
+                ]
+                if callback is not None:
+                    callback(k, stats)
+                k += 1
         return self
 
     def predict(self, obs: npt.ArrayLike, goal: Goal, *, planning: Planning | None = None) -> int:

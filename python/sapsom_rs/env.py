@@ -455,7 +455,7 @@ def _learning_rollout(
 
     episode = rollout(env, first, choose, max_steps)
     model.observe(last[-1], episode.states[-1])
-    model.end_episode()
+    model.end_episode(terminated=episode.terminated)
     return episode
 
 

@@ -116,8 +116,18 @@ class Recipe:
     exploration_steps: int | None = None
     #: Mean number of steps a random exploration action is held (1: the paper's).
     hold: float = 1.0
-    #: Whether a terminated episode's end is learned as absorbing.
-    absorb_terminal: bool = False
+    #: The adaptive neighbourhood width's scale ``sigma0`` (None: the paper's
+    #: ``max(rows, cols) / 4``) and floor (the paper's 1.0).
+    sigma0: float | None = None
+    sigma_min: float = 1.0
+    #: ``gamma`` of eq. 5 (the paper's 0.05).
+    transition_learning_rate: float = 0.05
+    #: Extra passes of joint learning over the explored episodes
+    #: (:meth:`SapSomAgent.replay`: no environment steps; 0 is the paper's).
+    replays: int = 0
+    #: Whether the model learns where episodes end (``SapSom.ends``), which the
+    #: value planner treats as absorbing.
+    learn_termination: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -206,8 +216,8 @@ def train_agent(
 ) -> SapSomAgent:
     """An agent trained by ``recipe``: the paper's pretraining and joint
     learning on exploration episodes (random or curious actions, each also
-    learned mirrored when the recipe has a symmetry), then goal babbling if
-    the recipe has it. ``environment`` takes the agent's ``env_id``, ``env``,
+    learned mirrored when the recipe has a symmetry), then goal babbling and
+    replays if the recipe has them. ``environment`` takes the agent's ``env_id``, ``env``,
     ``actions`` and ``action_repeat`` (default: CartPole-v1)."""
     hyperparameters: dict[str, Any] = {}
     if recipe.recognition_weights is not None:
@@ -225,7 +235,10 @@ def train_agent(
         scale=recipe.scale,
         exploration_steps=recipe.exploration_steps,
         hold=recipe.hold,
-        absorb_terminal=recipe.absorb_terminal,
+        sigma0=recipe.sigma0,
+        sigma_min=recipe.sigma_min,
+        transition_learning_rate=recipe.transition_learning_rate,
+        learn_termination=recipe.learn_termination,
         **environment,
         **hyperparameters,
     )
@@ -234,4 +247,6 @@ def train_agent(
     if recipe.babbling is not None:
         b = recipe.babbling
         agent.babble(b.env_steps, b.goals, epsilon=b.epsilon, max_steps=b.max_steps)
+    if recipe.replays:
+        agent.replay(recipe.replays, callback=callback)
     return agent

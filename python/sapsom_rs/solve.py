@@ -19,7 +19,6 @@ with :func:`sapsom_rs.env.seeds_for`), the random policy and Q-learning.
 from __future__ import annotations
 
 import importlib.util
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -32,7 +31,7 @@ import numpy.typing as npt
 from sapsom_rs._core import EpisodeStats, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import BACKENDS, Backend, Episode, rollout, seeds_for
-from sapsom_rs.recipes import train_agent
+from sapsom_rs.recipes import Recipe, train_agent
 from sapsom_rs.reproduce import write_results
 from sapsom_rs.tabular import QTable, learn_q
 from sapsom_rs.tasks import Task, get
@@ -110,10 +109,9 @@ def evaluate(task: Task, policy: Policy, seeds: Sequence[int]) -> Evaluated:
 
 
 def _train(
-    task: Task, config: SolveConfig, progress: bool | None
+    task: Task, recipe: Recipe, config: SolveConfig, progress: bool | None
 ) -> tuple[SapSomAgent, list[dict[str, float]]]:
     curve: list[dict[str, float]] = []
-    recipe = task.quick_recipe() if config.quick else task.recipe
 
     def record(_: int, stats: EpisodeStats) -> None:
         curve.append(stats.as_dict())
@@ -141,8 +139,9 @@ def run(
     """Trains, evaluates and compares (see the module); ``task`` defaults to
     the one registered for ``config.env_id``."""
     task = task or get(config.env_id)
+    recipe = task.quick_recipe() if config.quick else task.recipe
     started = time.perf_counter()
-    agent, curve = _train(task, config, progress)
+    agent, curve = _train(task, recipe, config, progress)
     trained = time.perf_counter()
     log(f"trained on {agent.env_steps} environment steps in {trained - started:.1f} s")
     planner = agent.model.planner(agent.planned(task.goal()), **agent.planning.as_dict())
@@ -173,13 +172,15 @@ def run(
             "max_steps": task.max_steps,
             "actions": None if task.actions is None else list(task.actions),
             "action_repeat": task.action_repeat,
-            "recipe": agent_recipe(task, config),
+            "recipe": recipe.to_dict(),
             "target_return": task.target_return,
             "target_success": task.target_success,
         },
         "training": {
             "env_steps": agent.env_steps,
-            "episodes": len(curve),
+            # environment episodes: pretraining's and joint learning's (replays are not)
+            "episodes": recipe.pretrain_episodes + len(agent.explored),
+            "learning_passes": len(curve),
             "wall_s": trained - started,
             "scale": agent.scale if agent.scale != "auto" else None,
         },
@@ -205,20 +206,6 @@ def run(
         "wall_s": finished - started,
     }
     return results, Solved(task, agent, ours, random, qtable, curve)
-
-
-def agent_recipe(task: Task, config: SolveConfig) -> dict[str, Any]:
-    """The recipe a run trained by, as JSON."""
-    recipe = task.quick_recipe() if config.quick else task.recipe
-    d = recipe.to_dict()
-    d["planning"] = recipe.planning.as_dict()
-    return d
-
-
-def _fmt(value: float | None, digits: int = 1) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    return f"{value:.{digits}f}"
 
 
 def summary(results: dict[str, Any]) -> str:

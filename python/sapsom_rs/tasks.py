@@ -164,15 +164,28 @@ def get(env_id: str) -> Task:
         raise SapSomError(f"no task is registered for {env_id!r}; known: {known}") from None
 
 
-#: A generic recipe for a task beyond CartPole: the paper's map and budgets
-#: scheme with the observations scaled to unit spread, capped exploration
-#: episodes and the value planner (its discount per task).
+#: The recipe of the tasks beyond CartPole (tuned on seeds 100..109 and
+#: 200..209 only; see the issue notes): observations scaled to unit spread,
+#: random exploration with actions held for a mean of 4 decisions, a sharp
+#: neighbourhood (``sigma0 = 1``, ``sigma_min = 0.3``: the paper's floor of 1
+#: blurs the density over neighbours, and the learned chain then diffuses
+#: instead of carrying momentum), a faster transition rate (0.2) and two
+#: replays of the explored episodes (the uniform start of ``T_a`` would
+#: otherwise leave every column a share of jumps to any unit), learned ends,
+#: and the value planner with raw goals read in the metric. Budgets, map size
+#: and action repeat are per task.
 GENERIC = replace(
     IMPROVED,
     name="generic",
     recognition_weights=None,
     symmetry=None,
     scale="auto",
+    hold=4.0,
+    sigma0=1.0,
+    sigma_min=0.3,
+    transition_learning_rate=0.2,
+    replays=2,
+    learn_termination=True,
     planning=Planning("value", discount=0.99),
 )
 
@@ -200,12 +213,13 @@ register(
         recipe=replace(
             GENERIC,
             name="mountain car",
-            pretrain_episodes=100,
-            train_episodes=300,
-            exploration_steps=1000,
-            hold=8.0,
-            absorb_terminal=True,
+            rows=24,
+            cols=24,
+            pretrain_episodes=40,
+            train_episodes=220,
+            exploration_steps=250,
         ),
+        action_repeat=4,
         description="reach the flag (position 0.5) within 200 steps",
         state_of=observed_state,
         quick=(4, 8),
@@ -227,12 +241,15 @@ register(
         recipe=replace(
             GENERIC,
             name="acrobot",
-            pretrain_episodes=100,
-            train_episodes=300,
-            exploration_steps=500,
-            hold=4.0,
-            absorb_terminal=True,
+            rows=32,
+            cols=32,
+            pretrain_episodes=60,
+            train_episodes=240,
+            exploration_steps=250,
+            transition_learning_rate=0.1,
+            planning=Planning("value", discount=0.995),
         ),
+        action_repeat=2,
         description="swing the tip above the line within 500 steps",
         state_of=acrobot_state,
         quick=(4, 8),
@@ -254,10 +271,14 @@ register(
         recipe=replace(
             GENERIC,
             name="pendulum",
+            rows=32,
+            cols=32,
             pretrain_episodes=100,
-            train_episodes=300,
-            exploration_steps=200,
+            train_episodes=650,
+            exploration_steps=100,
+            replays=1,
         ),
+        action_repeat=2,
         description="swing up and hold upright, torques -2, 0, 2",
         state_of=pendulum_state,
         actions=(-2.0, 0.0, 2.0),

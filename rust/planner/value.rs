@@ -27,6 +27,22 @@
 //!
 //! Each sweep is `K * N` dot products of length N, over `c + beta V` kept in
 //! float32, the precision of the chain.
+//!
+//! Where the chain knows how episodes end ([`MarkovChain::ends`]: `tau_s`,
+//! the chance that entering `s` ends the episode), an end is absorbing: the
+//! agent stays in the state it ended in and pays its cost at every step left,
+//! `c(s) S` with `S = sum_{i < h} beta^i` for `h` steps left (`1 / (1 - beta)`
+//! without a horizon). Entering `s` then costs
+//!
+//! ```text
+//! z(s) = (1 - tau_s) (c(s) + beta V(s)) + tau_s c(s) S = c~(s) + beta~(s) V(s),
+//! c~(s) = c(s) (1 - tau_s + tau_s S),   beta~(s) = beta (1 - tau_s)
+//! ```
+//!
+//! the same form as without ends with a cost and a discount per unit, so the
+//! sweeps and their exact self-transition step carry over with `c~` and
+//! `beta~(s)` (and the contraction bound with `beta >= beta~`). Without ends
+//! `c~ = c` and `beta~ = beta`: the planner computes what it always did.
 
 use super::{MAX_VALUE_ITERATIONS, Tables, VALUE_TOLERANCE, greedy};
 use crate::kernels;
@@ -47,10 +63,43 @@ pub(super) fn expected_cost(
     }
 }
 
-/// `z = c + beta V` in the chain's precision.
-fn lookahead(costs: &[f64], discount: f64, values: &[f64], z: &mut [f32]) {
-    for ((z, &c), &v) in z.iter_mut().zip(costs).zip(values) {
-        *z = (c + discount * v) as f32;
+/// What entering each unit costs with `steps` left (None: no horizon):
+/// `z(s) = cost[s] + discount[s] V(s)` (see the module).
+struct Entering {
+    cost: Vec<f64>,
+    discount: Vec<f64>,
+}
+
+impl Entering {
+    fn new(chain: &MarkovChain, costs: &[f64], beta: f64, steps: Option<usize>) -> Self {
+        let Some(ends) = chain.ends() else {
+            return Self {
+                cost: costs.to_vec(),
+                discount: vec![beta; costs.len()],
+            };
+        };
+        // S = sum_{i < h} beta^i, the cost multiple of an end with h steps left.
+        let stay = match steps {
+            None => 1.0 / (1.0 - beta),
+            Some(h) if beta == 1.0 => h as f64,
+            Some(h) => (1.0 - beta.powi(h as i32)) / (1.0 - beta),
+        };
+        let (cost, discount) = costs
+            .iter()
+            .zip(ends)
+            .map(|(&c, &tau)| {
+                let tau = f64::from(tau);
+                (c * (1.0 - tau + tau * stay), beta * (1.0 - tau))
+            })
+            .unzip();
+        Self { cost, discount }
+    }
+
+    /// `z = c~ + beta~ V` in the chain's precision.
+    fn lookahead(&self, values: &[f64], z: &mut [f32]) {
+        for (s, (z, &v)) in z.iter_mut().zip(values).enumerate() {
+            *z = (self.cost[s] + self.discount[s] * v) as f32;
+        }
     }
 }
 
@@ -71,7 +120,8 @@ fn backward_induction(chain: &MarkovChain, costs: &[f64], discount: f64, horizon
     let mut choices = vec![0u8; horizon * n];
     let mut z = vec![0.0f32; n];
     for step in 0..horizon {
-        lookahead(costs, discount, &values, &mut z);
+        // Entering a unit now leaves `step + 1` steps: this one and those of `values`.
+        Entering::new(chain, costs, discount, Some(step + 1)).lookahead(&values, &mut z);
         backup(chain, &z, &mut q);
         greedy(&q, n, &mut choices[step * n..(step + 1) * n], &mut values);
     }
@@ -92,8 +142,9 @@ fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64, start: Option<
         || costs.iter().map(|c| c / (1.0 - discount)).collect(),
         <[f64]>::to_vec,
     );
+    let entering = Entering::new(chain, costs, discount, None);
     let mut z = vec![0.0f32; n];
-    lookahead(costs, discount, &values, &mut z);
+    entering.lookahead(&values, &mut z);
     let mut sweeps = 0;
     while sweeps < MAX_VALUE_ITERATIONS {
         sweeps += 1;
@@ -104,11 +155,12 @@ fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64, start: Option<
                 let column = chain.column(a, s);
                 let stay = f64::from(column[s]);
                 let rest = f64::from(kernels::dot(column, &z)) - stay * f64::from(z[s]);
-                best = best.min((stay * costs[s] + rest) / (1.0 - discount * stay));
+                best = best
+                    .min((stay * entering.cost[s] + rest) / (1.0 - entering.discount[s] * stay));
             }
             change = change.max((best - values[s]).abs());
             values[s] = best;
-            z[s] = (costs[s] + discount * best) as f32;
+            z[s] = (entering.cost[s] + entering.discount[s] * best) as f32;
         }
         let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if change * discount / (1.0 - discount) <= VALUE_TOLERANCE * scale {
@@ -124,5 +176,90 @@ fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64, start: Option<
         values,
         choices,
         iterations: sweeps,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::transitions::{Ends, Transitions};
+
+    /// `NEXT[a][s]`: from 0, action 0 moves to the safe unit 1 and action 1
+    /// to the goal unit 2; 1 and 3 stay, 2 moves on to the costly unit 3
+    /// (both actions alike from 1, 2 and 3).
+    const NEXT: [[usize; 4]; 2] = [[1, 1, 3, 3], [2, 1, 3, 3]];
+    const COSTS: [f64; 4] = [2.0, 1.0, 0.0, 4.0];
+
+    /// The deterministic chain of [`NEXT`], where entering unit `s` ends the
+    /// episode with probability `tau[s]` when `ends` is given.
+    fn chain(tau: Option<[f32; 4]>) -> MarkovChain {
+        let mut t = vec![0.0f32; 2 * 16];
+        for (a, next) in NEXT.iter().enumerate() {
+            for (s, &to) in next.iter().enumerate() {
+                t[a * 16 + to * 4 + s] = 1.0; // row-major [a, next, current]
+            }
+        }
+        let ends = tau.map(|tau| Ends::from_vec(tau.to_vec()).unwrap());
+        Transitions::from_row_major(&t, 2, 4)
+            .unwrap()
+            .chain()
+            .with_ends(ends.as_ref())
+    }
+
+    /// Plain backups of `V(s) = min_a z(next_a(s))`,
+    /// `z(s) = (1 - tau_s) (c(s) + beta V(s)) + tau_s c(s) S`, with `h` steps
+    /// (or, without a horizon, to the fixed point, `S = 1 / (1 - beta)`).
+    fn reference(tau: [f64; 4], beta: f64, horizon: Option<usize>) -> Vec<f64> {
+        let mut v = vec![0.0; 4];
+        for h in 1..=horizon.unwrap_or(5000) {
+            let stay = if horizon.is_some() {
+                (0..h).map(|i| beta.powi(i as i32)).sum::<f64>()
+            } else {
+                1.0 / (1.0 - beta)
+            };
+            let z: Vec<f64> = (0..4)
+                .map(|s| (1.0 - tau[s]) * (COSTS[s] + beta * v[s]) + tau[s] * COSTS[s] * stay)
+                .collect();
+            v = (0..4).map(|s| z[NEXT[0][s]].min(z[NEXT[1][s]])).collect();
+        }
+        v
+    }
+
+    fn assert_close(got: &[f64], want: &[f64]) {
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g - w).abs() <= 1e-3 * w.abs().max(1.0),
+                "{got:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_end_at_the_goal_makes_it_worth_reaching() {
+        let beta = 0.9;
+        // Without ends the goal leads on to the costly unit: the safe unit wins.
+        let plain = expected_cost(&chain(None), &COSTS, beta, None, None);
+        assert_close(&plain.values, &reference([0.0; 4], beta, None));
+        assert_eq!(plain.choices[0], 0);
+        // Where entering the goal ends the episode, reaching it is best.
+        let tau = [0.0, 0.0, 1.0, 0.0];
+        let ended = expected_cost(&chain(Some([0.0, 0.0, 1.0, 0.0])), &COSTS, beta, None, None);
+        assert_close(&ended.values, &reference(tau, beta, None));
+        assert_eq!(ended.choices[0], 1);
+        assert!(ended.values[0].abs() < 1e-9, "{:?}", ended.values);
+        // Ends of probability 1/2 everywhere: the same fixed point as plain backups.
+        let half = [0.5; 4];
+        let tables = expected_cost(&chain(Some([0.5; 4])), &COSTS, beta, None, None);
+        assert_close(&tables.values, &reference(half, beta, None));
+    }
+
+    #[test]
+    fn with_a_horizon_an_end_costs_the_steps_left() {
+        for h in 1..8 {
+            for beta in [0.9, 1.0] {
+                let tables = expected_cost(&chain(Some([0.5; 4])), &COSTS, beta, Some(h), None);
+                assert_close(&tables.values, &reference([0.5; 4], beta, Some(h)));
+            }
+        }
     }
 }
