@@ -197,18 +197,28 @@ pub fn winner(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) ->
 #[inline]
 fn nearest_f32(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) -> (f32, usize) {
     #[cfg(target_arch = "x86_64")]
-    {
-        if n < fused::MAX_UNITS {
-            if has_avx2() {
-                // SAFETY: the running CPU has AVX2 (detected at run time, or
-                // enabled for the whole build).
-                return unsafe { fused::avx2::nearest(codebook, n, weights, u) };
-            }
-            // SAFETY: SSE2 is part of the x86-64 baseline: every x86-64 CPU
-            // has it.
-            return unsafe { fused::sse2::nearest(codebook, n, weights, u) };
-        }
-    }
+    let best = if n >= fused::MAX_UNITS {
+        nearest_huge(codebook, n, weights, u)
+    } else if has_avx2() {
+        // SAFETY: the running CPU has AVX2 (detected at run time, or enabled
+        // for the whole build).
+        unsafe { fused::avx2::nearest(codebook, n, weights, u) }
+    } else {
+        // SAFETY: SSE2 is part of the x86-64 baseline: every x86-64 CPU has
+        // it.
+        unsafe { fused::sse2::nearest(codebook, n, weights, u) }
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let best = nearest_blocked(codebook, n, weights, u);
+    best
+}
+
+/// The blocked search for maps of 2^30 units or more on x86-64, out of line
+/// so that its block of distances stays off the fused search's stack.
+#[cfg(target_arch = "x86_64")]
+#[cold]
+#[inline(never)]
+fn nearest_huge(codebook: &[f32], n: usize, weights: Option<&[f32]>, u: &[f32]) -> (f32, usize) {
     nearest_blocked(codebook, n, weights, u)
 }
 
@@ -369,10 +379,11 @@ mod fused {
                 d
             }
 
-            /// `(min_j d_j, first j)` over the `n` units of `f`: two running
-            /// (minimum, index) pairs per lane, for even and odd chunks
-            /// (independent dependency chains), merged by (value, index);
-            /// then the last `n mod LANES` units in scalar code.
+            /// `(min_j d_j, first j)` over the `n` units of `f`: a running
+            /// minimum and index per lane, updated where `d_j < minimum`,
+            /// merged by (value, index); then the last `n mod LANES` units
+            /// in scalar code. (Two sets of lanes, for even and odd chunks,
+            /// measured slower on the development machine, an AMD EPYC.)
             ///
             /// # Safety
             /// Every pointer of `f` covers `n` f32, `n < MAX_UNITS`.
@@ -387,42 +398,29 @@ mod fused {
                     us[k] = splat(f.u[k]);
                     lambdas[k] = splat(f.lambda[k]);
                 }
-                let mut value = [splat(f32::INFINITY); 2];
-                let mut index = [splat_i(0); 2];
+                let mut value = splat(f32::INFINITY);
+                let mut index = splat_i(0);
                 let step = splat_i(LANES as i32);
                 let mut at = lanes_i();
                 let mut j = 0;
-                while j + 2 * LANES <= n {
-                    for s in 0..2 {
-                        // SAFETY: j + LANES <= n (j grows by LANES per chunk,
-                        // from at most n - 2 * LANES).
-                        let d = unsafe { chunk::<K, WEIGHTED>(f, &us, &lambdas, j) };
-                        let better = lt(d, value[s]);
-                        value[s] = min(d, value[s]);
-                        index[s] = select(better, at, index[s]);
-                        at = add_i(at, step);
-                        j += LANES;
-                    }
-                }
-                if j + LANES <= n {
+                while j + LANES <= n {
                     // SAFETY: j + LANES <= n.
                     let d = unsafe { chunk::<K, WEIGHTED>(f, &us, &lambdas, j) };
-                    let better = lt(d, value[0]);
-                    value[0] = min(d, value[0]);
-                    index[0] = select(better, at, index[0]);
+                    let better = lt(d, value);
+                    value = min(d, value);
+                    index = select(better, at, index);
+                    at = add_i(at, step);
                     j += LANES;
                 }
                 // The smallest value, then the lowest index among the lanes
                 // holding it (each lane holds its first index of its minimum).
-                let mut best = (hmin(min(value[0], value[1])), usize::MAX);
-                for s in 0..2 {
-                    let lanes = store_i(index[s]);
-                    let mut mask = eq_mask(value[s], best.0);
-                    while mask != 0 {
-                        let lane = mask.trailing_zeros() as usize;
-                        best.1 = best.1.min(lanes[lane] as usize);
-                        mask &= mask - 1;
-                    }
+                let mut best = (hmin(value), usize::MAX);
+                let lanes = store_i(index);
+                let mut mask = eq_mask(value, best.0);
+                while mask != 0 {
+                    let lane = mask.trailing_zeros() as usize;
+                    best.1 = best.1.min(lanes[lane] as usize);
+                    mask &= mask - 1;
                 }
                 while j < n {
                     // SAFETY: j < n.
