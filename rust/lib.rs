@@ -80,6 +80,6 @@ pub use control::ControlRun;
 pub use error::{Error, Result};
 pub use model::{Counters, Ending, EpisodeStats, SapSom};
 pub use params::{CheckedParams, Params};
-pub use planner::{Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
+pub use planner::{AtEnd, Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
 pub use readout::Readout;
 pub use schedule::Schedule;

@@ -20,7 +20,7 @@ use crate::control::ControlRun;
 use crate::error::Error;
 use crate::model::{Ending, EpisodeStats, SapSom};
 use crate::params::Params;
-use crate::planner::{Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
+use crate::planner::{AtEnd, Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
 use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
 use crate::schedule::Schedule;
 use crate::transitions::Transitions;
@@ -426,12 +426,14 @@ struct PyGoal(Goal);
 #[pymethods]
 impl PyGoal {
     #[new]
-    #[pyo3(signature = (target, precision, *, imprint = true))]
+    #[pyo3(signature = (target, precision, *, imprint = true, at_end = "stay"))]
     fn new(
         target: &Bound<'_, PyAny>,
         precision: &Bound<'_, PyAny>,
         imprint: bool,
+        at_end: &str,
     ) -> PyResult<Self> {
+        let at_end = AtEnd::from_name(at_end).map_err(to_py)?;
         let (target, t_shape) = floats(target, "target")?;
         let (precision, p_shape) = floats(precision, "precision")?;
         if t_shape.len() != 1 || p_shape.len() != 1 {
@@ -442,7 +444,7 @@ impl PyGoal {
             )));
         }
         Goal::new(target, precision, imprint)
-            .map(Self)
+            .map(|g| Self(g.with_at_end(at_end)))
             .map_err(to_py)
     }
 
@@ -480,6 +482,10 @@ impl PyGoal {
         self.0.imprint()
     }
     #[getter]
+    fn at_end(&self) -> &'static str {
+        self.0.at_end().name()
+    }
+    #[getter]
     fn dim(&self) -> usize {
         self.0.dim()
     }
@@ -505,12 +511,17 @@ impl PyGoal {
     )> {
         let kwargs = PyDict::new(py);
         kwargs.set_item("imprint", self.0.imprint())?;
+        kwargs.set_item("at_end", self.0.at_end().name())?;
         Ok(((self.target(py), self.precision(py)), kwargs))
     }
 
     fn __repr__(&self) -> String {
+        let at_end = match self.0.at_end() {
+            AtEnd::Stay => String::new(),
+            other => format!(", at_end='{}'", other.name()),
+        };
         format!(
-            "Goal(target={:?}, precision={:?}, imprint={})",
+            "Goal(target={:?}, precision={:?}, imprint={}{at_end})",
             self.0.target(),
             self.0.precision(),
             if self.0.imprint() { "True" } else { "False" }

@@ -7,6 +7,7 @@ task's quick budget."""
 from __future__ import annotations
 
 import json
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -238,20 +239,40 @@ def test_the_agent_tells_the_model_which_episodes_terminated() -> None:
     assert ends[wall] >= 0.5 * ends.max() > 0.0, ends
     assert ends[start] < ends[wall] / 10, ends
     np.testing.assert_array_equal(learning.model.transitions, paper.model.transitions)
-    # the value planner treats the wall as absorbing: its value is its own
-    # cost at every step left
-    goal = Goal([0.9, 0.0], [1.0, 0.0], imprint=False)
+    # The value planner on the chain with ends, against numpy: an end costs
+    # its unit's cost at every step left ("stay") or nothing more ("stop").
     beta = 0.9
-    planner = learning.model.planner(goal, planner="value", discount=beta)
     tau = ends.astype(np.float64)
-    costs = planner.costs
     chain = np.clip(learning.model.transitions.astype(np.float64), 0, None)
     chain /= chain.sum(axis=1, keepdims=True)
-    values = costs / (1 - beta)
-    for _ in range(3000):
-        z = (1 - tau) * (costs + beta * values) + tau * costs / (1 - beta)
-        values = np.einsum("ans,n->as", chain, z).min(axis=0)
-    np.testing.assert_allclose(planner.values, values, rtol=2e-3, atol=1e-4)
+    for at_end, after in (("stay", 1 / (1 - beta)), ("stop", 0.0)):
+        goal = Goal([0.9, 0.0], [1.0, 0.0], imprint=False, at_end=at_end)
+        planner = learning.model.planner(goal, planner="value", discount=beta)
+        costs = planner.costs
+        values = np.zeros_like(costs)
+        for _ in range(3000):
+            z = (1 - tau) * (costs + beta * values) + tau * costs * after
+            values = np.einsum("ans,n->as", chain, z).min(axis=0)
+        np.testing.assert_allclose(planner.values, values, rtol=2e-3, atol=1e-4)
+    # without learned ends at_end changes nothing
+    plain = [
+        paper.model.planner(Goal([0.9, 0.0], [1.0, 0.0], at_end=e), planner="value").values
+        for e in ("stay", "stop")
+    ]
+    np.testing.assert_array_equal(*plain)
+
+
+def test_goals_carry_what_an_end_costs() -> None:
+    goal = Goal([0.5, 0.0], [1.0, 0.0], imprint=False, at_end="stop")
+    assert goal.at_end == "stop"
+    assert Goal([0.5], [1.0]).at_end == "stay"
+    assert pickle.loads(pickle.dumps(goal)).at_end == "stop"
+    assert goal.in_metric([2.0, 1.0]).at_end == "stop"
+    assert "at_end='stop'" in repr(goal)
+    assert "at_end" not in repr(Goal([0.5], [1.0]))
+    assert goal != Goal([0.5, 0.0], [1.0, 0.0], imprint=False)
+    with pytest.raises(SapSomError, match="at_end must be"):
+        Goal([0.5], [1.0], at_end="never")  # type: ignore[arg-type]
 
 
 def test_registry() -> None:

@@ -92,7 +92,12 @@ class Goal:
     Planning minimises ``d(u, u_g) = sum_i pi_i (u_i - u_g,i)^2``. With
     ``imprint=True`` (the paper's default) the target is replaced, when a model
     plans for it, by the codebook vector of its winning unit ``w_{s*(u_g)}``;
-    with ``imprint=False`` the raw target is used.
+    with ``imprint=False`` the raw target is used. ``at_end`` says what an
+    episode's end costs the value planner on a model that learned where
+    episodes end (``SapSom.ends``): ``"stay"`` (the default) keeps the agent
+    where it ended, paying that unit's cost at every step left (a fallen pole
+    stays fallen); ``"stop"`` ends the cost there (a goal that ending reaches:
+    the mountain car's flag, the acrobot's line).
     """
 
     def __new__(
@@ -101,6 +106,7 @@ class Goal:
         precision: npt.ArrayLike,
         *,
         imprint: bool = True,
+        at_end: Literal["stay", "stop"] = "stay",
     ) -> Goal: ...
     @staticmethod
     def from_demonstration(
@@ -123,6 +129,8 @@ class Goal:
     @property
     def imprint(self) -> bool: ...
     @property
+    def at_end(self) -> Literal["stay", "stop"]: ...
+    @property
     def dim(self) -> int: ...
     def in_metric(self, weights: npt.ArrayLike) -> Goal:
         """The same goal with precision ``pi_i * weights_i``: its distance then
@@ -133,7 +141,7 @@ class Goal:
 
     def __getnewargs_ex__(
         self,
-    ) -> tuple[tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]], dict[str, bool]]: ...
+    ) -> tuple[tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]], dict[str, bool | str]]: ...
 
 @final
 class Plan:

@@ -169,6 +169,7 @@ def run(
             "description": task.description,
             "target": list(task.target),
             "precision": list(task.precision),
+            "at_end": task.at_end,
             "max_steps": task.max_steps,
             "actions": None if task.actions is None else list(task.actions),
             "action_repeat": task.action_repeat,

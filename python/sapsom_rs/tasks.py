@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -102,6 +102,9 @@ class Task:
     actions: tuple[float, ...] | None = None
     #: Environment steps each model action is held for.
     action_repeat: int = 1
+    #: What an episode's end costs the goal (:class:`sapsom_rs.Goal`'s
+    #: ``at_end``): ``"stop"`` for goals that ending reaches.
+    at_end: Literal["stay", "stop"] = "stay"
     #: ``(pretrain episodes, train episodes)`` of the quick run (CI, ``--quick``).
     quick: tuple[int, int] = (20, 40)
     #: The environment's state for an observation (to render imagined
@@ -115,7 +118,7 @@ class Task:
 
     def goal(self) -> Goal:
         """The goal shown to the agent (raw: not imprinted)."""
-        return Goal(list(self.target), list(self.precision), imprint=False)
+        return Goal(list(self.target), list(self.precision), imprint=False, at_end=self.at_end)
 
     def environment(self, *, max_steps: int | None = None, render: bool = False) -> Any:
         """The task's environment behind the loops' verbs (with the time
@@ -220,6 +223,7 @@ register(
             exploration_steps=250,
         ),
         action_repeat=4,
+        at_end="stop",
         description="reach the flag (position 0.5) within 200 steps",
         state_of=observed_state,
         quick=(4, 8),
@@ -250,6 +254,7 @@ register(
             planning=Planning("value", discount=0.995),
         ),
         action_repeat=2,
+        at_end="stop",
         description="swing the tip above the line within 500 steps",
         state_of=acrobot_state,
         quick=(4, 8),

@@ -4,12 +4,49 @@
 use crate::error::{Result, check_finite, check_rows, value_error};
 
 /// A target state `u_g` and precision `pi_g`; `imprint` replaces the target by
-/// the codebook vector of its winner, `w_{s*(u_g)}`, when a model plans.
+/// the codebook vector of its winner, `w_{s*(u_g)}`, when a model plans;
+/// `at_end` says what an episode's end means for the goal, where the model
+/// learned them ([`crate::transitions::Ends`]; the value planner reads it).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Goal {
     target: Vec<f32>,
     precision: Vec<f32>,
     imprint: bool,
+    at_end: AtEnd,
+}
+
+/// What an episode's end costs a goal's value planner.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AtEnd {
+    /// The agent stays where the episode ended and pays that unit's cost at
+    /// every step left (a fallen pole stays fallen): ending far from the goal
+    /// is worst.
+    #[default]
+    Stay,
+    /// The episode is over and nothing more is paid (the goal is one that
+    /// ending reaches: the mountain car's flag, the acrobot's line).
+    Stop,
+}
+
+impl AtEnd {
+    /// `"stay"` or `"stop"`.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "stay" => Ok(Self::Stay),
+            "stop" => Ok(Self::Stop),
+            other => Err(value_error!(
+                "at_end must be \"stay\" or \"stop\", got {other:?}"
+            )),
+        }
+    }
+
+    /// The name [`Self::from_name`] reads.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Stay => "stay",
+            Self::Stop => "stop",
+        }
+    }
 }
 
 impl Goal {
@@ -35,7 +72,19 @@ impl Goal {
             target,
             precision,
             imprint,
+            at_end: AtEnd::Stay,
         })
+    }
+
+    /// The same goal with `at_end`.
+    pub fn with_at_end(mut self, at_end: AtEnd) -> Self {
+        self.at_end = at_end;
+        self
+    }
+
+    /// What an episode's end costs this goal.
+    pub fn at_end(&self) -> AtEnd {
+        self.at_end
     }
 
     /// The one-shot goal of a demonstration (`states`: rows of `dim`):
@@ -121,7 +170,7 @@ impl Goal {
             .zip(lambda)
             .map(|(&p, &l)| p * l)
             .collect();
-        Self::new(self.target.clone(), precision, self.imprint)
+        Ok(Self::new(self.target.clone(), precision, self.imprint)?.with_at_end(self.at_end))
     }
 
     /// `d(u, u_g)` against the raw target; `u` must have [`Self::dim`] entries.

@@ -35,8 +35,8 @@ pub mod rollout;
 mod search;
 mod value;
 
-pub use goal::Goal;
 pub(crate) use goal::weighted_distance;
+pub use goal::{AtEnd, Goal};
 
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::readout::{LocalMaps, Reading, Readout};
@@ -347,7 +347,7 @@ impl Planner {
                 search::path_cost(table, &costs, horizon, discount)
             }
             PlannerKind::Value { discount, horizon } => {
-                value::expected_cost(chain(), &costs, discount, horizon, start)
+                value::expected_cost(chain(), &costs, discount, horizon, goal.at_end(), start)
             }
         };
         Self {

@@ -29,10 +29,12 @@
 //! float32, the precision of the chain.
 //!
 //! Where the chain knows how episodes end ([`MarkovChain::ends`]: `tau_s`,
-//! the chance that entering `s` ends the episode), an end is absorbing: the
-//! agent stays in the state it ended in and pays its cost at every step left,
+//! the chance that entering `s` ends the episode), the goal's
+//! [`AtEnd`](super::goal::AtEnd) says what an end costs: with `Stay` the agent
+//! stays in the state it ended in and pays its cost at every step left,
 //! `c(s) S` with `S = sum_{i < h} beta^i` for `h` steps left (`1 / (1 - beta)`
-//! without a horizon). Entering `s` then costs
+//! without a horizon); with `Stop` the episode is over, `S = 0`. Entering `s`
+//! then costs
 //!
 //! ```text
 //! z(s) = (1 - tau_s) (c(s) + beta V(s)) + tau_s c(s) S = c~(s) + beta~(s) V(s),
@@ -44,6 +46,7 @@
 //! `beta~(s)` (and the contraction bound with `beta >= beta~`). Without ends
 //! `c~ = c` and `beta~ = beta`: the planner computes what it always did.
 
+use super::goal::AtEnd;
 use super::{MAX_VALUE_ITERATIONS, Tables, VALUE_TOLERANCE, greedy};
 use crate::kernels;
 use crate::transitions::MarkovChain;
@@ -55,11 +58,12 @@ pub(super) fn expected_cost(
     costs: &[f64],
     discount: f64,
     horizon: Option<usize>,
+    at_end: AtEnd,
     start: Option<&[f64]>,
 ) -> Tables {
     match horizon {
-        Some(horizon) => backward_induction(chain, costs, discount, horizon),
-        None => fixed_point(chain, costs, discount, start),
+        Some(horizon) => backward_induction(chain, costs, discount, horizon, at_end),
+        None => fixed_point(chain, costs, discount, at_end, start),
     }
 }
 
@@ -71,7 +75,13 @@ struct Entering {
 }
 
 impl Entering {
-    fn new(chain: &MarkovChain, costs: &[f64], beta: f64, steps: Option<usize>) -> Self {
+    fn new(
+        chain: &MarkovChain,
+        costs: &[f64],
+        beta: f64,
+        steps: Option<usize>,
+        at_end: AtEnd,
+    ) -> Self {
         let Some(ends) = chain.ends() else {
             return Self {
                 cost: costs.to_vec(),
@@ -79,10 +89,11 @@ impl Entering {
             };
         };
         // S = sum_{i < h} beta^i, the cost multiple of an end with h steps left.
-        let stay = match steps {
-            None => 1.0 / (1.0 - beta),
-            Some(h) if beta == 1.0 => h as f64,
-            Some(h) => (1.0 - beta.powi(h as i32)) / (1.0 - beta),
+        let stay = match (at_end, steps) {
+            (AtEnd::Stop, _) => 0.0,
+            (AtEnd::Stay, None) => 1.0 / (1.0 - beta),
+            (AtEnd::Stay, Some(h)) if beta == 1.0 => h as f64,
+            (AtEnd::Stay, Some(h)) => (1.0 - beta.powi(h as i32)) / (1.0 - beta),
         };
         let (cost, discount) = costs
             .iter()
@@ -113,7 +124,13 @@ fn backup(chain: &MarkovChain, z: &[f32], q: &mut [f64]) {
     }
 }
 
-fn backward_induction(chain: &MarkovChain, costs: &[f64], discount: f64, horizon: usize) -> Tables {
+fn backward_induction(
+    chain: &MarkovChain,
+    costs: &[f64],
+    discount: f64,
+    horizon: usize,
+    at_end: AtEnd,
+) -> Tables {
     let (n, k) = (chain.n_units(), chain.n_actions());
     let mut q = vec![0.0; k * n];
     let mut values = vec![0.0; n];
@@ -121,7 +138,7 @@ fn backward_induction(chain: &MarkovChain, costs: &[f64], discount: f64, horizon
     let mut z = vec![0.0f32; n];
     for step in 0..horizon {
         // Entering a unit now leaves `step + 1` steps: this one and those of `values`.
-        Entering::new(chain, costs, discount, Some(step + 1)).lookahead(&values, &mut z);
+        Entering::new(chain, costs, discount, Some(step + 1), at_end).lookahead(&values, &mut z);
         backup(chain, &z, &mut q);
         greedy(&q, n, &mut choices[step * n..(step + 1) * n], &mut values);
     }
@@ -133,7 +150,13 @@ fn backward_induction(chain: &MarkovChain, costs: &[f64], discount: f64, horizon
     }
 }
 
-fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64, start: Option<&[f64]>) -> Tables {
+fn fixed_point(
+    chain: &MarkovChain,
+    costs: &[f64],
+    discount: f64,
+    at_end: AtEnd,
+    start: Option<&[f64]>,
+) -> Tables {
     let (n, k) = (chain.n_units(), chain.n_actions());
     // Any start reaches the fixed point; `c / (1 - beta)`, the cost of staying
     // at a unit forever, is close to it where units persist, and took 40 %
@@ -142,7 +165,7 @@ fn fixed_point(chain: &MarkovChain, costs: &[f64], discount: f64, start: Option<
         || costs.iter().map(|c| c / (1.0 - discount)).collect(),
         <[f64]>::to_vec,
     );
-    let entering = Entering::new(chain, costs, discount, None);
+    let entering = Entering::new(chain, costs, discount, None, at_end);
     let mut z = vec![0.0f32; n];
     entering.lookahead(&values, &mut z);
     let mut sweeps = 0;
@@ -208,17 +231,30 @@ mod tests {
 
     /// Plain backups of `V(s) = min_a z(next_a(s))`,
     /// `z(s) = (1 - tau_s) (c(s) + beta V(s)) + tau_s c(s) S`, with `h` steps
-    /// (or, without a horizon, to the fixed point, `S = 1 / (1 - beta)`).
-    fn reference(tau: [f64; 4], beta: f64, horizon: Option<usize>) -> Vec<f64> {
+    /// (or, without a horizon, to the fixed point, `S = 1 / (1 - beta)`);
+    /// `S = 0` when `stop`.
+    fn reference(tau: [f64; 4], beta: f64, horizon: Option<usize>, stop: bool) -> Vec<f64> {
+        reference_with(COSTS, tau, beta, horizon, stop)
+    }
+
+    fn reference_with(
+        costs: [f64; 4],
+        tau: [f64; 4],
+        beta: f64,
+        horizon: Option<usize>,
+        stop: bool,
+    ) -> Vec<f64> {
         let mut v = vec![0.0; 4];
         for h in 1..=horizon.unwrap_or(5000) {
-            let stay = if horizon.is_some() {
+            let stay = if stop {
+                0.0
+            } else if horizon.is_some() {
                 (0..h).map(|i| beta.powi(i as i32)).sum::<f64>()
             } else {
                 1.0 / (1.0 - beta)
             };
             let z: Vec<f64> = (0..4)
-                .map(|s| (1.0 - tau[s]) * (COSTS[s] + beta * v[s]) + tau[s] * COSTS[s] * stay)
+                .map(|s| (1.0 - tau[s]) * (costs[s] + beta * v[s]) + tau[s] * costs[s] * stay)
                 .collect();
             v = (0..4).map(|s| z[NEXT[0][s]].min(z[NEXT[1][s]])).collect();
         }
@@ -238,28 +274,72 @@ mod tests {
     fn an_end_at_the_goal_makes_it_worth_reaching() {
         let beta = 0.9;
         // Without ends the goal leads on to the costly unit: the safe unit wins.
-        let plain = expected_cost(&chain(None), &COSTS, beta, None, None);
-        assert_close(&plain.values, &reference([0.0; 4], beta, None));
+        let plain = expected_cost(&chain(None), &COSTS, beta, None, AtEnd::Stay, None);
+        assert_close(&plain.values, &reference([0.0; 4], beta, None, false));
         assert_eq!(plain.choices[0], 0);
         // Where entering the goal ends the episode, reaching it is best.
         let tau = [0.0, 0.0, 1.0, 0.0];
-        let ended = expected_cost(&chain(Some([0.0, 0.0, 1.0, 0.0])), &COSTS, beta, None, None);
-        assert_close(&ended.values, &reference(tau, beta, None));
+        let ended = expected_cost(
+            &chain(Some([0.0, 0.0, 1.0, 0.0])),
+            &COSTS,
+            beta,
+            None,
+            AtEnd::Stay,
+            None,
+        );
+        assert_close(&ended.values, &reference(tau, beta, None, false));
         assert_eq!(ended.choices[0], 1);
         assert!(ended.values[0].abs() < 1e-9, "{:?}", ended.values);
         // Ends of probability 1/2 everywhere: the same fixed point as plain backups.
         let half = [0.5; 4];
-        let tables = expected_cost(&chain(Some([0.5; 4])), &COSTS, beta, None, None);
-        assert_close(&tables.values, &reference(half, beta, None));
+        let tables = expected_cost(
+            &chain(Some([0.5; 4])),
+            &COSTS,
+            beta,
+            None,
+            AtEnd::Stay,
+            None,
+        );
+        assert_close(&tables.values, &reference(half, beta, None, false));
     }
 
     #[test]
     fn with_a_horizon_an_end_costs_the_steps_left() {
         for h in 1..8 {
             for beta in [0.9, 1.0] {
-                let tables = expected_cost(&chain(Some([0.5; 4])), &COSTS, beta, Some(h), None);
-                assert_close(&tables.values, &reference([0.5; 4], beta, Some(h)));
+                let tables = expected_cost(
+                    &chain(Some([0.5; 4])),
+                    &COSTS,
+                    beta,
+                    Some(h),
+                    AtEnd::Stay,
+                    None,
+                );
+                assert_close(&tables.values, &reference([0.5; 4], beta, Some(h), false));
             }
         }
+    }
+
+    #[test]
+    fn a_goal_that_stops_at_an_end_pays_nothing_after_it() {
+        let costs = [2.0, 1.0, 3.0, 4.0];
+        let tau = [0.0, 0.0, 0.8, 0.0];
+        let chained = chain(Some([0.0, 0.0, 0.8, 0.0]));
+        for horizon in [None, Some(1), Some(4)] {
+            let stay = expected_cost(&chained, &costs, 0.9, horizon, AtEnd::Stay, None);
+            let stop = expected_cost(&chained, &costs, 0.9, horizon, AtEnd::Stop, None);
+            let want = reference_with(costs, tau, 0.9, horizon, true);
+            assert_close(&stop.values, &want);
+            if horizon.is_none() {
+                // Unit 2 ends the episode 80 % of the time: stopping there is
+                // cheap, staying there (cost 3 forever) is not.
+                assert_eq!((stay.choices[0], stop.choices[0]), (0, 1));
+            }
+        }
+        // Without learned ends both are the plain chain.
+        let plain = chain(None);
+        let stay = expected_cost(&plain, &costs, 0.9, None, AtEnd::Stay, None);
+        let stop = expected_cost(&plain, &costs, 0.9, None, AtEnd::Stop, None);
+        assert_eq!(stay.values, stop.values);
     }
 }
