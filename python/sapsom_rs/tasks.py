@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -32,7 +32,17 @@ from sapsom_rs._core import Goal, SapSomError
 from sapsom_rs.env import Episode, GymnasiumEnvironment, Planning
 from sapsom_rs.recipes import IMPROVED, Recipe
 
-__all__ = ["TASKS", "Reference", "Task", "get", "register"]
+__all__ = [
+    "GENERIC",
+    "TASKS",
+    "Reference",
+    "Task",
+    "get",
+    "register",
+    "survives",
+    "terminates",
+    "upright_at_end",
+]
 
 #: Decides from an evaluation episode (observations, actions, the
 #: environment's rewards, termination) whether the task was solved.
@@ -120,7 +130,9 @@ class Task:
         """The goal shown to the agent (raw: not imprinted)."""
         return Goal(list(self.target), list(self.precision), imprint=False, at_end=self.at_end)
 
-    def environment(self, *, max_steps: int | None = None, render: bool = False) -> Any:
+    def environment(
+        self, *, max_steps: int | None = None, render: bool = False
+    ) -> GymnasiumEnvironment:
         """The task's environment behind the loops' verbs (with the time
         limit ``max_steps`` when given)."""
         return GymnasiumEnvironment(
