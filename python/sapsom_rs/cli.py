@@ -11,6 +11,7 @@ sapsom study EXPERIMENT --seeds 0-19 [--grid FILE] [--backend ...] [--out DIR]
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from collections.abc import Callable, Sequence
@@ -231,9 +232,16 @@ def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
         args.env_id, seed=args.seed, episodes=args.episodes, backend=args.backend, quick=args.quick
     )
     results, solved = solve.run(config, log=log, progress=progress)
-    for path in solve.write_outputs(
-        results, solved, args.out, figures=not args.no_figures, log=log
-    ):
+    written = solve.write_outputs(results, solved, args.out)
+    if args.no_figures:
+        pass
+    elif importlib.util.find_spec("matplotlib") is None:
+        log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
+    else:
+        from sapsom_rs import solve_figures
+
+        written += solve_figures.save_all(solved, args.out, log=log)
+    for path in written:
         print(path)
     print(solve.summary(results))
     return 0

@@ -8,8 +8,8 @@ own return (summed for comparison only). Beside it, on the same evaluation
 resets: a random policy, and tabular Q-learning (:mod:`sapsom_rs.tabular`)
 trained on the environment's reward for as many environment steps as the
 agent explored. :func:`write_outputs` writes ``results.json``, ``report.md``
-(with the reward-trained agents of rl-baselines3-zoo beside ours) and, with
-matplotlib, the figures (:mod:`sapsom_rs.solve_figures`) and an animated GIF
+(with the reward-trained agents of rl-baselines3-zoo beside ours) and the
+model; :mod:`sapsom_rs.solve_figures` draws the figures and an animated GIF
 of one evaluated episode, real beside imagined.
 
 One seed fixes a run: the agent's training, the evaluation resets (derived
@@ -18,7 +18,6 @@ with :func:`sapsom_rs.env.seeds_for`), the random policy and Q-learning.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -279,28 +278,13 @@ def report(results: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
-def write_outputs(
-    results: dict[str, Any],
-    solved: Solved | None,
-    out: Path,
-    *,
-    figures: bool = True,
-    log: Callable[[str], None] = lambda _: None,
-) -> list[Path]:
-    """Writes ``results.json`` (atomically), ``report.md``, the trained model
-    (``model.safetensors``) and, with matplotlib (and ``figures``), the
-    figures and the GIF into ``out``; returns the paths written."""
+def write_outputs(results: dict[str, Any], solved: Solved | None, out: Path) -> list[Path]:
+    """Writes ``results.json`` (atomically), ``report.md`` and the trained
+    model (``model.safetensors``) into ``out``; returns the paths written
+    (:func:`sapsom_rs.solve_figures.save_all` draws the figures)."""
     written = [write_results(results, out), out / "report.md"]
     written[1].write_text(report(results))
-    if solved is None:
-        return written
-    solved.agent.save(out / "model.safetensors")
-    written.append(out / "model.safetensors")
-    if figures:
-        if importlib.util.find_spec("matplotlib") is None:
-            log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
-        else:
-            from sapsom_rs import solve_figures
-
-            written += solve_figures.save_all(solved, out, log=log)
+    if solved is not None:
+        solved.agent.save(out / "model.safetensors")
+        written.append(out / "model.safetensors")
     return written
