@@ -8,7 +8,10 @@
 //! `T_{a_t}` learns from `(p_t, p_{t+1})`, and the continuous readouts
 //! ([`crate::readout`]) from `(u_t, a_t, u_{t+1})` weighted by `p_t`'s
 //! neighbourhood. The first state of an episode gets a map step but no
-//! transition update. Queries take `&self` and never learn.
+//! transition update. With [`Params::learn_termination`](crate::Params) every
+//! state of joint learning also teaches the [`Ends`] whether an episode
+//! ended there (known once the next state arrives, or the episode closes as
+//! [`Ending::Terminated`]). Queries take `&self` and never learn.
 
 use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 
