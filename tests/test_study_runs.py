@@ -138,6 +138,30 @@ def test_killed_study_resumes_to_the_same_summary(
         assert json.dumps(record["results"]) == json.dumps(uninterrupted_files[name]["results"])
 
 
+def test_a_study_killed_while_its_workers_start_leaves_no_orphan(
+    grid: Path, tmp_path: Path
+) -> None:
+    """Killed before the workers have asked to die with it (they are still
+    importing), the workers exit by themselves once they start."""
+    for delay in (0.05, 0.2, 0.4):
+        process = subprocess.Popen(
+            study_command(grid, tmp_path / f"{delay}", "--no-figures"),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        deadline = time.monotonic() + 10
+        workers: list[psutil.Process] = []
+        while time.monotonic() < deadline and len(workers) < 2:
+            workers = psutil.Process(process.pid).children(recursive=True)
+            time.sleep(0.01)
+        time.sleep(delay)
+        workers = psutil.Process(process.pid).children(recursive=True)
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=30)
+        _, alive = psutil.wait_procs(workers, timeout=20)
+        assert not alive, f"workers outlived the study killed {delay} s after they spawned"
+
+
 WRITER = """
 import hashlib, json, sys
 from pathlib import Path

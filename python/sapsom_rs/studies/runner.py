@@ -125,9 +125,12 @@ class Engine(Protocol):
     def executor(self) -> contextlib.AbstractContextManager[cf.Executor]: ...
 
 
-def _die_with_parent() -> None:
+def _die_with_parent(parent: int) -> None:
     """Linux: the kernel sends this worker SIGKILL when the study process
-    dies (``kill -9`` included), so no orphan keeps computing."""
+    ``parent`` dies (``kill -9`` included), so no orphan keeps computing. A
+    parent that died while the worker was still starting (before the signal
+    was asked for) is caught by the parent pid having changed: the worker
+    exits at once."""
     if sys.platform.startswith("linux"):
         import ctypes
         import signal
@@ -135,10 +138,12 @@ def _die_with_parent() -> None:
         pr_set_pdeathsig = 1
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+    if os.getppid() != parent:
+        os._exit(1)
 
 
-def _init_worker(cpus: Any) -> None:
-    _die_with_parent()
+def _init_worker(cpus: Any, parent: int) -> None:
+    _die_with_parent(parent)
     if cpus is not None:
         os.sched_setaffinity(0, {cpus.get()})
 
@@ -178,7 +183,7 @@ class LocalEngine:
             for cpu in sorted(os.sched_getaffinity(0))[: self.size]:
                 cpus.put(cpu)
         pool = cf.ProcessPoolExecutor(
-            self.size, mp_context=context, initializer=_init_worker, initargs=(cpus,)
+            self.size, mp_context=context, initializer=_init_worker, initargs=(cpus, os.getpid())
         )
         try:
             yield pool
