@@ -43,7 +43,11 @@ class Walk(gymnasium.Env[np.ndarray, np.int64]):
         self.state = np.array([self.np_random.uniform(-0.6, -0.2), 0.0])
         return self.state.astype(np.float32), {}
 
+    #: Steps made by every Walk so far (to check the agents' counts).
+    made = 0
+
     def step(self, action: np.int64) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        Walk.made += 1
         x, v = self.state
         v = float(np.clip(0.8 * v + 0.02 * (int(action) - 1), -0.1, 0.1))
         x = float(np.clip(x + v, -1.0, 1.0))
@@ -273,6 +277,16 @@ def test_goals_carry_what_an_end_costs() -> None:
     assert goal != Goal([0.5, 0.0], [1.0, 0.0], imprint=False)
     with pytest.raises(SapSomError, match="at_end must be"):
         Goal([0.5], [1.0], at_end="never")  # type: ignore[arg-type]
+
+
+def test_environment_steps_are_counted_exactly_with_repeats() -> None:
+    agent = SapSomAgent(
+        env_id=WALK_ID, action_repeat=3, exploration_steps=40, hold=8.0, rows=4, cols=4
+    )
+    before = Walk.made
+    agent.pretrain(10).learn(20)
+    assert sum(e.terminated for e in agent.explored) > 5  # some ended inside a repeat
+    assert agent.env_steps == Walk.made - before
 
 
 def test_registry() -> None:

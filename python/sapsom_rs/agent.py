@@ -274,9 +274,14 @@ class SapSomAgent:
         return episode
 
     def _count(self, episode: Episode) -> None:
-        """Counts ``episode``'s environment steps (each action's repeats too)."""
-        repeat = self.env.action_repeat if isinstance(self.env, GymnasiumEnvironment) else 1
-        self.env_steps += episode.steps * repeat
+        """Counts the environment steps of ``episode``, which just ran on the
+        agent's environment: exactly, repeats included (a gymnasium
+        environment counts them since its reset; an action whose episode ended
+        during its repeats counts the steps it made)."""
+        if isinstance(self.env, GymnasiumEnvironment):
+            self.env_steps += self.env.steps
+        else:
+            self.env_steps += episode.steps
 
     def _learn_scale(self, episodes: Sequence[Episode]) -> None:
         """With ``scale="auto"``: the model rebuilt (same seed, so the same
@@ -399,8 +404,9 @@ class SapSomAgent:
                 self.model.train_episode(e.states, e.actions, terminated=e.terminated)
                 for e in self._learned(episode)
             ]
-            spent += episode.steps
+            before = self.env_steps
             self._count(episode)
+            spent += self.env_steps - before
             if callback is not None:
                 callback(k, stats)
             k += 1
@@ -472,8 +478,10 @@ class SapSomAgent:
             **self._gymnasium_options,
         )
         if learn:
-            for episode in episodes:
-                self._count(episode)
+            # Run on environments of their own: `action_repeat` steps per action
+            # (an upper bound where an episode ended during an action's repeats).
+            repeat = self.env.action_repeat if isinstance(self.env, GymnasiumEnvironment) else 1
+            self.env_steps += sum(e.steps for e in episodes) * repeat
         return episodes
 
     def save(self, path: str | os.PathLike[str]) -> None:
