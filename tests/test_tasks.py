@@ -202,9 +202,14 @@ def test_learned_scale_round_trips_through_the_model_file(tmp_path: Path) -> Non
     np.testing.assert_allclose(agent.model.recognition_weights, 1.0 / scale**2, rtol=1e-12)
     assert 0.0 < scale[1] < 0.07 < scale[0] < 1.0  # velocity and position spreads
     agent.learn(5)
-    np.testing.assert_allclose(
-        learned_scale(agent.explored), np.vstack([e.states for e in agent.explored]).std(axis=0)
+    # the scale pools the states of every episode: std of (0, 2, 4) and (0, 0, 3)
+    pooled = learned_scale(
+        [
+            Episode(np.array([[0.0, 0.0], [2.0, 0.0]], np.float32), np.zeros(1, np.int64), False),
+            Episode(np.array([[4.0, 3.0]], np.float32), np.zeros(0, np.int64), True),
+        ]
     )
+    np.testing.assert_allclose(pooled, [np.sqrt(8 / 3), np.sqrt(2.0)])
     agent.save(tmp_path / "car.safetensors")
     loaded = SapSomAgent.load(tmp_path / "car.safetensors", env_id="MountainCar-v0")
     np.testing.assert_array_equal(loaded.model.recognition_weights, agent.model.recognition_weights)

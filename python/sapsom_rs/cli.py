@@ -233,14 +233,13 @@ def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
     )
     results, solved = solve.run(config, log=log, progress=progress)
     written = solve.write_outputs(results, solved, args.out)
-    if args.no_figures:
-        pass
-    elif importlib.util.find_spec("matplotlib") is None:
-        log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
-    else:
-        from sapsom_rs import solve_figures
+    if not args.no_figures:
+        if importlib.util.find_spec("matplotlib") is None:
+            log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
+        else:
+            from sapsom_rs import solve_figures
 
-        written += solve_figures.save_all(solved, args.out, log=log)
+            written += solve_figures.save_all(solved, args.out, log=log)
     for path in written:
         print(path)
     print(solve.summary(results))

@@ -356,9 +356,10 @@ def random_episode(
 ) -> Episode:
     """Playful exploration: uniformly random actions (for CartPole: pushes)
     until the episode terminates or ``max_steps`` actions. With ``hold`` h > 1
-    an action is kept for a geometric number of steps of mean h (a new one is
-    drawn with probability 1 / h at each step); h = 1 draws each step's action
-    (the paper's, and the same random stream)."""
+    a new action is drawn with probability 1 / h at each step (draws come a
+    geometric number of steps apart, mean h; a draw may repeat the action), so
+    actions persist; h = 1 draws each step's action (the paper's, and the same
+    random stream)."""
     if hold < 1.0:
         raise SapSomError(f"hold must be >= 1, got {hold}")
     if hold == 1.0:

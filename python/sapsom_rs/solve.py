@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -193,16 +193,7 @@ def run(
                 "bins": qtable.bins,
             },
         },
-        "references": [
-            {
-                "agent": r.agent,
-                "mean_return": r.mean_return,
-                "std_return": r.std_return,
-                "env_steps": r.env_steps,
-                "source": r.source,
-            }
-            for r in task.references
-        ],
+        "references": [asdict(r) for r in task.references],
         "wall_s": finished - started,
     }
     return results, Solved(task, agent, ours, random, qtable, curve)

@@ -488,12 +488,15 @@ def _check_solve(params: Mapping[str, Value]) -> None:
 
 
 def run_solve(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
-    """``sapsom solve`` on ``seed`` without files: its ``results.json``."""
+    """``sapsom solve`` on ``seed`` without files: its ``results.json``, with
+    the wall times kept apart as the run's ``timings`` (the results depend on
+    the seed only)."""
     from sapsom_rs import solve
 
     task, config = solve_config(params, seed)
     results, _ = solve.run(config, task=task)
-    return {**results, "timings": {"total": results["wall_s"]}}
+    timings = {"training": results["training"].pop("wall_s"), "total": results.pop("wall_s")}
+    return {**results, "timings": timings}
 
 
 def solve_metrics(results: dict[str, Any]) -> dict[str, float]:
@@ -504,7 +507,6 @@ def solve_metrics(results: dict[str, Any]) -> dict[str, float]:
         for name, scores in results["baselines"].items():
             out[f"{name}.{key}"] = scores[key]
     out["training.env_steps"] = float(results["training"]["env_steps"])
-    out["training.wall_s"] = results["training"]["wall_s"]
     return out
 
 
@@ -532,7 +534,6 @@ register(
             "q_learning.mean_return",
             "q_learning.success_rate",
             "training.env_steps",
-            "training.wall_s",
         ),
     )
 )
