@@ -12,7 +12,7 @@ use std::num::NonZeroUsize;
 use crate::cartpole::CartPole;
 use crate::error::{Result, value_error};
 use crate::model::{Ending, SapSom};
-use crate::planner::{Goal, Planner, PlannerKind};
+use crate::planner::{Goal, Planner, PlannerKind, Scratch};
 use crate::readout::Readout;
 
 /// Most states [`SapSom::control_cartpole`] records in one call
@@ -83,7 +83,6 @@ impl SapSom {
         self.refuse_open_episode("control with learning")?;
         self.planner_for(goal, kind, readout)?;
         let mut run = ControlRun::new(seeds.len(), initial_states, max_steps)?;
-        let mut scratch = vec![0.0; self.params().n_units()];
         for (episode, mut out) in run.rows().into_iter().enumerate() {
             let mut pole = start(seeds[episode], initial_states.map(|s| s[episode]));
             out.states[..4].copy_from_slice(&pole.state());
@@ -91,9 +90,8 @@ impl SapSom {
             self.begin_episode(&obs, true)?;
             let mut ending = Ending::Truncated;
             for t in 0..out.actions.len() {
-                let action = self
-                    .planner_for(goal, kind, readout)?
-                    .decide(&obs, &mut scratch);
+                let planner = self.planner_for(goal, kind, readout)?;
+                let action = planner.decide(&obs, &mut planner.scratch());
                 let (next, fell) = pole.step(action).expect("the planner returns 0 or 1");
                 self.observe(action, &next)?;
                 if fell {
@@ -209,7 +207,7 @@ impl Planner {
         let threads = std::thread::available_parallelism().map_or(1, NonZeroUsize::get);
         let block = n.div_ceil(threads).max(1);
         let run_block = |first: usize, block: Vec<EpisodeRows<'_>>| {
-            let mut scratch = vec![0.0; self.som().grid().len()];
+            let mut scratch = self.scratch();
             for (i, out) in block.into_iter().enumerate() {
                 let episode = first + i;
                 let mut pole = start(seeds[episode], initial_states.map(|s| s[episode]));
@@ -235,7 +233,7 @@ impl Planner {
         Ok(run)
     }
 
-    fn run_episode(&self, pole: &mut CartPole, scratch: &mut [f32], mut out: EpisodeRows<'_>) {
+    fn run_episode(&self, pole: &mut CartPole, scratch: &mut Scratch, mut out: EpisodeRows<'_>) {
         out.states[..4].copy_from_slice(&pole.state());
         let mut obs = pole.observation();
         for t in 0..out.actions.len() {

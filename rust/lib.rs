@@ -62,6 +62,7 @@ pub mod explore;
 pub mod file;
 pub mod grid;
 mod kernels;
+pub mod linear;
 pub mod model;
 pub mod params;
 pub mod planner;

@@ -19,6 +19,7 @@ use nalgebra::DMatrix;
 
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::grid::Grid;
+use crate::linear::Linearisation;
 use crate::params::{CheckedParams, positive, unit_interval};
 use crate::planner::{Goal, Plan, Planner, PlannerKind, Prediction};
 use crate::readout::{LocalMaps, Predictor, Reading, Readout, ReadoutStats};
@@ -703,6 +704,21 @@ impl SapSom {
         Ok(out)
     }
 
+    /// The local linear model at `u` ([`crate::linear`]): per action
+    /// `u' = A_a u + c_a`, as the continuous `readout` predicts from `u`.
+    pub fn linearise(&self, u: &[f32], readout: Readout) -> Result<Linearisation> {
+        self.check_state("state", u)?;
+        if !readout.is_continuous() {
+            return Err(value_error!(
+                "the {:?} readout names units and has no linearisation; use a continuous one",
+                readout.name()
+            ));
+        }
+        Ok(self
+            .predictor(readout)?
+            .linearise(u, self.params.n_actions()))
+    }
+
     // -- planning ---------------------------------------------------------
 
     /// `goal` compiled for `kind` on this model (see [`PlannerKind`]). The
@@ -738,6 +754,7 @@ impl SapSom {
                 self.next_units(),
                 || self.chain(),
                 || self.local_maps(),
+                self.ends.as_ref().map(Ends::tau),
             )?,
             None => self.compile_planner_for(goal, kind, readout)?,
         };
@@ -781,6 +798,7 @@ impl SapSom {
             goal,
             kind,
             prediction,
+            self.ends.as_ref().map(Ends::tau),
         )
     }
 

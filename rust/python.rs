@@ -18,9 +18,10 @@ use pyo3::types::{PyBytes, PyDict};
 use crate::cartpole::CartPole;
 use crate::control::ControlRun;
 use crate::error::Error;
+use crate::linear::Linearisation;
 use crate::model::{Ending, EpisodeStats, SapSom};
 use crate::params::Params;
-use crate::planner::{AtEnd, Goal, MAX_HORIZON, Plan, Planner, PlannerKind};
+use crate::planner::{AtEnd, Goal, MAX_HORIZON, Plan, Planner, PlannerKind, PlannerOptions};
 use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
 use crate::schedule::Schedule;
 use crate::transitions::Transitions;
@@ -279,14 +280,30 @@ fn readout(name: &str) -> PyResult<Readout> {
     Readout::from_name(name).map_err(to_py)
 }
 
-/// The planner named `name` with the `horizon` and `discount` given.
-fn planner_kind(
+/// The planner named `name` with the parameters given, and the readout it
+/// plans on: `readout`, or by default the mode walk for the table planners
+/// and the local linear readout for LQR and MPC.
+fn planning(
     name: &str,
     horizon: Option<Count>,
     discount: Option<f64>,
-) -> PyResult<PlannerKind> {
-    let horizon = horizon.map(|h| h.usize("horizon")).transpose()?;
-    PlannerKind::from_name(name, horizon, discount).map_err(to_py)
+    action_cost: Option<f64>,
+    samples: Option<Count>,
+    readout: Option<&str>,
+) -> PyResult<(PlannerKind, Readout)> {
+    let options = PlannerOptions {
+        horizon: horizon.map(|h| h.usize("horizon")).transpose()?,
+        discount,
+        action_cost,
+        samples: samples.map(|s| s.usize("samples")).transpose()?,
+    };
+    let kind = PlannerKind::from_name(name, options).map_err(to_py)?;
+    let readout = match readout {
+        Some(name) => self::readout(name)?,
+        None if kind.is_model_based() => Readout::LocalLinear,
+        None => Readout::Mode,
+    };
+    Ok((kind, readout))
 }
 
 /// `initial_states` of a CartPole control call: one row of 4 per seed.
@@ -592,6 +609,19 @@ impl PyPlan {
     }
 }
 
+/// `{"a": (K, D, D), "c": (K, D), "known": (K,)}` of a linearisation.
+fn linearisation_dict<'py>(py: Python<'py>, model: &Linearisation) -> PyResult<Bound<'py, PyDict>> {
+    let (k, d) = (model.n_actions(), model.dim());
+    let a: Vec<f64> = (0..k).flat_map(|a| model.a(a).to_vec()).collect();
+    let c: Vec<f64> = (0..k).flat_map(|a| model.c(a).to_vec()).collect();
+    let known: Vec<bool> = (0..k).map(|a| model.known(a)).collect();
+    let out = PyDict::new(py);
+    out.set_item("a", PyArray1::from_vec(py, a).reshape([k, d, d])?)?;
+    out.set_item("c", PyArray1::from_vec(py, c).reshape([k, d])?)?;
+    out.set_item("known", PyArray1::from_vec(py, known))?;
+    Ok(out)
+}
+
 /// A goal compiled for one planner: its tables, and the verbs that read them.
 #[pyclass(name = "Planner", module = "sapsom_rs._core", frozen)]
 struct PyPlanner(Arc<Planner>);
@@ -609,6 +639,24 @@ impl PyPlanner {
     #[getter]
     fn discount(&self) -> Option<f64> {
         self.0.kind().discount()
+    }
+    #[getter]
+    fn action_cost(&self) -> Option<f64> {
+        self.0.kind().action_cost()
+    }
+    #[getter]
+    fn samples(&self) -> Option<usize> {
+        self.0.kind().samples()
+    }
+    #[getter]
+    fn cost_to_go<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some((p, at_goal)) = self.0.cost_to_go() else {
+            return Ok(None);
+        };
+        let n = self.0.som().dim() + 1;
+        let out = linearisation_dict(py, at_goal)?;
+        out.set_item("p", PyArray1::from_slice(py, p).reshape([n, n])?)?;
+        Ok(Some(out))
     }
     #[getter]
     fn readout(&self) -> &'static str {
@@ -923,6 +971,18 @@ impl PySapSom {
         }
         Ok(out)
     }
+    #[pyo3(signature = (state, *, readout = "local_linear"))]
+    fn linearise<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        readout: &str,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let readout = self::readout(readout)?;
+        let u = vector(state, "state", self.0.params().dim())?;
+        let model = self.0.linearise(&u, readout).map_err(to_py)?;
+        linearisation_dict(py, &model)
+    }
     fn local_maps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let p = self.0.params();
         let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
@@ -1196,9 +1256,10 @@ impl PySapSom {
     // -- planning -----------------------------------------------------------------
 
     #[pyo3(
-        signature = (goal, *, planner = "search", horizon = None, discount = None, readout = "mode"),
-        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None, readout='mode')"
+        signature = (goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None),
+        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None)"
     )]
+    #[allow(clippy::too_many_arguments)]
     fn planner(
         &self,
         py: Python<'_>,
@@ -1206,10 +1267,11 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
-        readout: &str,
+        action_cost: Option<f64>,
+        samples: Option<Count>,
+        readout: Option<&str>,
     ) -> PyResult<PyPlanner> {
-        let kind = planner_kind(planner, horizon, discount)?;
-        let readout = self::readout(readout)?;
+        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
         let (model, goal) = (&self.0, &goal.get().0);
         // Compiling walks the whole table (value iteration: many times).
         py.detach(|| model.planner_for(goal, kind, readout))
@@ -1218,8 +1280,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None, readout = "mode"),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, readout='mode')"
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn act(
@@ -1230,10 +1292,11 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
-        readout: &str,
+        action_cost: Option<f64>,
+        samples: Option<Count>,
+        readout: Option<&str>,
     ) -> PyResult<usize> {
-        let kind = planner_kind(planner, horizon, discount)?;
-        let readout = self::readout(readout)?;
+        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
         let u = vector(state, "state", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
         py.detach(|| model.planner_for(goal, kind, readout)?.act(&u))
@@ -1241,8 +1304,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (states, goal, *, planner = "search", horizon = None, discount = None, readout = "mode"),
-        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None, readout='mode')"
+        signature = (states, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None),
+        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn act_batch<'py>(
@@ -1253,10 +1316,11 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
-        readout: &str,
+        action_cost: Option<f64>,
+        samples: Option<Count>,
+        readout: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let kind = planner_kind(planner, horizon, discount)?;
-        let readout = self::readout(readout)?;
+        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
         let states = rows(states, "states", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
         let actions = py
@@ -1266,8 +1330,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None, readout = "mode", steps = None),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, readout='mode', steps=None)"
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None, steps = None),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None, steps=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn plan(
@@ -1278,19 +1342,30 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
-        readout: &str,
+        action_cost: Option<f64>,
+        samples: Option<Count>,
+        readout: Option<&str>,
         steps: Option<Count>,
     ) -> PyResult<PyPlan> {
-        let compiled = self.planner(py, goal, planner, horizon, discount, readout)?;
+        let compiled = self.planner(
+            py,
+            goal,
+            planner,
+            horizon,
+            discount,
+            action_cost,
+            samples,
+            readout,
+        )?;
         compiled.plan(state, steps)
     }
 
     #[pyo3(
         signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None, readout = "mode",
+            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None,
             max_steps = Count::of(200), initial_states = None
         ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, readout='mode', \
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None, \
                           max_steps=200, initial_states=None)"
     )]
     #[allow(clippy::too_many_arguments)]
@@ -1302,12 +1377,13 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
-        readout: &str,
+        action_cost: Option<f64>,
+        samples: Option<Count>,
+        readout: Option<&str>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let kind = planner_kind(planner, horizon, discount)?;
-        let readout = self::readout(readout)?;
+        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&self.0, &goal.get().0);
         let run = py
@@ -1327,10 +1403,10 @@ impl PySapSom {
 
     #[pyo3(
         signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None, readout = "mode",
+            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None,
             max_steps = Count::of(200), initial_states = None
         ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, readout='mode', \
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None, \
                           max_steps=200, initial_states=None)"
     )]
     #[allow(clippy::too_many_arguments)]
@@ -1342,12 +1418,13 @@ impl PySapSom {
         planner: &str,
         horizon: Option<Count>,
         discount: Option<f64>,
-        readout: &str,
+        action_cost: Option<f64>,
+        samples: Option<Count>,
+        readout: Option<&str>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let kind = planner_kind(planner, horizon, discount)?;
-        let readout = self::readout(readout)?;
+        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&mut self.0, &goal.get().0);
         let run = py

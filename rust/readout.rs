@@ -113,12 +113,12 @@ impl Readout {
     }
 
     /// Whether the continuous readout applies the Jacobian.
-    fn linear(self) -> bool {
+    pub(crate) fn is_linear(self) -> bool {
         matches!(self, Self::LocalLinear | Self::LocalLinearDensity)
     }
 
     /// Whether the continuous readout averages under the density.
-    fn density(self) -> bool {
+    pub(crate) fn is_density(self) -> bool {
         matches!(self, Self::DisplacementDensity | Self::LocalLinearDensity)
     }
 }
@@ -487,7 +487,7 @@ pub struct Predictor<'a> {
 #[derive(Clone, Debug)]
 pub struct PredictorScratch {
     rec: Recognition,
-    distances: Vec<f32>,
+    pub(crate) distances: Vec<f32>,
     motion: Vec<f64>,
 }
 
@@ -503,6 +503,22 @@ impl PredictorScratch {
 }
 
 impl Predictor<'_> {
+    /// Recognises `u` as the density readouts do, into `scratch`.
+    pub(crate) fn recognise<'s>(
+        &self,
+        u: &[f32],
+        scratch: &'s mut PredictorScratch,
+    ) -> &'s Recognition {
+        let Reading {
+            width,
+            support_threshold,
+            ..
+        } = self.reading;
+        self.som
+            .recognise(u, width, support_threshold, &mut scratch.rec);
+        &scratch.rec
+    }
+
     /// One step: `u' = u + D(u)` under action `a`, into `out`; returns
     /// whether some unit the prediction read had data. `u` and `out` have
     /// the map's dimension; `readout` is continuous.
@@ -518,10 +534,10 @@ impl Predictor<'_> {
             width,
             support_threshold,
         } = self.reading;
-        let linear = readout.linear();
+        let linear = readout.is_linear();
         let motion = &mut scratch.motion;
         motion.fill(0.0);
-        let known = if readout.density() {
+        let known = if readout.is_density() {
             let rec = &mut scratch.rec;
             self.som.recognise(u, width, support_threshold, rec);
             let mut total = 0.0f64;

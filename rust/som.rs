@@ -252,7 +252,7 @@ impl Som {
     }
 
     /// `||u - w_j||` in f64 for one unit.
-    fn distance_to(&self, u: &[f32], j: usize) -> f64 {
+    pub(crate) fn distance_to(&self, u: &[f32], j: usize) -> f64 {
         u.iter()
             .enumerate()
             .map(|(i, &ui)| {

@@ -250,7 +250,7 @@ def test_a_planner_keeps_the_model_it_was_compiled_on() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"planner": "greedy"}, 'planner must be "search", "path" or "value"'),
+        ({"planner": "greedy"}, 'planner must be "search", "path", "value", "lqr" or "mpc"'),
         ({"planner": "search", "discount": 0.9}, "takes no discount"),
         ({"planner": "path"}, "needs a horizon"),
         ({"planner": "path", "horizon": 0}, "horizon must be in 1..="),

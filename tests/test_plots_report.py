@@ -21,6 +21,7 @@ pytest.importorskip("matplotlib")
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 from sapsom_rs import plots, report
+from sapsom_rs.recipes import MODEL_PREDICTIVE, ablations
 from sapsom_rs.reproduce import ReproduceConfig, run_all
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -399,30 +400,38 @@ def test_number_formats() -> None:
 
 def test_beyond_tables_read_the_results(results: dict[str, Any], report_text: str) -> None:
     b = results["beyond"]
+    value = b["value_planner"]
     text = section(report_text, "## Beyond the paper")
     for key in ("balancing", "balancing_long"):
         cap = report.fmt(b[key]["max_steps"])
         cells = table_row(text, f"balancing: reach {cap} steps")
         assert cells[2] == report.fmt_percent(b["faithful"][key]["success_rate"])
-        assert cells[3] == report.fmt_percent(b[key]["success_rate"])
+        assert cells[3] == report.fmt_percent(value[key]["success_rate"])
+        assert cells[4] == report.fmt_percent(b[key]["success_rate"])
         exits = table_row(text, f"balancing {cap}: cart left the track")
-        assert exits[3] == report.fmt(b[key]["cart_exits"])
+        assert exits[4] == report.fmt(b[key]["cart_exits"])
+    values = {r["goal_theta_dot"]: r for r in value["controlled_tilt"]}
     for row in b["controlled_tilt"]:
         goal = row["goal_theta_dot"]
         cells = table_row(text, f"controlled tilt, goal {report.fmt_value(goal)}:")
-        assert cells[3] == report.fmt(row["final_theta_dot_mean"])
-        close = abs(row["final_theta_dot_mean"] - goal) <= 0.15
-        assert cells[4] == ("yes" if close else "no")
+        assert cells[3] == report.fmt(values[goal]["final_theta_dot_mean"])
+        assert cells[4] == report.fmt(row["final_theta_dot_mean"])
+        close = abs(row["final_theta_dot_mean"] - goal) <= report.TILT_TOLERANCE
+        assert cells[5] == ("yes" if close else "no")
     cells = table_row(text, "tilted balancing, goal 0.15: mean tilt")
     tilted = {r["goal_theta"]: r for r in b["tilted_balancing"]}[0.15]
-    assert cells[3].startswith(report.fmt(tilted["mean_tilt_mean"]))
-    assert len(b["ablation"]) == 7
+    assert cells[4].startswith(report.fmt(tilted["mean_tilt_mean"]))
+    # The recipe's variants, then the value-planner and the faithful agents.
+    assert len(b["ablation"]) == len(ablations(MODEL_PREDICTIVE)) + 2
     for row in b["ablation"]:
         cells = table_row(text, row["name"])
         assert cells[1] == report.fmt_percent(row["balancing_success_rate"])
         assert cells[4] == report.fmt(row["env_steps"])
     assert "recognition metric: weights 0.0001, 0.0001, 100, 1" in text
-    assert "planner: value (discount 0.95)" in text
+    assert "planner: lqr (discount" not in text, "the default discount is not the recipe's"
+    assert "planner: lqr;" in text
+    assert "goals the episode ends at: search, horizon 1 on the local_linear readout" in text
+    assert "planner: value (discount 0.95)" in text, "the value-planner recipe"
 
 
 def test_beyond_results_hold_what_the_issue_asks(results: dict[str, Any]) -> None:
@@ -435,19 +444,22 @@ def test_beyond_results_hold_what_the_issue_asks(results: dict[str, Any]) -> Non
         "controlled_tilt",
         "tilted_balancing",
         "ablation",
+        "value_planner",
     }
-    assert b["config"]["name"] == "improved"
-    assert b["config"]["planning"]["planner"] == "value"
+    assert b["config"]["name"] == "model-predictive"
+    assert b["config"]["planning"]["planner"] == "lqr"
+    assert b["value_planner"]["config"]["planning"]["planner"] == "value"
     assert b["training"]["env_steps"] > 0
-    # The quick budget, 40 + 120 episodes, each learned again mirrored.
-    assert b["training"]["episodes"] == 2 * 160
+    # 5 + 15 episodes, each learned again mirrored.
+    assert b["training"]["episodes"] == 2 * 20
     assert b["balancing"]["max_steps"] == 500
     assert b["balancing_long"]["max_steps"] == 2000
-    for key in ("balancing", "balancing_long"):
-        steps = np.asarray(b[key]["steps"])
-        assert b[key]["success_rate"] == np.mean(steps >= b[key]["max_steps"])
-        assert b[key]["cart_exits"] == sum(b[key]["exits"])
-        assert b[key]["cart_exits"] <= np.sum(steps < b[key]["max_steps"])
+    for agent in (b, b["value_planner"]):
+        for key in ("balancing", "balancing_long"):
+            steps = np.asarray(agent[key]["steps"])
+            assert agent[key]["success_rate"] == np.mean(steps >= agent[key]["max_steps"])
+            assert agent[key]["cart_exits"] == sum(agent[key]["exits"])
+            assert agent[key]["cart_exits"] <= np.sum(steps < agent[key]["max_steps"])
     paper_keys = set(results["controlled_tilt"][0])
     assert set(b["controlled_tilt"][0]) == paper_keys
     assert set(b["tilted_balancing"][0]) == set(results["tilted_balancing"][0])
@@ -459,8 +471,10 @@ def test_beyond_results_hold_what_the_issue_asks(results: dict[str, Any]) -> Non
             "cart_exits",
             "env_steps",
         }
-    learning = {r["name"]: r for r in b["ablation"]}["plus learning during control"]
-    assert learning["env_steps"] > b["training"]["env_steps"], "control steps were learned from"
+    rows = {r["name"]: r for r in b["ablation"]}
+    assert rows["value-planner recipe"]["env_steps"] == b["value_planner"]["training"]["env_steps"]
+    faithful = rows["the paper's recipe (the faithful agent)"]
+    assert faithful["balancing_success_rate"] == b["faithful"]["balancing"]["success_rate"]
 
 
 def test_fig5_has_a_panel_of_the_improved_agent(

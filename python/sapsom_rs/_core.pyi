@@ -30,7 +30,7 @@ __all__ = [
 __version__: str
 
 #: The planners a goal compiles for (see :class:`Planner`).
-_PlannerName = Literal["search", "path", "value"]
+_PlannerName = Literal["search", "path", "value", "lqr", "mpc"]
 
 #: How a prediction turns the learned model into a state (see :meth:`SapSom.predict`).
 _ReadoutName = Literal[
@@ -205,6 +205,28 @@ class Planner:
     best sequence wins. A decision then costs ``n_actions^horizon`` sequences
     (at most 65536); the tables stay those of the mode walk.
 
+    Two planners plan on the local linear model (:meth:`SapSom.linearise`;
+    ``readout`` defaults to ``"local_linear"`` for them) and treat the goal
+    as a quadratic cost ``c(u) = (u - g)^T Q (u - g)``, ``Q = diag(pi)``:
+
+    - ``"lqr"``: the model linearised at the goal, the actions relaxed to a
+      continuous input along their effects there (``R = action_cost * I``,
+      default 0.1), the discounted Riccati equation solved on ``z = (u - g, 1)``
+      (``discount`` in (0, 1], default 0.99) for the cost-to-go
+      ``V(u) = z^T P z`` (:attr:`cost_to_go`); a decision predicts each action
+      one step ahead by the local map of the state's unit and takes
+      ``argmin_a V(u'_a)``. No horizon;
+    - ``"mpc"``: a receding horizon (default 10) on rollouts of the readout,
+      searched by the cross-entropy method (3 rounds of ``samples`` sequences,
+      default 32, the first round seeded with LQR's own rollout), scored by
+      ``sum_k beta^(k-1) c(u_k)`` with LQR's ``V`` at the horizon; where the
+      model learned ends (``learn_termination``), each step is weighted by the
+      chance the episode is still on and an end costs its unit's cost once
+      (``at_end="stop"``) or for every step left (``"stay"``). Draws are
+      seeded by the state, so a decision is repeatable.
+
+    Their tables are the LQR decision at each unit's codebook vector.
+
     The planner keeps a copy of the map (and of the readouts) it was
     compiled on: a model that goes on learning does not change it.
     """
@@ -216,9 +238,24 @@ class Planner:
     @property
     def discount(self) -> float | None: ...
     @property
+    def action_cost(self) -> float | None:
+        """``rho`` of LQR's ``R = rho I`` (``"lqr"`` and ``"mpc"``)."""
+
+    @property
+    def samples(self) -> int | None:
+        """Sequences per round of the model-predictive search (``"mpc"``)."""
+
+    @property
+    def cost_to_go(self) -> dict[str, npt.NDArray[np.float64] | npt.NDArray[np.bool_]] | None:
+        """LQR's cost-to-go ``V(u) = z^T P z`` on ``z = (u - g, 1)``: ``p``
+        (dim + 1, dim + 1), and the linearisation at the goal it was solved
+        on (``a``, ``c``, ``known``, as :meth:`SapSom.linearise`); None for the
+        other planners."""
+
+    @property
     def readout(self) -> _PlanReadoutName:
-        """``"mode"`` for the table planners, the continuous readout a rollout
-        planner searches on."""
+        """``"mode"`` for the table planners, the continuous readout a rollout,
+        LQR or model-predictive planner plans on."""
 
     @property
     def goal(self) -> Goal: ...
@@ -388,6 +425,17 @@ class SapSom:
         (n_actions, n_units, dim, dim). Float64 copies; empty for a model that
         does not learn them."""
 
+    def linearise(
+        self, state: npt.ArrayLike, *, readout: _ReadoutName = "local_linear"
+    ) -> dict[str, npt.NDArray[np.float64] | npt.NDArray[np.bool_]]:
+        """The local linear model at ``state``: per action ``u' = A_a u + c_a``
+        with ``A_a = I + J`` and ``c_a = mu_d - J mu_u`` of the unit that
+        recognises ``state`` (``"local_linear"``) or averaged under its
+        recognition density (``"local_linear_density"``); exactly the
+        readout's one-step prediction. ``a`` (n_actions, dim, dim), ``c``
+        (n_actions, dim), ``known`` (n_actions,): whether the readout had data
+        (otherwise ``A = I``, ``c = 0``)."""
+
     def local_maps(self) -> dict[str, npt.NDArray[np.float32] | npt.NDArray[np.bool_]]:
         """The compiled continuous readouts: ``known`` (W > 0, shape
         (n_actions, n_units)), ``anchor`` ``mu_u``, ``offset`` ``mu_d``
@@ -506,14 +554,18 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
-        readout: _PlanReadoutName = "mode",
+        action_cost: float | None = None,
+        samples: int | None = None,
+        readout: _PlanReadoutName | None = None,
     ) -> Planner:
         """``goal`` compiled for ``planner`` (see :class:`Planner` for the
         planners and their defaults). The model keeps the last one, so that
         ``act`` with the same arguments compiles once; after the model learned,
         the same request refreshes it (value iteration restarts from its
         values). ``readout`` other than ``"mode"`` makes the search or path
-        planner search rollouts of that continuous readout."""
+        planner search rollouts of that continuous readout; None is
+        ``"mode"``, or ``"local_linear"`` for ``"lqr"`` and ``"mpc"``.
+        ``action_cost`` is for LQR and MPC only, ``samples`` for MPC only."""
 
     def act(
         self,
@@ -523,7 +575,9 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
-        readout: _PlanReadoutName = "mode",
+        action_cost: float | None = None,
+        samples: int | None = None,
+        readout: _PlanReadoutName | None = None,
     ) -> int:
         """The first action of the plan towards ``goal`` from ``state``; the
         defaults are the paper's one-step greedy search."""
@@ -536,7 +590,9 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
-        readout: _PlanReadoutName = "mode",
+        action_cost: float | None = None,
+        samples: int | None = None,
+        readout: _PlanReadoutName | None = None,
     ) -> npt.NDArray[np.int64]: ...
     def plan(
         self,
@@ -546,7 +602,9 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
-        readout: _PlanReadoutName = "mode",
+        action_cost: float | None = None,
+        samples: int | None = None,
+        readout: _PlanReadoutName | None = None,
         steps: int | None = None,
     ) -> Plan:
         """``self.planner(goal, ...).plan(state, steps=steps)``."""
@@ -559,7 +617,9 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
-        readout: _PlanReadoutName = "mode",
+        action_cost: float | None = None,
+        samples: int | None = None,
+        readout: _PlanReadoutName | None = None,
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
     ) -> ControlResult:
@@ -575,7 +635,9 @@ class SapSom:
         planner: _PlannerName = "search",
         horizon: int | None = None,
         discount: float | None = None,
-        readout: _PlanReadoutName = "mode",
+        action_cost: float | None = None,
+        samples: int | None = None,
+        readout: _PlanReadoutName | None = None,
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
     ) -> ControlResult:

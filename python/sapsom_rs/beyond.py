@@ -2,17 +2,24 @@
 beside the faithful agent, with an ablation.
 
 On the same seed and backend as the reproduction, :func:`run` trains an agent
-by :data:`sapsom_rs.recipes.IMPROVED` and measures
+by :data:`sapsom_rs.recipes.MODEL_PREDICTIVE` (LQR on the local linear
+readout, from about 500 environment steps) and measures
 
-- ``balancing``: the paper's balance goal at gymnasium's CartPole-v1 cap of
-  500 steps, 100 episodes; ``balancing_long``: the same at 2000 steps, where
+- ``balancing``: the recipe's balance goal at gymnasium's CartPole-v1 cap of
+  500 steps, 100 episodes; ``balancing_long``: the same at 10,000 steps, where
   the cart has to stay on the track (``cart_exits`` counts those that did not);
-- ``controlled_tilt`` and ``tilted_balancing``: the paper's protocols, rows
-  with the same keys as the faithful ones;
-- ``faithful``: the paper's agent (the reproduction's) at 500 and 2000 steps;
+- ``controlled_tilt`` (planned by the recipe's ``reach_planning``) and
+  ``tilted_balancing``: the paper's protocols, rows with the same keys as the
+  faithful ones;
+- ``faithful``: the paper's agent (the reproduction's) at 500 and 10,000 steps
+  on the paper's balance goal;
+- ``value_planner``: for a model-based recipe, the recipe it replaces (the
+  value planner on the chain, 89k environment steps), on every protocol
+  above;
 - ``ablation``: the recipe with each ingredient taken out, or put in, in turn
   (see :func:`sapsom_rs.recipes.ablations`), each trained anew on the same
-  seed and scored on balancing at 500 steps.
+  seed and scored on balancing at 500 steps with its own balance goal; for a
+  model-based recipe, the value-planner and the faithful agents close it.
 
 The result is the ``beyond`` key of ``results.json``.
 """
@@ -29,19 +36,24 @@ from sapsom_rs.experiments import balancing, controlled_tilt, tilted_balancing
 from sapsom_rs.experiments.balancing import BalancingConfig
 from sapsom_rs.experiments.controlled_tilt import ControlledTiltConfig
 from sapsom_rs.experiments.tilted_balancing import TiltedBalancingConfig
-from sapsom_rs.recipes import IMPROVED, Recipe, ablations, train_agent
+from sapsom_rs.recipes import MODEL_PREDICTIVE, VALUE_PLANNER, Recipe, ablations, train_agent
 
 
 @dataclass(frozen=True)
 class BeyondConfig:
     """The improved recipe and the protocols it is measured on."""
 
-    recipe: Recipe = IMPROVED
+    recipe: Recipe = MODEL_PREDICTIVE
     balancing: BalancingConfig = field(default_factory=lambda: BalancingConfig(max_steps=500))
-    balancing_long: BalancingConfig = field(default_factory=lambda: BalancingConfig(max_steps=2000))
+    balancing_long: BalancingConfig = field(
+        default_factory=lambda: BalancingConfig(max_steps=10_000)
+    )
     controlled_tilt: ControlledTiltConfig = field(default_factory=ControlledTiltConfig)
     tilted_balancing: TiltedBalancingConfig = field(default_factory=TiltedBalancingConfig)
     ablation: bool = True
+    #: The recipe a model-based one replaces, measured on every protocol
+    #: beside it (None: not measured).
+    value_planner: Recipe | None = VALUE_PLANNER
 
 
 def training_record(agent: SapSomAgent) -> dict[str, int]:
@@ -58,6 +70,41 @@ def _balancing(agent: SapSomAgent, config: BalancingConfig, seed: int) -> dict[s
     return balancing.run(agent, config, seed=seed).to_dict()
 
 
+def _for_recipe(config: BalancingConfig, recipe: Recipe) -> BalancingConfig:
+    """``config`` with the recipe's way of giving goals and its balance goal."""
+    return replace(config, imprint=recipe.imprint, precision=recipe.balance_precision)
+
+
+def measure(agent: SapSomAgent, recipe: Recipe, config: BeyondConfig, seed: int) -> dict[str, Any]:
+    """``agent`` (trained by ``recipe``) on the balancing, controlled tilt and
+    tilted balancing protocols of ``config``, with what it learned from."""
+    imprint = recipe.imprint
+    out: dict[str, Any] = {"config": recipe.to_dict()}
+    out["balancing"] = _balancing(agent, _for_recipe(config.balancing, recipe), seed)
+    out["balancing_long"] = _balancing(agent, _for_recipe(config.balancing_long, recipe), seed)
+    tilt_config = replace(config.controlled_tilt, imprint=imprint, planning=recipe.reach_planning)
+    tilt = controlled_tilt.run(agent, tilt_config, seed=seed).to_dict()
+    out["controlled_tilt"] = tilt.pop("rows")
+    out["controlled_tilt_details"] = tilt
+    tilted_config = replace(config.tilted_balancing, imprint=imprint)
+    tilted = tilted_balancing.run(agent, tilted_config, seed=seed).to_dict()
+    out["tilted_balancing"] = tilted.pop("rows")
+    out["tilted_balancing_details"] = tilted
+    # After the experiments: learning during control adds what it learned from.
+    out["training"] = training_record(agent)
+    return out
+
+
+def _ablation_row(name: str, balancing: dict[str, Any], env_steps: int) -> dict[str, Any]:
+    return {
+        "name": name,
+        "balancing_success_rate": balancing["success_rate"],
+        "balancing_mean_steps": balancing["mean_steps"],
+        "cart_exits": balancing["cart_exits"],
+        "env_steps": env_steps,
+    }
+
+
 def run(
     faithful: SapSomAgent,
     config: BeyondConfig,
@@ -68,40 +115,37 @@ def run(
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """Trains the improved agent and measures it beside ``faithful`` (the
-    paper's agent, already trained); see the module docstring."""
+    paper's agent, already trained) and, for a model-based recipe, beside
+    the value-planner recipe it replaces; see the module docstring."""
     recipe = config.recipe
     agent = train_agent(recipe, seed=seed, backend=backend, progress=progress)
-    imprint = recipe.imprint
-    out: dict[str, Any] = {"config": recipe.to_dict()}
-    out["balancing"] = _balancing(agent, replace(config.balancing, imprint=imprint), seed)
-    out["balancing_long"] = _balancing(agent, replace(config.balancing_long, imprint=imprint), seed)
-    tilt = controlled_tilt.run(agent, replace(config.controlled_tilt, imprint=imprint), seed=seed)
-    tilt_dict = tilt.to_dict()
-    out["controlled_tilt"] = tilt_dict.pop("rows")
-    out["controlled_tilt_details"] = tilt_dict
-    tilted_config = replace(config.tilted_balancing, imprint=imprint)
-    tilted = tilted_balancing.run(agent, tilted_config, seed=seed).to_dict()
-    out["tilted_balancing"] = tilted.pop("rows")
-    out["tilted_balancing_details"] = tilted
-    # After the experiments: learning during control adds what it learned from.
-    out["training"] = training_record(agent)
+    out = measure(agent, recipe, config, seed)
     out["faithful"] = {
         "balancing": _balancing(faithful, config.balancing, seed),
         "balancing_long": _balancing(faithful, config.balancing_long, seed),
     }
+    baseline = config.value_planner if recipe.model_based else None
+    if baseline is not None:
+        log(f"beyond: {baseline.name!r} ...")
+        trained = train_agent(baseline, seed=seed, backend=backend, progress=progress)
+        out["value_planner"] = measure(trained, baseline, config, seed)
     out["ablation"] = []
     if config.ablation:
         for variant in ablations(recipe):
             log(f"beyond: ablation {variant.name!r} ...")
             trained = train_agent(variant, seed=seed, backend=backend, progress=progress)
-            scored = _balancing(trained, replace(config.balancing, imprint=variant.imprint), seed)
+            scored = _balancing(trained, _for_recipe(config.balancing, variant), seed)
+            out["ablation"].append(_ablation_row(variant.name, scored, trained.env_steps))
+        if baseline is not None:
+            value = out["value_planner"]
             out["ablation"].append(
-                {
-                    "name": variant.name,
-                    "balancing_success_rate": scored["success_rate"],
-                    "balancing_mean_steps": scored["mean_steps"],
-                    "cart_exits": scored["cart_exits"],
-                    "env_steps": trained.env_steps,
-                }
+                _ablation_row(baseline.name, value["balancing"], value["training"]["env_steps"])
+            )
+            out["ablation"].append(
+                _ablation_row(
+                    "the paper's recipe (the faithful agent)",
+                    out["faithful"]["balancing"],
+                    faithful.env_steps,
+                )
             )
     return out

@@ -34,7 +34,7 @@ BACKENDS: tuple[Backend, ...] = ("gymnasium", "native")
 MAX_EXPLORATION_STEPS = 100_000
 
 
-PlannerName = Literal["search", "path", "value"]
+PlannerName = Literal["search", "path", "value", "lqr", "mpc"]
 #: Every readout :meth:`sapsom_rs.SapSom.predict` knows.
 ReadoutName = Literal[
     "mode",
@@ -44,8 +44,9 @@ ReadoutName = Literal[
     "displacement_density",
     "local_linear_density",
 ]
-#: The readouts a planner plans on: the mode walk's tables, or rollouts of a
-#: continuous readout (search and path planners only).
+#: The readouts a planner plans on: the mode walk's tables, or a continuous
+#: readout (rollouts for the search and path planners, the local linear model
+#: for LQR and MPC).
 PlanReadoutName = Literal[
     "mode", "displacement", "local_linear", "displacement_density", "local_linear_density"
 ]
@@ -60,9 +61,15 @@ class Planning:
     planner: PlannerName = "search"
     horizon: int | None = None
     discount: float | None = None
+    #: ``rho`` of LQR's action cost ``R = rho I`` (``"lqr"`` and ``"mpc"`` only).
+    action_cost: float | None = None
+    #: Sequences per round of the model-predictive search (``"mpc"`` only).
+    samples: int | None = None
     #: ``"mode"`` plans on the mode walk's tables (the paper's); a continuous
-    #: readout makes the search or path planner search rollouts of it.
-    readout: PlanReadoutName = "mode"
+    #: readout makes the search or path planner search rollouts of it, and is
+    #: what LQR and MPC linearise. None: ``"mode"`` for the table planners,
+    #: ``"local_linear"`` for LQR and MPC.
+    readout: PlanReadoutName | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)

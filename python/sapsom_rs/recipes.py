@@ -57,6 +57,8 @@ from sapsom_rs.env import CARTPOLE_MIRROR, Backend, Planning, Symmetry
 #: CartPole's balance goal (paper 4.3.1).
 BALANCE_TARGET = (0.0, 0.0, 0.0, 0.0)
 BALANCE_PRECISION = (0.0, 0.0, 1.0, 1.0)
+#: Model-based planners that plan on the local linear readout.
+MODEL_BASED_PLANNERS = ("lqr", "mpc")
 
 
 @dataclass(frozen=True)
@@ -128,12 +130,26 @@ class Recipe:
     #: Whether the model learns where episodes end (``SapSom.ends``), which the
     #: value planner treats as absorbing.
     learn_termination: bool = False
+    #: ``rho`` of the local linear readout's ridge (the model's default 1e-3).
+    readout_ridge: float = 1e-3
+    #: ``pi_g`` of the balance goal (the paper's (0, 0, 1, 1): the pole only;
+    #: read in the metric where ``goals_in_metric`` is set).
+    balance_precision: tuple[float, ...] = BALANCE_PRECISION
+    #: The planner of goals the episode ends at (controlled tilt: the pole
+    #: falls through the goal); None plans them with ``planning``.
+    reach_planning: Planning | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         if self.recognition_weights is not None:
             d["recognition_weights"] = list(self.recognition_weights)
+        d["balance_precision"] = list(self.balance_precision)
         return d
+
+    @property
+    def model_based(self) -> bool:
+        """Whether the recipe plans on the local linear model (LQR or MPC)."""
+        return self.planning.planner in MODEL_BASED_PLANNERS
 
     def scaled(self, *, pretrain_episodes: int, train_episodes: int) -> Recipe:
         """The same recipe with smaller budgets (quick runs), babbling shrunk
@@ -165,11 +181,37 @@ IMPROVED = Recipe(
 )
 
 
+MODEL_PREDICTIVE = Recipe(
+    name="model-predictive",
+    recognition_weights=(1e-4, 1e-4, 100.0, 1.0),
+    pretrain_episodes=5,
+    train_episodes=15,
+    symmetry=CARTPOLE_MIRROR,
+    planning=Planning("lqr"),
+    reach_planning=Planning("search", horizon=1, readout="local_linear"),
+    imprint=False,
+    goals_in_metric=True,
+    readout_ridge=1e-6,
+    balance_precision=(1e4, 1e4, 1.0, 1.0),
+)
+
+
+#: The recipe the model-predictive one replaces (the value planner on the
+#: chain, at its own budget of about 89k environment steps).
+VALUE_PLANNER = replace(IMPROVED, name="value-planner recipe")
+
+
 def ablations(recipe: Recipe = IMPROVED) -> list[Recipe]:
     """``recipe`` with each ingredient taken out (or, for those it does not
     use, put in) in turn: the planner, the recognition metric, the mirror
     symmetry, the units of goal precision, the two exploration remedies
-    (curiosity, goal babbling), learning during control."""
+    (curiosity, goal babbling), learning during control. A model-based
+    recipe's ablation has, instead of the exploration remedies and learning
+    during control, the model-predictive planner or LQR, the readout's default
+    ridge and the paper's balance goal (the recipe it replaces,
+    :data:`VALUE_PLANNER`, is measured beside it)."""
+    if recipe.model_based:
+        return _model_based_ablations(recipe)
     out = [
         replace(recipe, name="paper's search planner", planning=Planning()),
         replace(recipe, name="paper's Euclidean metric", recognition_weights=None),
@@ -205,6 +247,26 @@ def ablations(recipe: Recipe = IMPROVED) -> list[Recipe]:
     return out
 
 
+def _model_based_ablations(recipe: Recipe) -> list[Recipe]:
+    other = Planning("mpc") if recipe.planning.planner == "lqr" else Planning("lqr")
+    return [
+        replace(recipe, name=f"{other.planner} planner", planning=other),
+        replace(recipe, name="value planner on the same data", planning=IMPROVED.planning),
+        replace(recipe, name="paper's Euclidean metric", recognition_weights=None),
+        replace(
+            recipe,
+            name="without the mirror symmetry",
+            symmetry=None if recipe.symmetry else CARTPOLE_MIRROR,
+        ),
+        replace(recipe, name="readout ridge 1e-3", readout_ridge=1e-3),
+        replace(
+            recipe,
+            name="paper's balance goal (the pole only)",
+            balance_precision=BALANCE_PRECISION,
+        ),
+    ]
+
+
 def train_agent(
     recipe: Recipe,
     *,
@@ -219,7 +281,7 @@ def train_agent(
     learned mirrored when the recipe has a symmetry), then goal babbling and
     replays if the recipe has them. ``environment`` takes the agent's ``env_id``, ``env``,
     ``actions`` and ``action_repeat`` (default: CartPole-v1)."""
-    hyperparameters: dict[str, Any] = {}
+    hyperparameters: dict[str, Any] = {"readout_ridge": recipe.readout_ridge}
     if recipe.recognition_weights is not None:
         hyperparameters["recognition_weights"] = list(recipe.recognition_weights)
     agent = SapSomAgent(

@@ -799,13 +799,24 @@ def _qlearning(results: dict[str, Any]) -> list[str]:
     return lines + _table(("measure", "paper", "reference (median of 10 seeds)", "ours"), rows)
 
 
-def _recipe_text(config: dict[str, Any]) -> str:
-    planning = config["planning"]
-    planner = planning["planner"]
+def _planning_text(planning: dict[str, Any]) -> str:
+    planner = str(planning["planner"])
     if planning.get("discount") is not None:
         planner += f" (discount {fmt_value(planning['discount'])})"
     if planning.get("horizon") is not None:
         planner += f", horizon {planning['horizon']}"
+    if planning.get("readout") not in (None, "mode"):
+        planner += f" on the {planning['readout']} readout"
+    return planner
+
+
+def _recipe_text(config: dict[str, Any]) -> str:
+    planner = _planning_text(config["planning"])
+    if config.get("reach_planning"):
+        planner += f"; goals the episode ends at: {_planning_text(config['reach_planning'])}"
+    balance = config.get("balance_precision")
+    if balance is not None and tuple(balance) != (0.0, 0.0, 1.0, 1.0):
+        planner += "; balance goal precision " + ", ".join(fmt_value(p) for p in balance)
     weights = config.get("recognition_weights")
     metric = (
         "Euclidean" if weights is None else "weights " + ", ".join(fmt_value(w) for w in weights)
@@ -829,9 +840,25 @@ def _recipe_text(config: dict[str, Any]) -> str:
     )
 
 
+#: How close a controlled tilt's final theta_dot must come to its goal to
+#: count as tracking it.
+TILT_TOLERANCE = 0.1
+
+
+def _beyond_agents(b: dict[str, Any]) -> list[dict[str, Any]]:
+    """The agents measured on every protocol, improved last: the value-planner
+    agent (where measured) and the improved one."""
+    return [b["value_planner"], b] if "value_planner" in b else [b]
+
+
+def _agent_names(b: dict[str, Any]) -> tuple[str, ...]:
+    return ("value planner", "improved") if "value_planner" in b else ("improved",)
+
+
 def _beyond_balancing_rows(b: dict[str, Any]) -> list[tuple[str, ...]]:
     a = ANCHORS
     faithful = b["faithful"]
+    agents = _beyond_agents(b)
     rows: list[tuple[str, ...]] = []
     for key in ("balancing", "balancing_long"):
         f, ours = faithful[key], b[key]
@@ -846,14 +873,19 @@ def _beyond_balancing_rows(b: dict[str, Any]) -> list[tuple[str, ...]]:
                 f"balancing: reach {cap} steps",
                 paper,
                 fmt_percent(f["success_rate"]),
-                fmt_percent(ours["success_rate"]),
+                *(fmt_percent(x[key]["success_rate"]) for x in agents),
             ),
-            (f"balancing {cap}: mean steps", "", fmt(f["mean_steps"]), fmt(ours["mean_steps"])),
+            (
+                f"balancing {cap}: mean steps",
+                "",
+                fmt(f["mean_steps"]),
+                *(fmt(x[key]["mean_steps"]) for x in agents),
+            ),
             (
                 f"balancing {cap}: cart left the track",
                 "",
                 fmt(f["cart_exits"]),
-                fmt(ours["cart_exits"]),
+                *(fmt(x[key]["cart_exits"]) for x in agents),
             ),
         ]
     return rows
@@ -863,21 +895,23 @@ def _beyond_tilt_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
     b = results["beyond"]
     imprinted = _by_goal(results.get("controlled_tilt", []), "goal_theta_dot")
     raw = _by_goal(results.get("controlled_tilt_raw_goal", []), "goal_theta_dot")
+    others = [_by_goal(x["controlled_tilt"], "goal_theta_dot") for x in _beyond_agents(b)[:-1]]
     rows: list[tuple[str, ...]] = []
     for r in b["controlled_tilt"]:
         goal = float(r["goal_theta_dot"])
         if not 0.25 <= goal <= 2.0:
             continue
+        key = round(goal, 9)
         cells = [
             fmt(row["final_theta_dot_mean"]) if row else ""
-            for row in (imprinted.get(round(goal, 9)), raw.get(round(goal, 9)), r)
+            for row in (imprinted.get(key), raw.get(key), *(o.get(key) for o in others), r)
         ]
         error = abs(float(r["final_theta_dot_mean"]) - goal)
         rows.append(
             (
                 f"controlled tilt, goal {fmt_value(goal)}: final theta_dot",
                 *cells,
-                "yes" if error <= 0.15 else "no",
+                "yes" if error <= TILT_TOLERANCE else "no",
             )
         )
     return rows
@@ -889,9 +923,9 @@ def _beyond_tilted_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
     sweeps = (
         results.get("tilted_balancing", []),
         results.get("tilted_balancing_raw_goal", []),
-        b["tilted_balancing"],
+        *(x["tilted_balancing"] for x in _beyond_agents(b)),
     )
-    for goal in (-0.15, 0.15):
+    for goal in (-0.15, -0.075, 0.075, 0.15):
         cells = []
         for rs in sweeps:
             row = _by_goal(rs, "goal_theta").get(round(goal, 9))
@@ -913,10 +947,12 @@ def _beyond(results: dict[str, Any], figs: _Figures) -> list[str]:
     b = results["beyond"]
     training = b["training"]
     faithful_steps = results.get("training", {}).get("steps")
+    names = _agent_names(b)
+    long_cap = fmt(b["balancing_long"]["max_steps"])
     lines = [
         "The same seed and backend, an agent trained by this project's improved recipe, "
         "on the paper's control experiments and beyond them (gymnasium's CartPole-v1 cap "
-        "of 500 steps, and 2000 steps where the cart must stay on the track). "
+        f"of 500 steps, and {long_cap} steps where the cart must stay on the track). "
         "*Faithful* is the paper's agent above; *improved* is:",
         "",
         f"{_recipe_text(b['config'])}. It learned from {fmt(training['env_steps'])} "
@@ -924,13 +960,26 @@ def _beyond(results: dict[str, Any], figs: _Figures) -> list[str]:
         + (f" (the faithful agent: {fmt(faithful_steps)} states)." if faithful_steps else "."),
         "",
     ]
-    lines += _table(("measure", "paper", "faithful", "improved"), _beyond_balancing_rows(b))
+    if "value_planner" in b:
+        value = b["value_planner"]
+        lines += [
+            f"*Value planner* is the recipe it replaces: {_recipe_text(value['config'])}; "
+            f"it learned from {fmt(value['training']['env_steps'])} environment steps.",
+            "",
+        ]
+    lines += _table(("measure", "paper", "faithful", *names), _beyond_balancing_rows(b))
     lines += _table(
-        ("measure", "faithful imprinted", "faithful raw goal", "improved", "within 0.15"),
+        (
+            "measure",
+            "faithful imprinted",
+            "faithful raw goal",
+            *names,
+            f"within {fmt_value(TILT_TOLERANCE)}",
+        ),
         _beyond_tilt_rows(results),
     )
     lines += _table(
-        ("measure", "faithful imprinted", "faithful raw goal", "improved"),
+        ("measure", "faithful imprinted", "faithful raw goal", *names),
         _beyond_tilted_rows(results),
     )
     if b["ablation"]:

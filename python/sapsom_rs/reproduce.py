@@ -58,7 +58,7 @@ from sapsom_rs.experiments import (
     tilted_balancing,
     virtual_episodes,
 )
-from sapsom_rs.recipes import IMPROVED, PAPER, train_agent
+from sapsom_rs.recipes import MODEL_PREDICTIVE, PAPER, VALUE_PLANNER, train_agent
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,8 @@ class ReproduceConfig:
             ),
             qlearning=replace(QLearningConfig(), episodes=300, score_last=100),
             beyond=beyond.BeyondConfig(
-                recipe=replace(IMPROVED, rows=8, cols=8).scaled(
+                recipe=replace(MODEL_PREDICTIVE, rows=8, cols=8),
+                value_planner=replace(VALUE_PLANNER, rows=8, cols=8).scaled(
                     pretrain_episodes=40, train_episodes=120
                 ),
                 balancing=balancing.BalancingConfig(episodes=10, max_steps=500),

@@ -21,6 +21,14 @@
 //!   RL"), by value iteration or, with a horizon, finite-horizon dynamic
 //!   programming.
 //!
+//! - [`PlannerKind::Lqr`]: the goal as LQR's quadratic cost on the local
+//!   linear model linearised at the goal ([`lqr`]): a decision predicts each
+//!   action one step ahead and takes the one whose quadratic cost-to-go is
+//!   lowest;
+//! - [`PlannerKind::Mpc`]: a receding horizon on continuous rollouts of the
+//!   local linear readout, searched by the cross-entropy method, with the
+//!   LQR cost-to-go at the horizon ([`mpc`]).
+//!
 //! Each compiles to the action values `Q(s, a)`, the values
 //! `V(s) = min_a Q(s, a)` and the policy `argmin_a Q(s, a)` (ties to the
 //! lowest action), the tables a [`Planner`] answers from.
@@ -28,9 +36,14 @@
 //! With a continuous readout ([`Readout::is_continuous`]) the two searches
 //! run on predicted states instead of the mode walk ([`rollout`]): a
 //! decision searches every action sequence from the state itself, and the
-//! tables are those of the mode walk, kept for inspection.
+//! tables are those of the mode walk, kept for inspection. The LQR and
+//! model-predictive planners plan on a continuous readout only; their tables
+//! are the LQR decision at each unit's codebook vector.
 
 mod goal;
+pub mod lqr;
+pub mod mpc;
+pub mod riccati;
 pub mod rollout;
 mod search;
 mod value;
@@ -39,9 +52,12 @@ pub(crate) use goal::weighted_distance;
 pub use goal::{AtEnd, Goal};
 
 use crate::error::{Result, check_rows, check_vector, value_error};
-use crate::readout::{LocalMaps, Reading, Readout};
+use crate::linear::Linearisation;
+use crate::readout::{LocalMaps, Predictor, Reading, Readout};
 use crate::som::Som;
 use crate::transitions::{MarkovChain, NextUnits};
+use lqr::{Lqr, LqrScratch};
+use mpc::Sampler;
 use rollout::Rollouts;
 
 /// What a rollout planner predicts with: the model's compiled local maps
@@ -66,6 +82,37 @@ pub const VALUE_TOLERANCE: f64 = 1e-4;
 
 /// Most sweeps value iteration makes without a horizon.
 pub const MAX_VALUE_ITERATIONS: usize = 10_000;
+
+/// The discount of [`PlannerKind::Lqr`] and [`PlannerKind::Mpc`] when none
+/// is given.
+pub const DEFAULT_LQR_DISCOUNT: f64 = 0.99;
+
+/// The action cost `rho` of the LQR relaxation (`R = rho I`) when none is
+/// given.
+pub const DEFAULT_ACTION_COST: f64 = 0.1;
+
+/// The horizon of [`PlannerKind::Mpc`] when none is given.
+pub const DEFAULT_MPC_HORIZON: usize = 10;
+
+/// The sequences drawn per round of [`PlannerKind::Mpc`] when none is given.
+pub const DEFAULT_MPC_SAMPLES: usize = 32;
+
+/// Most sequences a round of [`PlannerKind::Mpc`] draws.
+pub const MAX_MPC_SAMPLES: usize = 1 << 14;
+
+/// A planner's parameters as a caller names them; `None` takes the
+/// planner's default (see [`PlannerKind::from_name`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlannerOptions {
+    /// Steps looked ahead.
+    pub horizon: Option<usize>,
+    /// `beta`.
+    pub discount: Option<f64>,
+    /// `rho` of the LQR relaxation.
+    pub action_cost: Option<f64>,
+    /// Sequences per round of the model-predictive search.
+    pub samples: Option<usize>,
+}
 
 /// Which planner, with its parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -92,6 +139,26 @@ pub enum PlannerKind {
         /// `V = 0` (finite-horizon dynamic programming).
         horizon: Option<usize>,
     },
+    /// LQR on the local linear model at the goal: `argmin_a V(u'_a)` with
+    /// `V(u) = z^T P z` the discounted quadratic cost-to-go ([`lqr`]).
+    Lqr {
+        /// `beta`, in (0, 1].
+        discount: f64,
+        /// `rho > 0`: the cost of the relaxed action, `R = rho I`.
+        action_cost: f64,
+    },
+    /// A receding horizon on local linear rollouts, searched by the
+    /// cross-entropy method, LQR's cost-to-go at the horizon ([`mpc`]).
+    Mpc {
+        /// `H`, in `1..=MAX_HORIZON`.
+        horizon: usize,
+        /// `beta`, in (0, 1].
+        discount: f64,
+        /// `rho > 0` of the terminal LQR.
+        action_cost: f64,
+        /// Sequences drawn per round, in `1..=MAX_MPC_SAMPLES`.
+        samples: usize,
+    },
 }
 
 impl PlannerKind {
@@ -100,13 +167,34 @@ impl PlannerKind {
         Self::Search { horizon }
     }
 
-    /// A planner by name (`"search"`, `"path"`, `"value"`) with the
-    /// parameters given and the defaults for the rest: the search looks
-    /// 1 step ahead unless told otherwise, the path search needs a horizon
-    /// and sums undiscounted costs by default, the value planner iterates to
-    /// convergence with discount [`DEFAULT_VALUE_DISCOUNT`] by default. The
-    /// search takes no discount.
-    pub fn from_name(name: &str, horizon: Option<usize>, discount: Option<f64>) -> Result<Self> {
+    /// A planner by name (`"search"`, `"path"`, `"value"`, `"lqr"`,
+    /// `"mpc"`) with the parameters given and the defaults for the rest: the
+    /// search looks 1 step ahead unless told otherwise, the path search needs
+    /// a horizon and sums undiscounted costs by default, the value planner
+    /// iterates to convergence with discount [`DEFAULT_VALUE_DISCOUNT`] by
+    /// default; LQR and MPC discount by [`DEFAULT_LQR_DISCOUNT`] with action
+    /// cost [`DEFAULT_ACTION_COST`], MPC looks [`DEFAULT_MPC_HORIZON`] steps
+    /// ahead with [`DEFAULT_MPC_SAMPLES`] samples. The search takes no
+    /// discount; only LQR and MPC take an action cost, only MPC samples,
+    /// and LQR no horizon.
+    pub fn from_name(name: &str, options: PlannerOptions) -> Result<Self> {
+        let PlannerOptions {
+            horizon,
+            discount,
+            action_cost,
+            samples,
+        } = options;
+        let takes_action_cost = matches!(name, "lqr" | "mpc");
+        if action_cost.is_some() && !takes_action_cost {
+            return Err(value_error!(
+                "only the lqr and mpc planners take an action cost, not {name:?}"
+            ));
+        }
+        if samples.is_some() && name != "mpc" {
+            return Err(value_error!(
+                "only the mpc planner takes samples, not {name:?}"
+            ));
+        }
         let kind = match name {
             "search" => {
                 if let Some(discount) = discount {
@@ -129,9 +217,28 @@ impl PlannerKind {
                 discount: discount.unwrap_or(DEFAULT_VALUE_DISCOUNT),
                 horizon,
             },
+            "lqr" => {
+                if let Some(horizon) = horizon {
+                    return Err(value_error!(
+                        "the lqr planner looks ahead by its cost-to-go and takes no horizon, \
+                         got horizon={horizon}"
+                    ));
+                }
+                Self::Lqr {
+                    discount: discount.unwrap_or(DEFAULT_LQR_DISCOUNT),
+                    action_cost: action_cost.unwrap_or(DEFAULT_ACTION_COST),
+                }
+            }
+            "mpc" => Self::Mpc {
+                horizon: horizon.unwrap_or(DEFAULT_MPC_HORIZON),
+                discount: discount.unwrap_or(DEFAULT_LQR_DISCOUNT),
+                action_cost: action_cost.unwrap_or(DEFAULT_ACTION_COST),
+                samples: samples.unwrap_or(DEFAULT_MPC_SAMPLES),
+            },
             other => {
                 return Err(value_error!(
-                    "planner must be \"search\", \"path\" or \"value\", got {other:?}"
+                    "planner must be \"search\", \"path\", \"value\", \"lqr\" or \"mpc\", \
+                     got {other:?}"
                 ));
             }
         };
@@ -143,8 +250,33 @@ impl PlannerKind {
     pub fn discount(&self) -> Option<f64> {
         match *self {
             Self::Search { .. } => None,
-            Self::Path { discount, .. } | Self::Value { discount, .. } => Some(discount),
+            Self::Path { discount, .. }
+            | Self::Value { discount, .. }
+            | Self::Lqr { discount, .. }
+            | Self::Mpc { discount, .. } => Some(discount),
         }
+    }
+
+    /// `rho` of the LQR relaxation, for the planners that have one.
+    pub fn action_cost(&self) -> Option<f64> {
+        match *self {
+            Self::Lqr { action_cost, .. } | Self::Mpc { action_cost, .. } => Some(action_cost),
+            _ => None,
+        }
+    }
+
+    /// Sequences per round of the model-predictive search.
+    pub fn samples(&self) -> Option<usize> {
+        match *self {
+            Self::Mpc { samples, .. } => Some(samples),
+            _ => None,
+        }
+    }
+
+    /// Whether the planner plans on the local linear model (LQR, MPC) and
+    /// so needs a continuous readout.
+    pub fn is_model_based(&self) -> bool {
+        matches!(self, Self::Lqr { .. } | Self::Mpc { .. })
     }
 
     /// The planner's name, as Python spells it.
@@ -153,14 +285,19 @@ impl PlannerKind {
             Self::Search { .. } => "search",
             Self::Path { .. } => "path",
             Self::Value { .. } => "value",
+            Self::Lqr { .. } => "lqr",
+            Self::Mpc { .. } => "mpc",
         }
     }
 
     /// Steps of the plan a finite-horizon planner looks ahead.
     pub fn horizon(&self) -> Option<usize> {
         match *self {
-            Self::Search { horizon } | Self::Path { horizon, .. } => Some(horizon),
+            Self::Search { horizon } | Self::Path { horizon, .. } | Self::Mpc { horizon, .. } => {
+                Some(horizon)
+            }
             Self::Value { horizon, .. } => horizon,
+            Self::Lqr { .. } => None,
         }
     }
 
@@ -173,7 +310,40 @@ impl PlannerKind {
             Self::Search { .. } => Ok(()),
             Self::Path { discount, .. } => check_discount(discount, true),
             Self::Value { discount, horizon } => check_discount(discount, horizon.is_some()),
+            Self::Lqr {
+                discount,
+                action_cost,
+            } => {
+                check_discount(discount, true)?;
+                check_action_cost(action_cost)
+            }
+            Self::Mpc {
+                discount,
+                action_cost,
+                samples,
+                ..
+            } => {
+                check_discount(discount, true)?;
+                check_action_cost(action_cost)?;
+                if (1..=MAX_MPC_SAMPLES).contains(&samples) {
+                    Ok(())
+                } else {
+                    Err(value_error!(
+                        "samples must be in 1..={MAX_MPC_SAMPLES}, got {samples}"
+                    ))
+                }
+            }
         }
+    }
+}
+
+fn check_action_cost(action_cost: f64) -> Result<()> {
+    if action_cost > 0.0 && action_cost.is_finite() {
+        Ok(())
+    } else {
+        Err(value_error!(
+            "action_cost must be positive and finite, got {action_cost}"
+        ))
     }
 }
 
@@ -249,8 +419,19 @@ pub struct Planner {
     /// (finite horizons; one row, the stationary policy, otherwise).
     choices: Vec<u8>,
     iterations: usize,
-    /// The continuous predictions a rollout planner searches on.
+    /// The continuous predictions a rollout, LQR or model-predictive planner
+    /// plans on.
     rollouts: Option<Rollouts>,
+    /// What the LQR and model-predictive planners compiled.
+    model: Option<ModelControl>,
+}
+
+/// The LQR of a goal, and the sampling search of the model-predictive
+/// planner.
+#[derive(Clone, Debug, PartialEq)]
+struct ModelControl {
+    lqr: Lqr,
+    sampler: Option<Sampler>,
 }
 
 /// What a planner's compilation produced (before it is wrapped in a
@@ -262,11 +443,21 @@ struct Tables {
     iterations: usize,
 }
 
+/// Buffers a decision reuses: the winner search's, and the LQR's once a
+/// model-based planner needs them.
+#[derive(Clone, Debug)]
+pub(crate) struct Scratch {
+    distances: Vec<f32>,
+    lqr: Option<LqrScratch>,
+    q: Vec<f64>,
+}
+
 impl Planner {
     /// Compiles `goal` for `kind` on `som`, its mode `table` and its learned
     /// `chain` (asked for by [`PlannerKind::Value`] only, so that the other
-    /// planners never build it). [`SapSom::planner`](crate::SapSom::planner)
-    /// is the public way in.
+    /// planners never build it), with `ends`, the learned `tau_s` the
+    /// model-predictive planner weighs its rollouts by.
+    /// [`SapSom::planner`](crate::SapSom::planner) is the public way in.
     pub(crate) fn new<'c>(
         som: &Som,
         table: &NextUnits,
@@ -274,6 +465,7 @@ impl Planner {
         goal: &Goal,
         kind: PlannerKind,
         prediction: Option<Prediction<'_>>,
+        ends: Option<&[f32]>,
     ) -> Result<Self> {
         kind.check()?;
         if goal.dim() != som.dim() {
@@ -283,27 +475,34 @@ impl Planner {
                 som.dim()
             ));
         }
-        if let Some(prediction) = prediction {
-            let horizon = match kind {
-                PlannerKind::Search { horizon } | PlannerKind::Path { horizon, .. } => horizon,
-                PlannerKind::Value { .. } => {
-                    return Err(value_error!(
-                        "the {} readout plans with the search or path planner, not the value \
-                         planner",
-                        prediction.reading.readout.name()
-                    ));
-                }
-            };
-            rollout::check_size(table.n_actions(), horizon)?;
+        match (kind, prediction) {
+            (PlannerKind::Value { .. }, Some(prediction)) => {
+                return Err(value_error!(
+                    "the {} readout plans with the search, path, lqr or mpc planner, not the \
+                     value planner",
+                    prediction.reading.readout.name()
+                ));
+            }
+            (PlannerKind::Lqr { .. } | PlannerKind::Mpc { .. }, None) => {
+                return Err(value_error!(
+                    "the {} planner plans on a continuous readout (\"local_linear\" or \
+                     \"local_linear_density\"), not on the mode walk",
+                    kind.name()
+                ));
+            }
+            (PlannerKind::Search { horizon } | PlannerKind::Path { horizon, .. }, Some(_)) => {
+                rollout::check_size(table.n_actions(), horizon)?;
+            }
+            _ => {}
         }
-        Ok(Self::build(som, table, chain, goal, kind, None, prediction))
+        Self::build(som, table, chain, goal, kind, None, prediction, ends)
     }
 
     /// This planner's goal and kind compiled again on `som`, its `table` and
     /// `chain` after the model learned: value iteration starts from this
     /// planner's values, so a small change in the model takes a few sweeps
     /// instead of a full solve (the result is the same fixed point, to
-    /// [`VALUE_TOLERANCE`]). The searches and finite horizons are recomputed.
+    /// [`VALUE_TOLERANCE`]). The other planners are compiled anew.
     /// [`SapSom::planner`](crate::SapSom::planner) refreshes a stale planner.
     pub(crate) fn refreshed<'c, 'm>(
         &self,
@@ -311,6 +510,7 @@ impl Planner {
         table: &NextUnits,
         chain: impl FnOnce() -> &'c MarkovChain,
         maps: impl FnOnce() -> Result<&'m LocalMaps>,
+        ends: Option<&[f32]>,
     ) -> Result<Self> {
         let prediction = match &self.rollouts {
             None => None,
@@ -319,7 +519,7 @@ impl Planner {
                 reading: r.reading,
             }),
         };
-        Ok(Self::build(
+        Self::build(
             som,
             table,
             chain,
@@ -327,10 +527,12 @@ impl Planner {
             self.kind,
             Some(&self.values),
             prediction,
-        ))
+            ends,
+        )
     }
 
     /// The tables of `kind` for `goal`, value iteration starting from `start`.
+    #[allow(clippy::too_many_arguments)]
     fn build<'c>(
         som: &Som,
         table: &NextUnits,
@@ -339,18 +541,66 @@ impl Planner {
         kind: PlannerKind,
         start: Option<&[f64]>,
         prediction: Option<Prediction<'_>>,
-    ) -> Self {
+        ends: Option<&[f32]>,
+    ) -> Result<Self> {
         let (target, costs) = unit_costs(som, goal);
-        let tables = match kind {
-            PlannerKind::Search { horizon } => search::final_cost(table, &costs, horizon),
-            PlannerKind::Path { horizon, discount } => {
+        let rollouts = prediction.map(|p| Rollouts {
+            maps: p.maps.clone(),
+            reading: p.reading,
+        });
+        let model = match kind {
+            PlannerKind::Lqr {
+                discount,
+                action_cost,
+            }
+            | PlannerKind::Mpc {
+                discount,
+                action_cost,
+                ..
+            } => {
+                let predictor = rollouts
+                    .as_ref()
+                    .expect("checked: a model-based planner has a readout")
+                    .predictor(som);
+                let lqr = Lqr::compile(
+                    &predictor,
+                    table.n_actions(),
+                    &target,
+                    goal.precision(),
+                    discount,
+                    action_cost,
+                )?;
+                let sampler = match kind {
+                    PlannerKind::Mpc {
+                        horizon, samples, ..
+                    } => Some(Sampler {
+                        horizon,
+                        samples,
+                        discount,
+                        ends: ends
+                            .map(|tau| (tau.to_vec(), Sampler::end_scale(goal.at_end(), discount))),
+                    }),
+                    _ => None,
+                };
+                Some(ModelControl { lqr, sampler })
+            }
+            _ => None,
+        };
+        let tables = match (kind, &model) {
+            (PlannerKind::Search { horizon }, _) => search::final_cost(table, &costs, horizon),
+            (PlannerKind::Path { horizon, discount }, _) => {
                 search::path_cost(table, &costs, horizon, discount)
             }
-            PlannerKind::Value { discount, horizon } => {
+            (PlannerKind::Value { discount, horizon }, _) => {
                 value::expected_cost(chain(), &costs, discount, horizon, goal.at_end(), start)
             }
+            (_, Some(model)) => {
+                let rollouts = rollouts.as_ref().expect("checked above");
+                lqr_tables(som, table.n_actions(), &rollouts.predictor(som), &model.lqr)
+            }
+            (_, None) => unreachable!("a model-based planner compiled its LQR"),
         };
-        Self {
+        Ok(Self {
             goal: goal.clone(),
             kind,
             som: som.clone(),
@@ -362,11 +612,9 @@ impl Planner {
             values: tables.values,
             choices: tables.choices,
             iterations: tables.iterations,
-            rollouts: prediction.map(|p| Rollouts {
-                maps: p.maps.clone(),
-                reading: p.reading,
-            }),
-        }
+            rollouts,
+            model,
+        })
     }
 
     /// Whether this planner answers for `goal` with `kind` and `readout`.
@@ -375,7 +623,7 @@ impl Planner {
     }
 
     /// The readout decisions are planned on: [`Readout::Mode`] for the
-    /// table planners, a continuous one for a rollout planner.
+    /// table planners, a continuous one for a rollout or model-based planner.
     pub fn readout(&self) -> Readout {
         self.rollouts
             .as_ref()
@@ -383,7 +631,8 @@ impl Planner {
     }
 
     /// Whether decisions come from the compiled tables (a winner search and
-    /// a look-up, [`Self::act_from_unit`]) rather than a rollout search.
+    /// a look-up, [`Self::act_from_unit`]) rather than a rollout search or
+    /// the local linear model.
     pub fn is_tabular(&self) -> bool {
         self.rollouts.is_none()
     }
@@ -433,6 +682,15 @@ impl Planner {
         &self.table
     }
 
+    /// The LQR and model-predictive planners' quadratic cost-to-go
+    /// `V(u) = z^T P z` on `z = (u - g, 1)`: `P` ((D + 1) x (D + 1),
+    /// row-major) and the linearisation at the goal it was solved on.
+    pub fn cost_to_go(&self) -> Option<(&[f64], &Linearisation)> {
+        self.model
+            .as_ref()
+            .map(|m| (m.lqr.cost_to_go_matrix(), m.lqr.at_goal()))
+    }
+
     /// The first action from unit `s0` by the tables: `argmin_a Q(s0, a)`
     /// (`s0 < N`). A rollout planner decides from states ([`Self::act`]);
     /// its tables are the mode walk's.
@@ -442,26 +700,67 @@ impl Planner {
         usize::from(self.choices[last + s0])
     }
 
-    /// The first action from state `u`: a winner search and a look-up, or
-    /// the rollout search of a continuous readout.
+    /// The first action from state `u`: a winner search and a look-up, the
+    /// rollout search of a continuous readout, or the LQR and
+    /// model-predictive decisions on the local linear model.
     pub fn act(&self, u: &[f32]) -> Result<usize> {
         check_vector("state", u, self.som.dim())?;
-        Ok(self.decide(u, &mut vec![0.0; self.n_units]))
+        Ok(self.decide(u, &mut self.scratch()))
     }
 
     /// [`Self::act`] for each row of `states`.
     pub fn act_batch(&self, states: &[f32]) -> Result<Vec<usize>> {
-        let mut scratch = vec![0.0; self.n_units];
+        let mut scratch = self.scratch();
         Ok(check_rows("states", states, self.som.dim())?
             .map(|u| self.decide(u, &mut scratch))
             .collect())
     }
 
-    /// The first action from a checked state `u` (`scratch`: N entries).
-    pub(crate) fn decide(&self, u: &[f32], scratch: &mut [f32]) -> usize {
-        match &self.rollouts {
-            None => self.act_from_unit(self.som.winner(u, scratch)),
-            Some(rollouts) => self.search_rollouts(rollouts, u).actions[0],
+    /// Buffers for [`Self::decide`].
+    pub(crate) fn scratch(&self) -> Scratch {
+        Scratch {
+            distances: vec![0.0; self.n_units],
+            lqr: None,
+            q: vec![0.0; self.table.n_actions()],
+        }
+    }
+
+    /// The first action from a checked state `u`.
+    pub(crate) fn decide(&self, u: &[f32], scratch: &mut Scratch) -> usize {
+        match (&self.rollouts, &self.model) {
+            (None, _) => self.act_from_unit(self.som.winner(u, &mut scratch.distances)),
+            (Some(rollouts), None) => self.search_rollouts(rollouts, u).actions[0],
+            (Some(rollouts), Some(model)) => {
+                let predictor = rollouts.predictor(&self.som);
+                let n_actions = self.table.n_actions();
+                let lqr_scratch = scratch
+                    .lqr
+                    .get_or_insert_with(|| LqrScratch::new(&predictor, n_actions));
+                match &model.sampler {
+                    None => {
+                        model
+                            .lqr
+                            .choose(&predictor, u, lqr_scratch, &mut scratch.q)
+                            .0
+                    }
+                    Some(sampler) => {
+                        sampler
+                            .search(&self.scored(predictor, model), u, lqr_scratch)
+                            .actions[0]
+                    }
+                }
+            }
+        }
+    }
+
+    /// What the model-predictive search scores against.
+    fn scored<'a>(&'a self, predictor: Predictor<'a>, model: &'a ModelControl) -> mpc::Scored<'a> {
+        mpc::Scored {
+            predictor,
+            n_actions: self.table.n_actions(),
+            lqr: &model.lqr,
+            target: &self.target,
+            precision: self.goal.precision(),
         }
     }
 
@@ -480,8 +779,8 @@ impl Planner {
     }
 
     /// The plan from state `u` for `steps` steps (see [`Self::plan_from_unit`]);
-    /// `None` is the planner's horizon, which the value planner without one
-    /// does not have.
+    /// `None` is the planner's horizon, which the value and LQR planners do
+    /// not have.
     pub fn plan(&self, u: &[f32], steps: Option<usize>) -> Result<Plan> {
         check_vector("state", u, self.som.dim())?;
         if let Some(rollouts) = &self.rollouts {
@@ -505,7 +804,7 @@ impl Planner {
     pub fn plan_from_unit(&self, s0: usize, steps: usize) -> Result<Plan> {
         let n = self.n_units;
         let rows = self.choices.len() / n;
-        let stationary = self.kind.horizon().is_none();
+        let stationary = self.kind.horizon().is_none() || self.model.is_some();
         let most = if stationary { MAX_HORIZON } else { rows };
         if steps == 0 || steps > most {
             return Err(value_error!(
@@ -534,17 +833,47 @@ impl Planner {
         })
     }
 
-    /// A rollout planner's best sequence from `u`: exactly its horizon.
+    /// A rollout planner's best sequence from `u`: exactly its horizon; the
+    /// LQR planner's decisions rolled out on the readout for `steps` steps.
     fn plan_rollouts(&self, rollouts: &Rollouts, u: &[f32], steps: Option<usize>) -> Result<Plan> {
-        let horizon = self.kind.horizon().unwrap_or(1);
-        if steps.is_some_and(|s| s != horizon) {
-            return Err(value_error!(
-                "a rollout planner plans exactly its horizon ({horizon} steps), got steps={}",
-                steps.unwrap_or_default()
-            ));
-        }
         let mut scratch = vec![0.0; self.n_units];
-        let best = self.search_rollouts(rollouts, u);
+        let best = match &self.model {
+            Some(model) if model.sampler.is_none() => {
+                let steps = steps.ok_or_else(|| {
+                    value_error!("the lqr planner plans any number of steps; give steps")
+                })?;
+                if steps == 0 || steps > MAX_HORIZON {
+                    return Err(value_error!(
+                        "a plan of the lqr planner takes 1..={MAX_HORIZON} steps, got {steps}"
+                    ));
+                }
+                self.lqr_rollout(rollouts, &model.lqr, u, steps)
+            }
+            _ => {
+                let horizon = self.kind.horizon().unwrap_or(1);
+                if steps.is_some_and(|s| s != horizon) {
+                    return Err(value_error!(
+                        "a rollout planner plans exactly its horizon ({horizon} steps), got \
+                         steps={}",
+                        steps.unwrap_or_default()
+                    ));
+                }
+                match &self.model {
+                    Some(model) => {
+                        let predictor = rollouts.predictor(&self.som);
+                        let sampler = model.sampler.as_ref().expect("mpc");
+                        let mut lqr = LqrScratch::new(&predictor, self.table.n_actions());
+                        let found = sampler.search(&self.scored(predictor, model), u, &mut lqr);
+                        rollout::Best {
+                            actions: found.actions,
+                            states: found.states,
+                            cost: found.cost,
+                        }
+                    }
+                    None => self.search_rollouts(rollouts, u),
+                }
+            }
+        };
         let units = best
             .states
             .chunks_exact(self.som.dim())
@@ -557,6 +886,61 @@ impl Planner {
             states: best.states,
             cost: best.cost,
         })
+    }
+
+    /// The LQR decisions from `u` for `steps` steps on the readout, and the
+    /// cost-to-go of the start.
+    fn lqr_rollout(
+        &self,
+        rollouts: &Rollouts,
+        lqr: &Lqr,
+        u: &[f32],
+        steps: usize,
+    ) -> rollout::Best {
+        let predictor = rollouts.predictor(&self.som);
+        let d = self.som.dim();
+        let mut scratch = LqrScratch::new(&predictor, self.table.n_actions());
+        let mut q = vec![0.0; self.table.n_actions()];
+        let mut states = vec![0.0f32; steps * d];
+        let mut actions = Vec::with_capacity(steps);
+        let mut current = u.to_vec();
+        for row in states.chunks_exact_mut(d) {
+            let a = lqr.choose(&predictor, &current, &mut scratch, &mut q).0;
+            predictor.step(&current, a, scratch.predictor_mut(), row);
+            actions.push(a);
+            current.copy_from_slice(row);
+        }
+        rollout::Best {
+            actions,
+            states,
+            cost: lqr.value_f32(u),
+        }
+    }
+}
+
+/// The LQR planner's tables: at each unit's codebook vector `w_s`,
+/// `Q(s, a) = V(u'_a)` of the one-step prediction and `V(s) = min_a Q(s, a)`.
+fn lqr_tables(som: &Som, n_actions: usize, predictor: &Predictor<'_>, lqr: &Lqr) -> Tables {
+    let n = som.grid().len();
+    let mut q = vec![0.0; n_actions * n];
+    let mut values = vec![0.0; n];
+    let mut choices = vec![0u8; n];
+    let mut scratch = LqrScratch::new(predictor, n_actions);
+    let (mut unit, mut qa) = (vec![0.0; som.dim()], vec![0.0; n_actions]);
+    for s in 0..n {
+        som.unit_into(s, &mut unit);
+        let (a, v) = lqr.choose(predictor, &unit, &mut scratch, &mut qa);
+        for (action, &value) in qa.iter().enumerate() {
+            q[action * n + s] = value;
+        }
+        values[s] = v;
+        choices[s] = a as u8;
+    }
+    Tables {
+        q,
+        values,
+        choices,
+        iterations: 1,
     }
 }
 
@@ -621,7 +1005,16 @@ mod tests {
 
     #[test]
     fn kinds_by_name_take_their_defaults() {
-        let by = PlannerKind::from_name;
+        let by = |name, horizon, discount| {
+            PlannerKind::from_name(
+                name,
+                PlannerOptions {
+                    horizon,
+                    discount,
+                    ..PlannerOptions::default()
+                },
+            )
+        };
         assert_eq!(by("search", None, None).unwrap(), PlannerKind::search(1));
         assert_eq!(by("search", Some(4), None).unwrap(), PlannerKind::search(4));
         assert!(by("search", None, Some(0.9)).is_err());

@@ -80,6 +80,15 @@ struct Search<'a> {
 }
 
 impl Rollouts {
+    /// The readout on `som`.
+    pub(super) fn predictor<'a>(&'a self, som: &'a Som) -> Predictor<'a> {
+        Predictor {
+            som,
+            maps: &self.maps,
+            reading: self.reading,
+        }
+    }
+
     /// The best sequence of actions from `u` by `scoring`.
     pub(super) fn search(
         &self,
@@ -92,11 +101,7 @@ impl Rollouts {
         let mut states = vec![0.0; (horizon + 1) * d];
         states[..d].copy_from_slice(u);
         let mut search = Search {
-            predictor: Predictor {
-                som,
-                maps: &self.maps,
-                reading: self.reading,
-            },
+            predictor: self.predictor(som),
             scratch: PredictorScratch::new(som),
             scoring,
             n_actions,

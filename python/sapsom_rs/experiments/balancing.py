@@ -32,6 +32,8 @@ class BalancingConfig:
     max_steps: int = 200
     imprint: bool = True
     traces: int = 5
+    #: ``pi_g`` of the balance goal (the paper's by default: the pole only).
+    precision: tuple[float, ...] = BALANCE_PRECISION
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,7 @@ def _left_track(state: npt.NDArray[np.float32]) -> bool:
 
 
 def run(agent: SapSomAgent, config: BalancingConfig, *, seed: int) -> BalancingResult:
-    goal = Goal(BALANCE_TARGET, BALANCE_PRECISION, imprint=config.imprint)
+    goal = Goal(BALANCE_TARGET, config.precision, imprint=config.imprint)
     seeds = seeds_for(seed, "balancing", config.episodes)
     episodes = agent.control(goal, seeds, max_steps=config.max_steps)
     return BalancingResult(

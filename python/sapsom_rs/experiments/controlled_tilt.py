@@ -22,7 +22,7 @@ import numpy.typing as npt
 
 from sapsom_rs._core import Goal
 from sapsom_rs.agent import SapSomAgent
-from sapsom_rs.env import Episode, seeds_for
+from sapsom_rs.env import Episode, Planning, seeds_for
 from sapsom_rs.experiments.common import THETA_DOT, array_to_json, goal_grid, mean_std
 
 PRECISION = (0.0, 0.0, 1.0, 1.0)
@@ -41,6 +41,9 @@ class ControlledTiltConfig:
     #: Goal theta_dot of the moderate traces of Fig 4a, b, and how many.
     trace_goal: float = 0.5
     traces: int = 5
+    #: The planner (None: the agent's). The goal is reached where the episode
+    #: ends, so it says ``at_end="stop"`` (no effect without learned ends).
+    planning: Planning | None = None
 
 
 def action_excess(actions: npt.NDArray[np.int64]) -> float:
@@ -131,8 +134,8 @@ def run(agent: SapSomAgent, config: ControlledTiltConfig, *, seed: int) -> Contr
     seeds = seeds_for(seed, "controlled-tilt", config.runs)
 
     def episodes(theta: float, theta_dot: float, seeds: list[int]) -> list[Episode]:
-        goal = Goal((0.0, 0.0, theta, theta_dot), PRECISION, imprint=config.imprint)
-        return agent.control(goal, seeds, max_steps=config.max_steps)
+        goal = Goal((0.0, 0.0, theta, theta_dot), PRECISION, imprint=config.imprint, at_end="stop")
+        return agent.control(goal, seeds, planning=config.planning, max_steps=config.max_steps)
 
     rows, moderate = [], []
     for goal_theta_dot in config.theta_dot_goals:

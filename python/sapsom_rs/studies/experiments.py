@@ -107,10 +107,10 @@ def register(experiment: Experiment) -> Experiment:
 
 def _convert(current: Any, value: Value, key: str) -> Any:
     """``value`` in the type of the field's ``current`` value."""
-    from sapsom_rs.recipes import IMPROVED, PAPER, Recipe
+    from sapsom_rs.recipes import IMPROVED, MODEL_PREDICTIVE, PAPER, Recipe
 
     if isinstance(current, Recipe) and isinstance(value, str):
-        recipes = {r.name: r for r in (PAPER, IMPROVED)}
+        recipes = {r.name: r for r in (PAPER, IMPROVED, MODEL_PREDICTIVE)}
         if value not in recipes:
             raise StudyError(f"{key}: unknown recipe {value!r}; choose from {sorted(recipes)}")
         return recipes[value]

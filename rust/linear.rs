@@ -1,0 +1,220 @@
+//! The local linear model as an object: for a state `u`, the affine map each
+//! action's continuous readout ([`crate::readout`]) predicts with,
+//!
+//! ```text
+//! u' = A_a u + c_a,    A_a = I + J,    c_a = mu_d - J mu_u
+//! ```
+//!
+//! of the unit that recognises `u` ([`Readout::LocalLinear`](crate::readout::Readout::LocalLinear)), or averaged
+//! under the recognition density of `u` over the support's units that have
+//! data ([`Readout::LocalLinearDensity`](crate::readout::Readout::LocalLinearDensity)):
+//!
+//! ```text
+//! A_a = I + sum_j p_j J_j / sum_j p_j,    c_a = sum_j p_j (mu_d,j - J_j mu_u,j) / sum_j p_j
+//! ```
+//!
+//! This is exactly the one-step prediction of [`Predictor::step`] written as
+//! matrices (the displacement readouts have `J = 0`): it is what LQR solves
+//! on and what model-predictive control rolls out, one linearisation per
+//! step as a rollout crosses units.
+
+use crate::readout::{Predictor, PredictorScratch};
+
+/// Per action, the affine map `u' = A_a u + c_a` of a continuous readout at
+/// one state, in f64.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Linearisation {
+    dim: usize,
+    /// `A_a`, row-major, at `[a * D * D..]`.
+    a: Vec<f64>,
+    /// `c_a` at `[a * D..]`.
+    c: Vec<f64>,
+    /// Whether some unit read for action `a` had data (otherwise `A_a = I`,
+    /// `c_a = 0`: no motion, as the readout predicts).
+    known: Vec<bool>,
+}
+
+impl Linearisation {
+    /// `I` and `0` for every one of `n_actions` actions (nothing known).
+    pub fn identity(n_actions: usize, dim: usize) -> Self {
+        let mut out = Self {
+            dim,
+            a: vec![0.0; n_actions * dim * dim],
+            c: vec![0.0; n_actions * dim],
+            known: vec![false; n_actions],
+        };
+        out.reset();
+        out
+    }
+
+    fn reset(&mut self) {
+        let d = self.dim;
+        self.a.fill(0.0);
+        self.c.fill(0.0);
+        self.known.fill(false);
+        for block in self.a.chunks_exact_mut(d * d) {
+            for i in 0..d {
+                block[i * d + i] = 1.0;
+            }
+        }
+    }
+
+    /// The state dimension `D`.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// The number of actions `K`.
+    pub fn n_actions(&self) -> usize {
+        self.known.len()
+    }
+
+    /// `A_a`, row-major (D x D).
+    pub fn a(&self, action: usize) -> &[f64] {
+        let dd = self.dim * self.dim;
+        &self.a[action * dd..(action + 1) * dd]
+    }
+
+    /// `c_a` (D).
+    pub fn c(&self, action: usize) -> &[f64] {
+        &self.c[action * self.dim..(action + 1) * self.dim]
+    }
+
+    /// Whether the readout had data for `action` at this state.
+    pub fn known(&self, action: usize) -> bool {
+        self.known[action]
+    }
+
+    /// Whether every action is known.
+    pub fn all_known(&self) -> bool {
+        self.known.iter().all(|&k| k)
+    }
+
+    /// `A_a u + c_a` into `out` (both of D entries).
+    pub fn step(&self, action: usize, u: &[f64], out: &mut [f64]) {
+        let d = self.dim;
+        let (a, c) = (self.a(action), self.c(action));
+        for i in 0..d {
+            let row = &a[i * d..(i + 1) * d];
+            out[i] = c[i] + row.iter().zip(u).map(|(&aik, &uk)| aik * uk).sum::<f64>();
+        }
+    }
+
+    /// The states after each action from `u` on this one linearisation (rows
+    /// of D, flat): the rollout of a model that stays linear around here.
+    pub fn rollout(&self, u: &[f64], actions: &[usize]) -> Vec<f64> {
+        let d = self.dim;
+        let mut out = vec![0.0; actions.len() * d];
+        let mut current = u.to_vec();
+        for (row, &a) in out.chunks_exact_mut(d).zip(actions) {
+            self.step(a, &current, row);
+            current.copy_from_slice(row);
+        }
+        out
+    }
+
+    /// Adds `weight * (J, mu_d - J mu_u)` of unit `s` for action `a`.
+    fn add_unit(&mut self, predictor: &Predictor<'_>, a: usize, s: usize, weight: f64) {
+        let d = self.dim;
+        let maps = predictor.maps;
+        let linear = predictor.reading.readout.is_linear();
+        let (anchor, offset, jac) = (maps.anchor(a, s), maps.offset(a, s), maps.jacobian(a, s));
+        let block = &mut self.a[a * d * d..(a + 1) * d * d];
+        let c = &mut self.c[a * d..(a + 1) * d];
+        for i in 0..d {
+            let mut ci = f64::from(offset[i]);
+            if linear {
+                for k in 0..d {
+                    let jik = f64::from(jac[i * d + k]);
+                    block[i * d + k] += weight * jik;
+                    ci -= jik * f64::from(anchor[k]);
+                }
+            }
+            c[i] += weight * ci;
+        }
+    }
+}
+
+impl Predictor<'_> {
+    /// The linearisation of this readout at `u` for every action, into
+    /// `out` (`out` has this model's actions and dimension).
+    pub fn linearise_into(
+        &self,
+        u: &[f32],
+        scratch: &mut PredictorScratch,
+        out: &mut Linearisation,
+    ) {
+        out.reset();
+        let d = out.dim;
+        let n_actions = out.n_actions();
+        if self.reading.readout.is_density() {
+            let rec = self.recognise(u, scratch);
+            for a in 0..n_actions {
+                // J and c accumulate on top of the identity: subtract it,
+                // average, then put it back.
+                let mut total = 0.0f64;
+                for i in 0..d {
+                    out.a[a * d * d + i * d + i] = 0.0;
+                }
+                for &s in rec.support() {
+                    let p = f64::from(rec.density()[s]);
+                    if p > 0.0 && self.maps.known(a, s) {
+                        out.add_unit(self, a, s, p);
+                        total += p;
+                    }
+                }
+                if total > 0.0 {
+                    out.a[a * d * d..(a + 1) * d * d]
+                        .iter_mut()
+                        .for_each(|v| *v /= total);
+                    out.c[a * d..(a + 1) * d]
+                        .iter_mut()
+                        .for_each(|v| *v /= total);
+                }
+                for i in 0..d {
+                    out.a[a * d * d + i * d + i] += 1.0;
+                }
+                out.known[a] = total > 0.0;
+            }
+        } else {
+            let s = self.som.winner(u, &mut scratch.distances);
+            for a in 0..n_actions {
+                if self.maps.known(a, s) {
+                    out.add_unit(self, a, s, 1.0);
+                    out.known[a] = true;
+                }
+            }
+        }
+    }
+
+    /// [`Self::linearise`], where each action the readout has no data for
+    /// at `u` takes the local map of the unit nearest `u` (in the
+    /// recognition metric) that has data for it: what LQR solves on at a goal
+    /// the exploration did not reach. An action no unit has data for stays
+    /// unknown.
+    pub fn linearise_nearest_known(&self, u: &[f32], n_actions: usize) -> Linearisation {
+        let mut out = self.linearise(u, n_actions);
+        let n = self.som.grid().len();
+        for a in 0..n_actions {
+            if out.known[a] {
+                continue;
+            }
+            let nearest = (0..n)
+                .filter(|&s| self.maps.known(a, s))
+                .map(|s| (self.som.distance_to(u, s), s))
+                .min_by(|x, y| x.0.total_cmp(&y.0));
+            if let Some((_, s)) = nearest {
+                out.add_unit(self, a, s, 1.0);
+                out.known[a] = true;
+            }
+        }
+        out
+    }
+
+    /// [`Self::linearise_into`], allocating.
+    pub fn linearise(&self, u: &[f32], n_actions: usize) -> Linearisation {
+        let mut out = Linearisation::identity(n_actions, self.som.dim());
+        self.linearise_into(u, &mut PredictorScratch::new(self.som), &mut out);
+        out
+    }
+}

@@ -1,0 +1,208 @@
+//! Model-predictive control on continuous rollouts of the local linear
+//! readout, for discrete actions: a receding horizon searched by the
+//! cross-entropy method over action sequences.
+//!
+//! A sequence `a_1 .. a_H` from `u_0` is rolled out on the readout
+//! (`u_k = A_{a_k}(u_{k-1}) u_{k-1} + c_{a_k}(u_{k-1})`, each step linearised
+//! at the unit it reaches) and scored by the discounted goal distance along
+//! the way with the LQR cost-to-go ([`super::lqr`]) at the end,
+//!
+//! ```text
+//! J = sum_{k=1..H-1} beta^(k-1) S_{k-1} [(1 - tau_k) c(u_k) + tau_k c(u_k) E]
+//!     + beta^(H-1) S_{H-1} [(1 - tau_H) V(u_H) + tau_H c(u_H) E]
+//! ```
+//!
+//! with `S_k = prod_{j<=k} (1 - tau_j)` the chance the episode is still on and
+//! `tau_k` the learned end probability of `u_k`'s unit (zero without learned
+//! ends); an end costs its unit's cost for every step left,
+//! `E = 1 / (1 - beta)` ([`AtEnd::Stay`]), or once, `E = 1`
+//! ([`AtEnd::Stop`]), as in the value planner. With `H = 1` and no ends this
+//! is the LQR planner's decision.
+//!
+//! The search: per step a categorical distribution over the actions, uniform
+//! at first; each of [`CEM_ITERATIONS`] rounds draws `samples` sequences (the
+//! first round's first is the LQR planner's own rollout, so the search is
+//! never worse than it), keeps the best eighth and refits the distributions
+//! to them (smoothed by [`CEM_SMOOTHING`]). The best sequence seen is the plan
+//! and its first action the decision. The draws are seeded by the state's
+//! bits, so a decision is repeatable and does not depend on the order or
+//! thread it is made in.
+
+use super::AtEnd;
+use super::lqr::{Lqr, LqrScratch};
+use super::weighted_distance;
+use crate::readout::Predictor;
+use crate::rng::Random;
+
+/// Rounds of the cross-entropy method per decision.
+pub const CEM_ITERATIONS: usize = 3;
+
+/// The share of a round's samples its distributions are refitted to.
+pub const CEM_ELITE_SHARE: f64 = 0.125;
+
+/// Pseudo-count added to every action when the distributions are refitted,
+/// so that no action becomes impossible.
+pub const CEM_SMOOTHING: f64 = 0.5;
+
+/// The sampling search's parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Sampler {
+    pub(super) horizon: usize,
+    pub(super) samples: usize,
+    pub(super) discount: f64,
+    /// `tau_s` per unit and `E` when the model learned ends.
+    pub(super) ends: Option<(Vec<f32>, f64)>,
+}
+
+/// A sequence and its rollout.
+pub(super) struct Sequence {
+    pub(super) actions: Vec<usize>,
+    pub(super) states: Vec<f32>,
+    pub(super) cost: f64,
+}
+
+/// What a search scores against.
+pub(super) struct Scored<'a> {
+    pub(super) predictor: Predictor<'a>,
+    pub(super) n_actions: usize,
+    pub(super) lqr: &'a Lqr,
+    pub(super) target: &'a [f32],
+    pub(super) precision: &'a [f32],
+}
+
+impl Sampler {
+    /// `E` of an end that `at_end` says what it costs, with discount `beta`.
+    pub(super) fn end_scale(at_end: AtEnd, discount: f64) -> f64 {
+        match at_end {
+            AtEnd::Stay => 1.0 / (1.0 - discount),
+            AtEnd::Stop => 1.0,
+        }
+    }
+
+    /// The best sequence from `u` found by the search.
+    pub(super) fn search(
+        &self,
+        scored: &Scored<'_>,
+        u: &[f32],
+        scratch: &mut LqrScratch,
+    ) -> Sequence {
+        let (h, k, d) = (self.horizon, scored.n_actions, u.len());
+        let mut random = Random::new(state_hash(u));
+        let mut probs = vec![1.0 / k as f64; h * k];
+        let elites = ((self.samples as f64 * CEM_ELITE_SHARE).ceil() as usize).max(1);
+        let mut round: Vec<(f64, Vec<usize>)> = Vec::with_capacity(self.samples);
+        let mut states = vec![0.0f32; h * d];
+        let mut best = Sequence {
+            actions: vec![0; h],
+            states: vec![0.0; h * d],
+            cost: f64::INFINITY,
+        };
+        let mut q = vec![0.0; k];
+        for iteration in 0..CEM_ITERATIONS {
+            round.clear();
+            for sample in 0..self.samples {
+                let warm = iteration == 0 && sample == 0;
+                let mut actions = Vec::with_capacity(h);
+                if !warm {
+                    for step in 0..h {
+                        actions.push(draw(&probs[step * k..(step + 1) * k], &mut random));
+                    }
+                }
+                let cost = self.roll(scored, u, &mut actions, warm, &mut states, scratch, &mut q);
+                if cost < best.cost || (iteration == 0 && sample == 0) {
+                    best.cost = cost;
+                    best.actions.copy_from_slice(&actions);
+                    best.states.copy_from_slice(&states);
+                }
+                round.push((cost, actions));
+            }
+            round.sort_by(|x, y| x.0.total_cmp(&y.0));
+            probs.fill(CEM_SMOOTHING);
+            for (_, actions) in round.iter().take(elites) {
+                for (step, &a) in actions.iter().enumerate() {
+                    probs[step * k + a] += 1.0;
+                }
+            }
+            let total = elites as f64 + k as f64 * CEM_SMOOTHING;
+            probs.iter_mut().for_each(|p| *p /= total);
+        }
+        best
+    }
+
+    /// Rolls `actions` out from `u` into `states` and returns `J`; with
+    /// `greedy`, `actions` is filled by the LQR planner's decisions instead.
+    #[allow(clippy::too_many_arguments)]
+    fn roll(
+        &self,
+        scored: &Scored<'_>,
+        u: &[f32],
+        actions: &mut Vec<usize>,
+        greedy: bool,
+        states: &mut [f32],
+        scratch: &mut LqrScratch,
+        q: &mut [f64],
+    ) -> f64 {
+        let (h, d) = (self.horizon, u.len());
+        let (mut cost, mut alive, mut weight) = (0.0, 1.0, 1.0);
+        for step in 0..h {
+            let (done, rest) = states.split_at_mut(step * d);
+            let current = if step == 0 {
+                u
+            } else {
+                &done[(step - 1) * d..]
+            };
+            if greedy {
+                actions.push(scored.lqr.choose(&scored.predictor, current, scratch, q).0);
+            }
+            let next = &mut rest[..d];
+            scored
+                .predictor
+                .step(current, actions[step], &mut scratch.predictor, next);
+            let here = weighted_distance(next, scored.target, scored.precision);
+            let last = step + 1 == h;
+            let on = if last {
+                scored.lqr.value_f32(next)
+            } else {
+                here
+            };
+            let tau = match &self.ends {
+                Some((tau, _)) => {
+                    let s = scored
+                        .predictor
+                        .som
+                        .winner(next, &mut scratch.predictor.distances);
+                    f64::from(tau[s])
+                }
+                None => 0.0,
+            };
+            let end = self.ends.as_ref().map_or(0.0, |(_, e)| here * e);
+            cost += weight * alive * ((1.0 - tau) * on + tau * end);
+            alive *= 1.0 - tau;
+            weight *= self.discount;
+        }
+        if cost.is_finite() {
+            cost
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// An index drawn from the categorical distribution `probs` (summing to 1).
+fn draw(probs: &[f64], random: &mut Random) -> usize {
+    let mut x = random.uniform();
+    for (a, &p) in probs.iter().enumerate() {
+        if x < p {
+            return a;
+        }
+        x -= p;
+    }
+    probs.len() - 1
+}
+
+/// FNV-1a over the bits of `u`: the same state seeds the same draws.
+fn state_hash(u: &[f32]) -> u64 {
+    u.iter().fold(0xcbf2_9ce4_8422_2325, |h, v| {
+        (h ^ u64::from(v.to_bits())).wrapping_mul(0x0100_0000_01b3)
+    })
+}

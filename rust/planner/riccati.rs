@@ -1,0 +1,146 @@
+//! The discrete algebraic Riccati equation, the heart of LQR:
+//!
+//! ```text
+//! P = Q + A^T P A - A^T P B (R + B^T P B)^-1 B^T P A
+//! ```
+//!
+//! solved for its stabilising solution by the structure-preserving doubling
+//! algorithm (Chu, Fan, Lin & Wang 2004), which converges quadratically:
+//!
+//! ```text
+//! A_0 = A,  G_0 = B R^-1 B^T,  H_0 = Q
+//! W_k = I + G_k H_k
+//! A_{k+1} = A_k W_k^-1 A_k
+//! G_{k+1} = G_k + A_k W_k^-1 G_k A_k^T
+//! H_{k+1} = H_k + A_k^T H_k W_k^-1 A_k      -> P
+//! ```
+//!
+//! A discount `beta` is the undiscounted equation on `sqrt(beta) A` and
+//! `sqrt(beta) B`.
+
+use nalgebra::DMatrix;
+
+use crate::error::{Result, value_error};
+
+/// Most doubling steps (each doubles the horizon the solution covers:
+/// 2^60 steps are far past any fixed point in f64).
+const MAX_DOUBLINGS: usize = 60;
+
+/// The doubling stops once `||H_{k+1} - H_k|| <= RICCATI_TOLERANCE ||H_{k+1}||`
+/// (Frobenius norms).
+pub const RICCATI_TOLERANCE: f64 = 1e-12;
+
+/// The stabilising `P` of the equation above (`a`: n x n, `b`: n x m, `q`:
+/// n x n symmetric positive semi-definite, `r`: m x m symmetric positive
+/// definite). Fails where the doubling meets a singular matrix or does not
+/// settle (no stabilising solution: a mode that the cost sees grows and no
+/// action reaches it).
+pub fn solve_discrete_are(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<DMatrix<f64>> {
+    let n = a.nrows();
+    let r_inv = r
+        .clone()
+        .cholesky()
+        .ok_or_else(|| value_error!("the action cost R must be positive definite"))?
+        .inverse();
+    let mut a_k = a.clone();
+    let mut g = b * r_inv * b.transpose();
+    let mut h = q.clone();
+    let identity = DMatrix::<f64>::identity(n, n);
+    for _ in 0..MAX_DOUBLINGS {
+        let w = (&identity + &g * &h)
+            .lu()
+            .try_inverse()
+            .ok_or_else(unsolvable)?;
+        let wa = &w * &a_k;
+        let next_h = &h + a_k.transpose() * &h * &wa;
+        let next_g = &g + &a_k * &w * &g * a_k.transpose();
+        a_k = &a_k * wa;
+        let change = (&next_h - &h).norm();
+        h = (&next_h + next_h.transpose()) * 0.5;
+        g = (&next_g + next_g.transpose()) * 0.5;
+        if !h.iter().all(|v| v.is_finite()) {
+            return Err(unsolvable());
+        }
+        if change <= RICCATI_TOLERANCE * h.norm() {
+            return Ok(h);
+        }
+    }
+    Err(unsolvable())
+}
+
+fn unsolvable() -> crate::Error {
+    value_error!(
+        "the Riccati equation has no stabilising solution on this linearisation (a mode the \
+         goal's precision weighs grows and no action reaches it); try a discount below 1"
+    )
+}
+
+/// `(R + B^T P B)^-1 B^T P A`: the gain of `v = -K z` that minimises
+/// `v^T R v + (A z + B v)^T P (A z + B v)`.
+pub fn gain(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> Result<DMatrix<f64>> {
+    let bp = b.transpose() * p;
+    (r + &bp * b)
+        .cholesky()
+        .map(|c| c.solve(&(bp * a)))
+        .ok_or_else(|| value_error!("R + B^T P B is not positive definite"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn residual(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> f64 {
+        let p = solve_discrete_are(a, b, q, r).unwrap();
+        let k = gain(a, b, r, &p).unwrap();
+        let right = q + a.transpose() * &p * a - a.transpose() * &p * b * k;
+        (right - &p).norm() / p.norm()
+    }
+
+    #[test]
+    fn a_scalar_equation_has_its_closed_form() {
+        // p = q + a^2 p - a^2 p^2 b^2 / (r + b^2 p), with a = b = q = r = 1:
+        // p^2 - p - 1 = 0, p = (1 + sqrt 5) / 2.
+        let one = DMatrix::from_element(1, 1, 1.0);
+        let p = solve_discrete_are(&one, &one, &one, &one).unwrap();
+        assert!((p[(0, 0)] - (1.0 + 5f64.sqrt()) / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_unstable_system_is_stabilised() {
+        // A double integrator with a damped mode and an unstable one.
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.0, 0.3, 1.05]);
+        let b = DMatrix::from_row_slice(3, 1, &[0.0, 0.0, 0.2]);
+        let q = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 0.0, 2.0]));
+        let r = DMatrix::from_element(1, 1, 0.1);
+        assert!(residual(&a, &b, &q, &r) < 1e-10);
+        let p = solve_discrete_are(&a, &b, &q, &r).unwrap();
+        let closed = &a - &b * gain(&a, &b, &r, &p).unwrap();
+        let radius = closed
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max);
+        assert!(radius < 1.0, "closed loop spectral radius {radius}");
+    }
+
+    #[test]
+    fn an_unreachable_growing_mode_is_refused() {
+        let a = DMatrix::from_row_slice(2, 2, &[1.2, 0.0, 0.0, 0.5]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let q = DMatrix::identity(2, 2);
+        let r = DMatrix::from_element(1, 1, 1.0);
+        let err = solve_discrete_are(&a, &b, &q, &r).unwrap_err().to_string();
+        assert!(err.contains("no stabilising solution"), "{err}");
+        assert!(solve_discrete_are(&a, &b, &q, &(-r)).is_err());
+    }
+}
