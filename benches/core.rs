@@ -9,6 +9,7 @@
 use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use sapsom_rs::planner::PlannerOptions;
 use sapsom_rs::som::{Recognition, Width};
 use sapsom_rs::{CartPole, Goal, Params, PlannerKind, Readout, SapSom, Schedule};
 
@@ -239,6 +240,32 @@ fn benches(c: &mut Criterion) {
         b.iter(|| compiled.act(black_box(&u)).expect("ok"))
     });
 
+    // Control on the continuous model: the local linear readout, the goal
+    // upright with the cart centred (Q = diag(1, 1, 100, 1)).
+    let upright = Goal::new(vec![0.0; 4], vec![1.0, 1.0, 100.0, 1.0], false).expect("valid");
+    model.local_maps().expect("readouts");
+    let lqr = PlannerKind::from_name("lqr", PlannerOptions::default()).expect("valid");
+    c.bench_function("compile_lqr", |b| {
+        b.iter(|| {
+            model
+                .compile_planner_for(black_box(&upright), lqr, Readout::LocalLinear)
+                .expect("ok")
+        })
+    });
+    let compiled = model
+        .planner_for(&upright, lqr, Readout::LocalLinear)
+        .expect("ok");
+    c.bench_function("act_batch_lqr_1000", |b| {
+        b.iter(|| compiled.act_batch(black_box(&batch)).expect("ok"))
+    });
+    let mpc = PlannerKind::from_name("mpc", PlannerOptions::default()).expect("valid");
+    let compiled = model
+        .planner_for(&upright, mpc, Readout::LocalLinear)
+        .expect("ok");
+    c.bench_function("act_mpc", |b| {
+        b.iter(|| compiled.act(black_box(&u)).expect("ok"))
+    });
+
     let mut native = CartPole::new(3);
     c.bench_function("cartpole_step", |b| {
         b.iter(|| {
@@ -264,6 +291,13 @@ fn benches(c: &mut Criterion) {
         })
     });
     let seeds: Vec<u64> = (0..100).collect();
+    c.bench_function("control_lqr_episode_10000", |b| {
+        b.iter(|| {
+            model
+                .control_cartpole(&upright, &[7], None, lqr, Readout::LocalLinear, 10_000)
+                .expect("ok")
+        })
+    });
     c.bench_function("control_100_episodes", |b| {
         b.iter(|| {
             model

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs._core import EpisodeStats, SapSomError
+from sapsom_rs._core import EpisodeStats, Planner, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import BACKENDS, Backend, Episode, rollout, seeds_for
 from sapsom_rs.recipes import Recipe, train_agent
@@ -107,6 +107,15 @@ def evaluate(task: Task, policy: Policy, seeds: Sequence[int]) -> Evaluated:
     return Evaluated(episodes, steps)
 
 
+def _decision_time(planner: Planner, evaluated: Evaluated) -> float:
+    """Microseconds per decision of ``planner``, over the states the
+    evaluation visited, decided in one batch (no environment in the loop)."""
+    states = np.vstack([e.states for e in evaluated.episodes])
+    start = time.perf_counter()
+    planner.act_batch(states)
+    return (time.perf_counter() - start) / len(states) * 1e6
+
+
 def _train(
     task: Task, recipe: Recipe, config: SolveConfig, progress: bool | None
 ) -> tuple[SapSomAgent, list[dict[str, float]]]:
@@ -146,6 +155,7 @@ def run(
     planner = agent.model.planner(agent.planned(task.goal()), **agent.planning.as_dict())
     seeds = seeds_for(config.seed, "evaluation", config.episodes)
     ours = evaluate(task, planner.act, seeds)
+    decision_us = _decision_time(planner, ours)
     rng = np.random.default_rng([config.seed, 1])
     n_actions = agent.model.n_actions
     random = evaluate(task, lambda _: int(rng.integers(n_actions)), seeds)
@@ -195,6 +205,7 @@ def run(
         },
         "references": [asdict(r) for r in task.references],
         "wall_s": finished - started,
+        "decision_us": decision_us,
     }
     return results, Solved(task, agent, ours, random, qtable, curve)
 
@@ -206,7 +217,7 @@ def summary(results: dict[str, Any]) -> str:
         f"{results['env_id']} seed {results['seed']}: success {ev['success_rate']:.2f}, "
         f"mean return {ev['mean_return']:.1f}, mean steps {ev['mean_steps']:.1f} "
         f"({ev['episodes']} episodes; {results['training']['env_steps']} environment steps "
-        f"of learning, {results['wall_s']:.1f} s)"
+        f"of learning, {results['wall_s']:.1f} s; {results['decision_us']:.1f} us per decision)"
     ]
     for name, b in results["baselines"].items():
         lines.append(
@@ -235,7 +246,8 @@ def report(results: dict[str, Any]) -> str:
         f"Training: {training['env_steps']} environment steps, {training['episodes']} "
         f"episodes, {training['wall_s']:.1f} s; the whole run {results['wall_s']:.1f} s"
         + (" (quick budgets)" if results["quick"] else "")
-        + ".",
+        + f"; a decision takes {results['decision_us']:.1f} us (batched, on the states "
+        "the evaluation visited).",
         "",
         "| agent | episodes | success | mean steps | mean return (std) | env steps of learning |",
         "|---|---|---|---|---|---|",
@@ -259,7 +271,7 @@ def report(results: dict[str, Any]) -> str:
         met = ev["success_rate"] >= task["target_success"]
         targets.append(f"success >= {task['target_success']:g}: {'met' if met else 'not met'}")
     if targets:
-        out += ["", "Targets (issue 10): " + "; ".join(targets) + "."]
+        out += ["", "Targets: " + "; ".join(targets) + "."]
     out += [
         "",
         "The SapSom agent never sees a reward: its return is summed only to compare it. "

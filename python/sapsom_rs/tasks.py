@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from sapsom_rs._core import Goal, SapSomError
 from sapsom_rs.env import Episode, GymnasiumEnvironment, Planning
-from sapsom_rs.recipes import IMPROVED, Recipe
+from sapsom_rs.recipes import IMPROVED, MODEL_PREDICTIVE, Recipe
 
 __all__ = [
     "GENERIC",
@@ -208,11 +208,11 @@ register(
     Task(
         env_id="CartPole-v1",
         target=(0.0, 0.0, 0.0, 0.0),
-        precision=(0.0, 0.0, 1.0, 1.0),
+        precision=MODEL_PREDICTIVE.balance_precision,
         max_steps=500,
         success=survives,
-        recipe=IMPROVED,
-        description="balance the pole for 500 steps (the improved recipe)",
+        recipe=MODEL_PREDICTIVE,
+        description="balance the pole for 500 steps, the cart centred (the model-predictive recipe)",
         state_of=observed_state,
         references=(Reference("every zoo algorithm", 500.0, 0.0, 50_000),),
         target_return=475.0,

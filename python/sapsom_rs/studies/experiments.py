@@ -278,7 +278,7 @@ def metric_family(name: str) -> tuple[str, float | None]:
 
 
 _LOWER = ("error", "rmse", "cart_exits")
-_HIGHER = ("success_rate", "mean_steps", "steps_mean", "sign_agreement", "within_0.15")
+_HIGHER = ("success_rate", "mean_steps", "steps_mean", "sign_agreement", "within_0.1")
 
 
 def _direction(name: str) -> Better:
@@ -342,9 +342,9 @@ def run_beyond(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
     return {"training": training, "beyond": out, "timings": timings}
 
 
-#: Controlled-tilt goals whose tracking within 0.15 rad/s the README counts.
+#: Controlled-tilt goals whose tracking within 0.1 rad/s the README counts.
 TRACKED_GOALS = (0.25, 2.0)
-TRACK_TOLERANCE = 0.15
+TRACK_TOLERANCE = 0.1
 
 
 def _slope(rows: list[dict[str, Any]]) -> float:
@@ -355,27 +355,38 @@ def _slope(rows: list[dict[str, Any]]) -> float:
     return float(np.polyfit(goals[ok], tilts[ok], 1)[0]) if ok.sum() >= 2 else math.nan
 
 
-def beyond_metrics(results: dict[str, Any]) -> dict[str, float]:
-    """The improved agent's headline numbers on one seed, flat."""
-    b = results["beyond"]
+def _agent_metrics(prefix: str, b: dict[str, Any]) -> dict[str, float]:
+    """One agent's balancing, controlled tilt and tilted balancing, flat."""
     out: dict[str, float] = {}
     for key in ("balancing", "balancing_long"):
         steps = b[key]["max_steps"]
-        out[f"improved.balancing[{steps}].success_rate"] = b[key]["success_rate"]
-        out[f"improved.balancing[{steps}].cart_exits"] = float(b[key]["cart_exits"])
-        faithful = b["faithful"][key]
-        out[f"faithful.balancing[{steps}].success_rate"] = faithful["success_rate"]
+        out[f"{prefix}.balancing[{steps}].success_rate"] = b[key]["success_rate"]
+        out[f"{prefix}.balancing[{steps}].cart_exits"] = float(b[key]["cart_exits"])
     tilt = b["controlled_tilt"]
-    out.update(_tilt_metrics("improved.controlled_tilt", tilt))
+    out.update(_tilt_metrics(f"{prefix}.controlled_tilt", tilt))
     low, high = TRACKED_GOALS
     tracked = [
         abs(_finite(r["final_theta_dot_mean"]) - r["goal_theta_dot"]) <= TRACK_TOLERANCE
         for r in tilt
         if low - 1e-9 <= r["goal_theta_dot"] <= high + 1e-9
     ]
-    out["improved.controlled_tilt.within_0.15"] = float(sum(tracked))
-    out.update(_tilted_metrics("improved.tilted_balancing", b["tilted_balancing"]))
-    out["improved.tilted_balancing.slope"] = _slope(b["tilted_balancing"])
+    out[f"{prefix}.controlled_tilt.within_0.1"] = float(sum(tracked))
+    out.update(_tilted_metrics(f"{prefix}.tilted_balancing", b["tilted_balancing"]))
+    out[f"{prefix}.tilted_balancing.slope"] = _slope(b["tilted_balancing"])
+    out[f"{prefix}.training.env_steps"] = float(b["training"]["env_steps"])
+    return out
+
+
+def beyond_metrics(results: dict[str, Any]) -> dict[str, float]:
+    """The improved agent's headline numbers on one seed (and the value
+    planner's, where it was measured), flat."""
+    b = results["beyond"]
+    out = _agent_metrics("improved", b)
+    if "value_planner" in b:
+        out.update(_agent_metrics("value_planner", b["value_planner"]))
+    for key in ("balancing", "balancing_long"):
+        steps = b[key]["max_steps"]
+        out[f"faithful.balancing[{steps}].success_rate"] = b["faithful"][key]["success_rate"]
     for variant in b["ablation"]:
         out[f"ablation.{variant['name']}.success_rate"] = variant["balancing_success_rate"]
     out["training.quantization_error"] = results["training"]["quantization_error"]
@@ -444,11 +455,15 @@ register(
         describe_beyond,
         _check_reproduce,
         headline=(
+            "improved.training.env_steps",
             "improved.balancing[500].success_rate",
-            "improved.balancing[2000].success_rate",
+            "improved.balancing[10000].success_rate",
+            "improved.balancing[10000].cart_exits",
+            "value_planner.balancing[10000].success_rate",
             "faithful.balancing[500].success_rate",
-            "faithful.balancing[2000].success_rate",
-            "improved.controlled_tilt.within_0.15",
+            "faithful.balancing[10000].success_rate",
+            "improved.controlled_tilt.within_0.1",
+            "value_planner.controlled_tilt.within_0.1",
             "improved.tilted_balancing.slope",
             "improved.tilted_balancing.steps_mean",
         ),
