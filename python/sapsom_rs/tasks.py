@@ -212,7 +212,7 @@ register(
         max_steps=500,
         success=survives,
         recipe=MODEL_PREDICTIVE,
-        description="balance the pole for 500 steps, the cart centred (the model-predictive recipe)",
+        description="balance the pole for 500 steps, the cart centred (model-predictive recipe)",
         state_of=observed_state,
         references=(Reference("every zoo algorithm", 500.0, 0.0, 50_000),),
         target_return=475.0,
