@@ -21,7 +21,9 @@ use crate::error::Error;
 use crate::linear::Linearisation;
 use crate::model::{Ending, EpisodeStats, SapSom};
 use crate::params::Params;
-use crate::planner::{AtEnd, Goal, MAX_HORIZON, Plan, Planner, PlannerKind, PlannerOptions};
+use crate::planner::{
+    AtEnd, Goal, MAX_HORIZON, Plan, Planner, PlannerKind, PlannerOptions, Terminal,
+};
 use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
 use crate::schedule::Schedule;
 use crate::transitions::Transitions;
@@ -289,6 +291,7 @@ fn planning(
     discount: Option<f64>,
     action_cost: Option<f64>,
     samples: Option<Count>,
+    terminal: Option<&str>,
     readout: Option<&str>,
 ) -> PyResult<(PlannerKind, Readout)> {
     let options = PlannerOptions {
@@ -296,6 +299,10 @@ fn planning(
         discount,
         action_cost,
         samples: samples.map(|s| s.usize("samples")).transpose()?,
+        terminal: terminal
+            .map(Terminal::from_name)
+            .transpose()
+            .map_err(to_py)?,
     };
     let kind = PlannerKind::from_name(name, options).map_err(to_py)?;
     let readout = match readout {
@@ -647,6 +654,10 @@ impl PyPlanner {
     #[getter]
     fn samples(&self) -> Option<usize> {
         self.0.kind().samples()
+    }
+    #[getter]
+    fn terminal(&self) -> Option<&'static str> {
+        self.0.kind().terminal().map(Terminal::name)
     }
     #[getter]
     fn cost_to_go<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
@@ -1256,8 +1267,8 @@ impl PySapSom {
     // -- planning -----------------------------------------------------------------
 
     #[pyo3(
-        signature = (goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None),
-        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None)"
+        signature = (goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None),
+        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn planner(
@@ -1269,9 +1280,18 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         samples: Option<Count>,
+        terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<PyPlanner> {
-        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
+        let (kind, readout) = planning(
+            planner,
+            horizon,
+            discount,
+            action_cost,
+            samples,
+            terminal,
+            readout,
+        )?;
         let (model, goal) = (&self.0, &goal.get().0);
         // Compiling walks the whole table (value iteration: many times).
         py.detach(|| model.planner_for(goal, kind, readout))
@@ -1280,8 +1300,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None)"
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn act(
@@ -1294,9 +1314,18 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         samples: Option<Count>,
+        terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<usize> {
-        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
+        let (kind, readout) = planning(
+            planner,
+            horizon,
+            discount,
+            action_cost,
+            samples,
+            terminal,
+            readout,
+        )?;
         let u = vector(state, "state", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
         py.detach(|| model.planner_for(goal, kind, readout)?.act(&u))
@@ -1304,8 +1333,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (states, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None),
-        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None)"
+        signature = (states, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None),
+        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn act_batch<'py>(
@@ -1318,9 +1347,18 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         samples: Option<Count>,
+        terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
+        let (kind, readout) = planning(
+            planner,
+            horizon,
+            discount,
+            action_cost,
+            samples,
+            terminal,
+            readout,
+        )?;
         let states = rows(states, "states", self.0.params().dim())?;
         let (model, goal) = (&self.0, &goal.get().0);
         let actions = py
@@ -1330,8 +1368,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None, steps = None),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None, steps=None)"
+        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, steps = None),
+        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, steps=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn plan(
@@ -1344,6 +1382,7 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         samples: Option<Count>,
+        terminal: Option<&str>,
         readout: Option<&str>,
         steps: Option<Count>,
     ) -> PyResult<PyPlan> {
@@ -1355,6 +1394,7 @@ impl PySapSom {
             discount,
             action_cost,
             samples,
+            terminal,
             readout,
         )?;
         compiled.plan(state, steps)
@@ -1362,10 +1402,10 @@ impl PySapSom {
 
     #[pyo3(
         signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None,
+            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None,
             max_steps = Count::of(200), initial_states = None
         ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None, \
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, \
                           max_steps=200, initial_states=None)"
     )]
     #[allow(clippy::too_many_arguments)]
@@ -1379,11 +1419,20 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         samples: Option<Count>,
+        terminal: Option<&str>,
         readout: Option<&str>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
+        let (kind, readout) = planning(
+            planner,
+            horizon,
+            discount,
+            action_cost,
+            samples,
+            terminal,
+            readout,
+        )?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&self.0, &goal.get().0);
         let run = py
@@ -1403,10 +1452,10 @@ impl PySapSom {
 
     #[pyo3(
         signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, readout = None,
+            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None,
             max_steps = Count::of(200), initial_states = None
         ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, readout=None, \
+        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, \
                           max_steps=200, initial_states=None)"
     )]
     #[allow(clippy::too_many_arguments)]
@@ -1420,11 +1469,20 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         samples: Option<Count>,
+        terminal: Option<&str>,
         readout: Option<&str>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let (kind, readout) = planning(planner, horizon, discount, action_cost, samples, readout)?;
+        let (kind, readout) = planning(
+            planner,
+            horizon,
+            discount,
+            action_cost,
+            samples,
+            terminal,
+            readout,
+        )?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let (model, goal) = (&mut self.0, &goal.get().0);
         let run = py

@@ -157,13 +157,22 @@ def sequence_cost(
     goal, beta = planner.goal, planner.discount
     g, pi = goal.target.astype(np.float64), goal.precision.astype(np.float64)
     p = planner.cost_to_go["p"]
+    chain_values = None
+    if planner.terminal == "value":
+        chain_values = model.planner(goal, planner="value", discount=beta).values
     tau = model.ends.astype(np.float64)
     scale = 1.0 / (1.0 - beta) if at_end == "stay" else 1.0
     states = model.predict(u, list(actions), readout="local_linear")
     cost, alive, weight = 0.0, 1.0, 1.0
     for k, state in enumerate(states):
         here = float((pi * (state.astype(np.float64) - g) ** 2).sum())
-        on = quadratic(p, state, g) if k + 1 == len(actions) else here
+        on = here
+        if k + 1 == len(actions):
+            on = (
+                quadratic(p, state, g)
+                if chain_values is None
+                else here + beta * chain_values[model.winner(state)]
+            )
         t = tau[model.winner(state)]
         cost += weight * alive * ((1.0 - t) * on + t * here * scale)
         alive *= 1.0 - t
@@ -171,12 +180,18 @@ def sequence_cost(
     return cost
 
 
-@pytest.mark.parametrize(("horizon", "at_end"), [(2, "stay"), (4, "stop")])
+@pytest.mark.parametrize(
+    ("horizon", "at_end", "terminal"),
+    [(2, "stay", "lqr"), (4, "stop", "lqr"), (3, "stay", "value"), (4, "stop", "value")],
+)
 def test_the_sampler_finds_the_best_sequence_of_short_horizons(
-    model: SapSom, horizon: int, at_end: str
+    model: SapSom, horizon: int, at_end: str, terminal: str
 ) -> None:
     goal = Goal(TILT.target, TILT.precision, imprint=False, at_end=at_end)
-    planner = model.planner(goal, planner="mpc", horizon=horizon, samples=256)
+    planner = model.planner(
+        goal, planner="mpc", horizon=horizon, samples=256, terminal=terminal, discount=0.95
+    )
+    assert planner.terminal == terminal
     for u in start_states(4, seed=5):
         costs = {
             seq: sequence_cost(model, planner, u, seq, at_end)
@@ -224,6 +239,9 @@ def test_mpc_decisions_are_repeatable_and_batched_as_single(model: SapSom) -> No
         (dict(planner="mpc", samples=0), "samples must be in"),
         (dict(planner="value", action_cost=0.1), "only the lqr and mpc"),
         (dict(planner="lqr", samples=4), "only the mpc planner"),
+        (dict(planner="lqr", terminal="value"), "only the mpc planner"),
+        (dict(planner="mpc", terminal="chain"), 'terminal must be "lqr" or "value"'),
+        (dict(planner="mpc", terminal="value", discount=1.0), "without a horizon"),
         (dict(planner="greedy"), '"lqr" or "mpc"'),
     ],
 )

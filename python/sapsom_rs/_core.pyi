@@ -219,7 +219,10 @@ class Planner:
     - ``"mpc"``: a receding horizon (default 10) on rollouts of the readout,
       searched by the cross-entropy method (3 rounds of ``samples`` sequences,
       default 32, the first round seeded with LQR's own rollout), scored by
-      ``sum_k beta^(k-1) c(u_k)`` with LQR's ``V`` at the horizon; where the
+      ``sum_k beta^(k-1) c(u_k)`` with, at the horizon, LQR's ``V``
+      (``terminal="lqr"``, the default) or ``c(u_H) + beta V(s*(u_H))`` with
+      the value planner's ``V`` on the learned chain (``terminal="value"``,
+      a discount below 1); where the
       model learned ends (``learn_termination``), each step is weighted by the
       chance the episode is still on and an end costs its unit's cost once
       (``at_end="stop"``) or for every step left (``"stay"``). Draws are
@@ -244,6 +247,10 @@ class Planner:
     @property
     def samples(self) -> int | None:
         """Sequences per round of the model-predictive search (``"mpc"``)."""
+
+    @property
+    def terminal(self) -> Literal["lqr", "value"] | None:
+        """What the state at the model-predictive horizon costs (``"mpc"``)."""
 
     @property
     def cost_to_go(self) -> dict[str, npt.NDArray[np.float64] | npt.NDArray[np.bool_]] | None:
@@ -556,6 +563,7 @@ class SapSom:
         discount: float | None = None,
         action_cost: float | None = None,
         samples: int | None = None,
+        terminal: Literal["lqr", "value"] | None = None,
         readout: _PlanReadoutName | None = None,
     ) -> Planner:
         """``goal`` compiled for ``planner`` (see :class:`Planner` for the
@@ -565,7 +573,8 @@ class SapSom:
         values). ``readout`` other than ``"mode"`` makes the search or path
         planner search rollouts of that continuous readout; None is
         ``"mode"``, or ``"local_linear"`` for ``"lqr"`` and ``"mpc"``.
-        ``action_cost`` is for LQR and MPC only, ``samples`` for MPC only."""
+        ``action_cost`` is for LQR and MPC only, ``samples`` and ``terminal``
+        for MPC only."""
 
     def act(
         self,
@@ -577,6 +586,7 @@ class SapSom:
         discount: float | None = None,
         action_cost: float | None = None,
         samples: int | None = None,
+        terminal: Literal["lqr", "value"] | None = None,
         readout: _PlanReadoutName | None = None,
     ) -> int:
         """The first action of the plan towards ``goal`` from ``state``; the
@@ -592,6 +602,7 @@ class SapSom:
         discount: float | None = None,
         action_cost: float | None = None,
         samples: int | None = None,
+        terminal: Literal["lqr", "value"] | None = None,
         readout: _PlanReadoutName | None = None,
     ) -> npt.NDArray[np.int64]: ...
     def plan(
@@ -604,6 +615,7 @@ class SapSom:
         discount: float | None = None,
         action_cost: float | None = None,
         samples: int | None = None,
+        terminal: Literal["lqr", "value"] | None = None,
         readout: _PlanReadoutName | None = None,
         steps: int | None = None,
     ) -> Plan:
@@ -619,6 +631,7 @@ class SapSom:
         discount: float | None = None,
         action_cost: float | None = None,
         samples: int | None = None,
+        terminal: Literal["lqr", "value"] | None = None,
         readout: _PlanReadoutName | None = None,
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
@@ -637,6 +650,7 @@ class SapSom:
         discount: float | None = None,
         action_cost: float | None = None,
         samples: int | None = None,
+        terminal: Literal["lqr", "value"] | None = None,
         readout: _PlanReadoutName | None = None,
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,

@@ -65,6 +65,9 @@ class Planning:
     action_cost: float | None = None
     #: Sequences per round of the model-predictive search (``"mpc"`` only).
     samples: int | None = None
+    #: What the state at the model-predictive horizon costs: ``"lqr"`` (the
+    #: default) or ``"value"`` (the value planner's; ``"mpc"`` only).
+    terminal: Literal["lqr", "value"] | None = None
     #: ``"mode"`` plans on the mode walk's tables (the paper's); a continuous
     #: readout makes the search or path planner search rollouts of it, and is
     #: what LQR and MPC linearise. None: ``"mode"`` for the table planners,

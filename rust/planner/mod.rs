@@ -100,6 +100,38 @@ pub const DEFAULT_MPC_SAMPLES: usize = 32;
 /// Most sequences a round of [`PlannerKind::Mpc`] draws.
 pub const MAX_MPC_SAMPLES: usize = 1 << 14;
 
+/// What the model-predictive planner charges for the state its horizon
+/// ends in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Terminal {
+    /// LQR's quadratic cost-to-go `V(u) = z^T P z` (exact near the goal).
+    Lqr,
+    /// `c(u) + beta V(s*(u))` with `V` the value planner's expected
+    /// discounted cost on the learned chain (it sees the whole map).
+    Value,
+}
+
+impl Terminal {
+    /// The terminal cost by name (`"lqr"`, `"value"`).
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "lqr" => Ok(Self::Lqr),
+            "value" => Ok(Self::Value),
+            other => Err(value_error!(
+                "terminal must be \"lqr\" or \"value\", got {other:?}"
+            )),
+        }
+    }
+
+    /// The name, as Python spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lqr => "lqr",
+            Self::Value => "value",
+        }
+    }
+}
+
 /// A planner's parameters as a caller names them; `None` takes the
 /// planner's default (see [`PlannerKind::from_name`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -112,6 +144,8 @@ pub struct PlannerOptions {
     pub action_cost: Option<f64>,
     /// Sequences per round of the model-predictive search.
     pub samples: Option<usize>,
+    /// The model-predictive planner's terminal cost.
+    pub terminal: Option<Terminal>,
 }
 
 /// Which planner, with its parameters.
@@ -158,6 +192,8 @@ pub enum PlannerKind {
         action_cost: f64,
         /// Sequences drawn per round, in `1..=MAX_MPC_SAMPLES`.
         samples: usize,
+        /// What the state at the horizon costs.
+        terminal: Terminal,
     },
 }
 
@@ -183,6 +219,7 @@ impl PlannerKind {
             discount,
             action_cost,
             samples,
+            terminal,
         } = options;
         let takes_action_cost = matches!(name, "lqr" | "mpc");
         if action_cost.is_some() && !takes_action_cost {
@@ -193,6 +230,11 @@ impl PlannerKind {
         if samples.is_some() && name != "mpc" {
             return Err(value_error!(
                 "only the mpc planner takes samples, not {name:?}"
+            ));
+        }
+        if terminal.is_some() && name != "mpc" {
+            return Err(value_error!(
+                "only the mpc planner takes a terminal cost, not {name:?}"
             ));
         }
         let kind = match name {
@@ -234,6 +276,7 @@ impl PlannerKind {
                 discount: discount.unwrap_or(DEFAULT_LQR_DISCOUNT),
                 action_cost: action_cost.unwrap_or(DEFAULT_ACTION_COST),
                 samples: samples.unwrap_or(DEFAULT_MPC_SAMPLES),
+                terminal: terminal.unwrap_or(Terminal::Lqr),
             },
             other => {
                 return Err(value_error!(
@@ -269,6 +312,14 @@ impl PlannerKind {
     pub fn samples(&self) -> Option<usize> {
         match *self {
             Self::Mpc { samples, .. } => Some(samples),
+            _ => None,
+        }
+    }
+
+    /// The model-predictive planner's terminal cost.
+    pub fn terminal(&self) -> Option<Terminal> {
+        match *self {
+            Self::Mpc { terminal, .. } => Some(terminal),
             _ => None,
         }
     }
@@ -321,9 +372,11 @@ impl PlannerKind {
                 discount,
                 action_cost,
                 samples,
+                terminal,
                 ..
             } => {
-                check_discount(discount, true)?;
+                // The value terminal iterates values to their fixed point.
+                check_discount(discount, terminal == Terminal::Lqr)?;
                 check_action_cost(action_cost)?;
                 if (1..=MAX_MPC_SAMPLES).contains(&samples) {
                     Ok(())
@@ -544,6 +597,9 @@ impl Planner {
         ends: Option<&[f32]>,
     ) -> Result<Self> {
         let (target, costs) = unit_costs(som, goal);
+        // Asked for by the value planner, or by MPC's value terminal: once.
+        let mut chain = Some(chain);
+        let mut chain = || chain.take().expect("the chain is asked for once")();
         let rollouts = prediction.map(|p| Rollouts {
             maps: p.maps.clone(),
             reading: p.reading,
@@ -572,13 +628,33 @@ impl Planner {
                 )?;
                 let sampler = match kind {
                     PlannerKind::Mpc {
-                        horizon, samples, ..
+                        horizon,
+                        samples,
+                        terminal,
+                        ..
                     } => Some(Sampler {
                         horizon,
                         samples,
                         discount,
                         ends: ends
                             .map(|tau| (tau.to_vec(), Sampler::end_scale(goal.at_end(), discount))),
+                        terminal_values: match terminal {
+                            Terminal::Lqr => None,
+                            Terminal::Value => {
+                                let at_end = goal.at_end();
+                                Some(
+                                    value::expected_cost(
+                                        chain(),
+                                        &costs,
+                                        discount,
+                                        None,
+                                        at_end,
+                                        None,
+                                    )
+                                    .values,
+                                )
+                            }
+                        },
                     }),
                     _ => None,
                 };

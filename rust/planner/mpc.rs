@@ -5,14 +5,17 @@
 //! A sequence `a_1 .. a_H` from `u_0` is rolled out on the readout
 //! (`u_k = A_{a_k}(u_{k-1}) u_{k-1} + c_{a_k}(u_{k-1})`, each step linearised
 //! at the unit it reaches) and scored by the discounted goal distance along
-//! the way with the LQR cost-to-go ([`super::lqr`]) at the end,
+//! the way with a terminal cost `V` at the end,
 //!
 //! ```text
 //! J = sum_{k=1..H-1} beta^(k-1) S_{k-1} [(1 - tau_k) c(u_k) + tau_k c(u_k) E]
 //!     + beta^(H-1) S_{H-1} [(1 - tau_H) V(u_H) + tau_H c(u_H) E]
 //! ```
 //!
-//! with `S_k = prod_{j<=k} (1 - tau_j)` the chance the episode is still on and
+//! with `V` the LQR cost-to-go ([`super::lqr`], [`Terminal::Lqr`](super::Terminal::Lqr)) or
+//! `c(u_H) + beta V_chain(s*(u_H))`, the value planner's expected discounted
+//! cost on the learned chain ([`Terminal::Value`](super::Terminal::Value)),
+//! `S_k = prod_{j<=k} (1 - tau_j)` the chance the episode is still on and
 //! `tau_k` the learned end probability of `u_k`'s unit (zero without learned
 //! ends); an end costs its unit's cost for every step left,
 //! `E = 1 / (1 - beta)` ([`AtEnd::Stay`]), or once, `E = 1`
@@ -52,6 +55,8 @@ pub(super) struct Sampler {
     pub(super) discount: f64,
     /// `tau_s` per unit and `E` when the model learned ends.
     pub(super) ends: Option<(Vec<f32>, f64)>,
+    /// The value planner's `V(s)` per unit, when it gives the terminal cost.
+    pub(super) terminal_values: Option<Vec<f64>>,
 }
 
 /// A sequence and its rollout.
@@ -160,20 +165,21 @@ impl Sampler {
                 .step(current, actions[step], &mut scratch.predictor, next);
             let here = weighted_distance(next, scored.target, scored.precision);
             let last = step + 1 == h;
-            let on = if last {
-                scored.lqr.value_f32(next)
-            } else {
-                here
-            };
-            let tau = match &self.ends {
-                Some((tau, _)) => {
-                    let s = scored
+            let unit =
+                (self.ends.is_some() || (last && self.terminal_values.is_some())).then(|| {
+                    scored
                         .predictor
                         .som
-                        .winner(next, &mut scratch.predictor.distances);
-                    f64::from(tau[s])
-                }
-                None => 0.0,
+                        .winner(next, &mut scratch.predictor.distances)
+                });
+            let on = match (last, &self.terminal_values, unit) {
+                (false, _, _) => here,
+                (true, Some(values), Some(s)) => here + self.discount * values[s],
+                (true, _, _) => scored.lqr.value_f32(next),
+            };
+            let tau = match (&self.ends, unit) {
+                (Some((tau, _)), Some(s)) => f64::from(tau[s]),
+                _ => 0.0,
             };
             let end = self.ends.as_ref().map_or(0.0, |(_, e)| here * e);
             cost += weight * alive * ((1.0 - tau) * on + tau * end);
