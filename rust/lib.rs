@@ -56,6 +56,7 @@
 #![deny(missing_docs)]
 
 pub mod cartpole;
+mod compiled;
 pub mod control;
 pub mod error;
 pub mod explore;

@@ -17,6 +17,7 @@ use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 
 use nalgebra::DMatrix;
 
+use crate::compiled::Lazy;
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::grid::Grid;
 use crate::linear::Linearisation;
@@ -182,10 +183,12 @@ pub struct SapSom {
     /// The continuous readouts, compiled on first use and dropped when they
     /// learn.
     local_maps: OnceLock<LocalMaps>,
-    /// `next_a(s)`, compiled on first use and kept current as `T` learns.
-    next_units: OnceLock<NextUnits>,
-    /// `P_a(s' | s)`, compiled on first use and kept current as `T` learns.
-    chain: OnceLock<MarkovChain>,
+    /// `next_a(s)`, compiled on first use and refreshed, where `T` learned,
+    /// when next used.
+    next_units: Lazy<NextUnits>,
+    /// `P_a(s' | s)`, compiled on first use and refreshed, where `T` or the
+    /// ends learned, when next used.
+    chain: Lazy<MarkovChain>,
     planner: PlannerCache,
     episode: Option<OpenEpisode>,
     work: Workspace,
@@ -231,8 +234,8 @@ impl SapSom {
             ends,
             counters,
             local_maps: OnceLock::new(),
-            next_units: OnceLock::new(),
-            chain: OnceLock::new(),
+            next_units: Lazy::default(),
+            chain: Lazy::default(),
             planner: PlannerCache::default(),
             episode: None,
             work,
@@ -314,8 +317,8 @@ impl SapSom {
             ));
         }
         self.transitions = transitions;
-        self.next_units.take();
-        self.chain.take();
+        self.next_units.clear();
+        self.chain.clear();
         *self
             .planner
             .0
@@ -485,9 +488,7 @@ impl SapSom {
         let gamma = self.params.transition_learning_rate() as f32;
         let last = &self.work.prev;
         ends.learn(last, ended, gamma);
-        if let Some(chain) = self.chain.get_mut() {
-            chain.refresh_ends(ends, last.support());
-        }
+        self.chain.mark_ends();
         self.changed();
     }
 
@@ -541,18 +542,15 @@ impl SapSom {
                 readout.learn(action, prev_state, u_next, prev);
                 self.local_maps.take();
             }
-            // Only the columns of prev's support changed: keep what was
-            // compiled from them current.
-            if let Some(table) = self.next_units.get_mut() {
-                for &s in prev.support() {
-                    table.refresh(&self.transitions, action, s);
-                }
-            }
-            if let Some(chain) = self.chain.get_mut() {
-                for &s in prev.support() {
-                    chain.refresh(&self.transitions, action, s);
-                }
-            }
+            // Only the columns of prev's support changed: what was compiled
+            // from them is refreshed when next used.
+            let (n, cells) = (
+                self.params.n_units(),
+                self.params.n_actions() * self.params.n_units(),
+            );
+            self.next_units
+                .mark_columns(action, prev.support(), n, cells);
+            self.chain.mark_columns(action, prev.support(), n, cells);
             self.changed();
         } else {
             self.transitions.predict_density(action, prev, error);
@@ -593,11 +591,18 @@ impl SapSom {
         Ok(rec)
     }
 
-    /// The next-unit table `next_a(s)`: compiled on first use, then kept
-    /// current column by column as the transitions learn.
-    pub fn next_units(&self) -> &NextUnits {
-        self.next_units
-            .get_or_init(|| self.transitions.next_units())
+    /// The next-unit table `next_a(s)`: compiled on first use; the columns
+    /// the transitions learned since the last use are refreshed first.
+    pub fn next_units(&self) -> Arc<NextUnits> {
+        self.next_units.get(
+            || self.transitions.next_units(),
+            |table, changes| {
+                let n = self.params.n_units();
+                for &cell in changes.cells {
+                    table.refresh(&self.transitions, cell / n, cell % n);
+                }
+            },
+        )
     }
 
     /// The continuous readouts: compiled on first use (with the model's
@@ -633,10 +638,21 @@ impl SapSom {
     }
 
     /// The learned chain `P_a(s' | s)` the value planner reads: compiled on
-    /// first use, then kept current column by column as the transitions learn.
-    pub fn chain(&self) -> &MarkovChain {
-        self.chain
-            .get_or_init(|| self.transitions.chain().with_ends(self.ends.as_ref()))
+    /// first use; the columns the transitions learned since the last use (and
+    /// the ends, if they learned) are refreshed first.
+    pub fn chain(&self) -> Arc<MarkovChain> {
+        self.chain.get(
+            || self.transitions.chain().with_ends(self.ends.as_ref()),
+            |chain, changes| {
+                let n = self.params.n_units();
+                for &cell in changes.cells {
+                    chain.refresh(&self.transitions, cell / n, cell % n);
+                }
+                if let (true, Some(ends)) = (changes.ends, &self.ends) {
+                    chain.refresh_ends(ends);
+                }
+            },
+        )
     }
 
     // -- prediction -------------------------------------------------------
@@ -751,7 +767,7 @@ impl SapSom {
             Some(cached) if cached.current => return Ok(Arc::clone(&cached.planner)),
             Some(stale) => stale.planner.refreshed(
                 &self.som,
-                self.next_units(),
+                &self.next_units(),
                 || self.chain(),
                 || self.local_maps(),
                 self.ends.as_ref().map(Ends::tau),
@@ -793,7 +809,7 @@ impl SapSom {
         };
         Planner::new(
             &self.som,
-            self.next_units(),
+            &self.next_units(),
             || self.chain(),
             goal,
             kind,

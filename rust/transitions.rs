@@ -298,12 +298,10 @@ impl MarkovChain {
         self
     }
 
-    /// Copies `tau_s` for the units `support` from `ends` (after they learned).
-    pub(crate) fn refresh_ends(&mut self, ends: &Ends, support: &[usize]) {
+    /// Copies `tau_s` from `ends` (after they learned).
+    pub(crate) fn refresh_ends(&mut self, ends: &Ends) {
         if let Some(tau) = &mut self.ends {
-            for &s in support {
-                tau[s] = ends.tau[s];
-            }
+            tau.copy_from_slice(&ends.tau);
         }
     }
 

@@ -878,8 +878,8 @@ fn a_refreshed_planner_is_a_fresh_compilation_of_the_learned_model() {
             assert!(refreshed.iterations() < fresh.iterations(), "warm start");
         }
         // The tables kept current column by column equal a recompilation.
-        assert_eq!(model.next_units(), &model.transitions().next_units());
-        assert_eq!(model.chain(), &model.transitions().chain());
+        assert_eq!(*model.next_units(), model.transitions().next_units());
+        assert_eq!(*model.chain(), model.transitions().chain());
     }
 }
 
@@ -992,4 +992,17 @@ fn ends_are_learned_where_terminated_episodes_end() {
     let chain = model.chain();
     assert_eq!(chain.ends().unwrap(), tau);
     assert!(paper.chain().ends().is_none());
+    // Compiled, then learned on: the chain handed out stays as it was, and
+    // the next one is refreshed where the columns and the ends learned, equal
+    // to a compilation from scratch (a clone compiles anew).
+    for e in &episodes[..3] {
+        model
+            .train_episode_to(&e.states, &e.actions, true, Ending::Terminated)
+            .unwrap();
+    }
+    let refreshed = model.chain();
+    assert_ne!(*refreshed, *chain, "the chain learned");
+    assert_eq!(*refreshed, *model.clone().chain());
+    assert_eq!(refreshed.ends().unwrap(), model.ends().unwrap().tau());
+    assert_eq!(*model.next_units(), *model.clone().next_units());
 }

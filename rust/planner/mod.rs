@@ -40,6 +40,8 @@
 //! model-predictive planners plan on a continuous readout only; their tables
 //! are the LQR decision at each unit's codebook vector.
 
+use std::sync::Arc;
+
 mod goal;
 pub mod lqr;
 pub mod mpc;
@@ -511,10 +513,10 @@ impl Planner {
     /// planners never build it), with `ends`, the learned `tau_s` the
     /// model-predictive planner weighs its rollouts by.
     /// [`SapSom::planner`](crate::SapSom::planner) is the public way in.
-    pub(crate) fn new<'c>(
+    pub(crate) fn new(
         som: &Som,
         table: &NextUnits,
-        chain: impl FnOnce() -> &'c MarkovChain,
+        chain: impl FnOnce() -> Arc<MarkovChain>,
         goal: &Goal,
         kind: PlannerKind,
         prediction: Option<Prediction<'_>>,
@@ -557,11 +559,11 @@ impl Planner {
     /// instead of a full solve (the result is the same fixed point, to
     /// [`VALUE_TOLERANCE`]). The other planners are compiled anew.
     /// [`SapSom::planner`](crate::SapSom::planner) refreshes a stale planner.
-    pub(crate) fn refreshed<'c, 'm>(
+    pub(crate) fn refreshed<'m>(
         &self,
         som: &Som,
         table: &NextUnits,
-        chain: impl FnOnce() -> &'c MarkovChain,
+        chain: impl FnOnce() -> Arc<MarkovChain>,
         maps: impl FnOnce() -> Result<&'m LocalMaps>,
         ends: Option<&[f32]>,
     ) -> Result<Self> {
@@ -586,10 +588,10 @@ impl Planner {
 
     /// The tables of `kind` for `goal`, value iteration starting from `start`.
     #[allow(clippy::too_many_arguments)]
-    fn build<'c>(
+    fn build(
         som: &Som,
         table: &NextUnits,
-        chain: impl FnOnce() -> &'c MarkovChain,
+        chain: impl FnOnce() -> Arc<MarkovChain>,
         goal: &Goal,
         kind: PlannerKind,
         start: Option<&[f64]>,
@@ -644,7 +646,7 @@ impl Planner {
                                 let at_end = goal.at_end();
                                 Some(
                                     value::expected_cost(
-                                        chain(),
+                                        &chain(),
                                         &costs,
                                         discount,
                                         None,
@@ -668,7 +670,7 @@ impl Planner {
                 search::path_cost(table, &costs, horizon, discount)
             }
             (PlannerKind::Value { discount, horizon }, _) => {
-                value::expected_cost(chain(), &costs, discount, horizon, goal.at_end(), start)
+                value::expected_cost(&chain(), &costs, discount, horizon, goal.at_end(), start)
             }
             (_, Some(model)) => {
                 let rollouts = rollouts.as_ref().expect("checked above");

@@ -30,7 +30,8 @@ const MAX_DOUBLINGS: usize = 60;
 /// (Frobenius norms).
 pub const RICCATI_TOLERANCE: f64 = 1e-12;
 
-/// The stabilising `P` of the equation above (`a`: n x n, `b`: n x m, `q`:
+/// The stabilising `P` of the equation above (its gain leaves no mode of
+/// the closed loop growing) (`a`: n x n, `b`: n x m, `q`:
 /// n x n symmetric positive semi-definite, `r`: m x m symmetric positive
 /// definite). Fails where the doubling meets a singular matrix or does not
 /// settle (no stabilising solution: a mode that the cost sees grows and no
@@ -67,10 +68,36 @@ pub fn solve_discrete_are(
             return Err(unsolvable());
         }
         if change <= RICCATI_TOLERANCE * h.norm() {
-            return Ok(h);
+            return stabilising(a, b, r, h);
         }
     }
     Err(unsolvable())
+}
+
+/// Closed loops whose spectral radius exceeds this are not stabilised (a
+/// mode of modulus 1 that the cost does not see stays at 1).
+const MARGINAL: f64 = 1.0 + 1e-6;
+
+/// `p` if its gain stabilises `a - b k` (up to the marginal modes the cost
+/// does not see): the doubling also settles where a growing mode is out of
+/// every action's reach, on a huge `p` that is no solution.
+fn stabilising(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    p: DMatrix<f64>,
+) -> Result<DMatrix<f64>> {
+    let closed = a - b * gain(a, b, r, &p)?;
+    let radius = closed
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max);
+    if radius <= MARGINAL {
+        Ok(p)
+    } else {
+        Err(unsolvable())
+    }
 }
 
 fn unsolvable() -> crate::Error {
@@ -139,7 +166,8 @@ mod tests {
         let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
         let q = DMatrix::identity(2, 2);
         let r = DMatrix::from_element(1, 1, 1.0);
-        let err = solve_discrete_are(&a, &b, &q, &r).unwrap_err().to_string();
+        let got = solve_discrete_are(&a, &b, &q, &r);
+        let err = got.unwrap_err().to_string();
         assert!(err.contains("no stabilising solution"), "{err}");
         assert!(solve_discrete_are(&a, &b, &q, &(-r)).is_err());
     }
