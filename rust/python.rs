@@ -2,7 +2,7 @@
 //! exceptions, and the GIL released around every call that loops. No logic.
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, RwLock, RwLockReadGuard, RwLockWriteGuard, TryLockError};
 
 use nalgebra::DMatrix;
 use numpy::ndarray::{Array2, Array3};
@@ -20,7 +20,7 @@ use crate::control::ControlRun;
 use crate::error::Error;
 use crate::linear::Linearisation;
 use crate::model::{Ending, EpisodeStats, SapSom};
-use crate::params::Params;
+use crate::params::{CheckedParams, Params};
 use crate::planner::{
     AtEnd, Goal, MAX_HORIZON, Plan, Planner, PlannerKind, PlannerOptions, Terminal,
 };
@@ -820,9 +820,54 @@ impl PyControlResult {
     }
 }
 
-/// A state-action-prediction self-organizing map.
-#[pyclass(name = "SapSom", module = "sapsom_rs._core")]
-struct PySapSom(SapSom);
+/// A state-action-prediction self-organizing map, shared by threads: calls
+/// that learn take the model's write lock, the others its read lock, so
+/// readers run side by side and a writer waits for them (and they for it).
+/// Every wait happens with the GIL released, so a thread waiting for the
+/// model never holds up the one that has it.
+#[pyclass(name = "SapSom", module = "sapsom_rs._core", frozen)]
+struct PySapSom {
+    /// The model's parameters, fixed for its life (read without the lock).
+    params: CheckedParams,
+    model: RwLock<SapSom>,
+}
+
+impl PySapSom {
+    fn wrap(model: SapSom) -> Self {
+        Self {
+            params: model.params().clone(),
+            model: RwLock::new(model),
+        }
+    }
+
+    /// The model to read: at once where no writer has it, otherwise once the
+    /// writer is done (waiting with the GIL released).
+    fn read(&self, py: Python<'_>) -> RwLockReadGuard<'_, SapSom> {
+        loop {
+            match self.model.try_read() {
+                Ok(guard) => return guard,
+                Err(TryLockError::Poisoned(poisoned)) => return poisoned.into_inner(),
+                Err(TryLockError::WouldBlock) => py.detach(|| {
+                    drop(self.model.read());
+                }),
+            }
+        }
+    }
+
+    /// The model to change: at once where no call has it, otherwise once the
+    /// calls that have it are done (waiting with the GIL released).
+    fn write(&self, py: Python<'_>) -> RwLockWriteGuard<'_, SapSom> {
+        loop {
+            match self.model.try_write() {
+                Ok(guard) => return guard,
+                Err(TryLockError::Poisoned(poisoned)) => return poisoned.into_inner(),
+                Err(TryLockError::WouldBlock) => py.detach(|| {
+                    drop(self.model.write());
+                }),
+            }
+        }
+    }
+}
 
 /// How an episode ended, from gymnasium's `terminated`.
 fn ending(terminated: bool) -> Ending {
@@ -898,83 +943,88 @@ impl PySapSom {
         }
         .check()
         .map_err(to_py)?;
-        Ok(Self(SapSom::new(&params)))
+        Ok(Self::wrap(SapSom::new(&params)))
     }
 
     #[getter]
     fn rows(&self) -> usize {
-        self.0.params().rows()
+        self.params.rows()
     }
     #[getter]
     fn cols(&self) -> usize {
-        self.0.params().cols()
+        self.params.cols()
     }
     #[getter]
     fn dim(&self) -> usize {
-        self.0.params().dim()
+        self.params.dim()
     }
     #[getter]
     fn n_actions(&self) -> usize {
-        self.0.params().n_actions()
+        self.params.n_actions()
     }
     #[getter]
     fn n_units(&self) -> usize {
-        self.0.params().n_units()
+        self.params.n_units()
     }
     #[getter]
     fn seed(&self) -> u64 {
-        self.0.params().seed()
+        self.params.seed()
     }
     #[getter]
     fn sigma0(&self) -> f64 {
-        self.0.params().sigma0()
+        self.params.sigma0()
     }
     #[getter]
     fn sigma_min(&self) -> f64 {
-        self.0.params().sigma_min()
+        self.params.sigma_min()
     }
     #[getter]
     fn som_learning_rate(&self) -> f64 {
-        self.0.params().som_learning_rate()
+        self.params.som_learning_rate()
     }
     #[getter]
     fn transition_learning_rate(&self) -> f64 {
-        self.0.params().transition_learning_rate()
+        self.params.transition_learning_rate()
     }
     #[getter]
     fn support_threshold(&self) -> f64 {
-        self.0.params().support_threshold()
+        self.params.support_threshold()
     }
     #[getter]
     fn recognition_weights<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
-        self.0
+        let model_guard = self.read(py);
+        model_guard
             .params()
             .recognition_weights()
             .map(|w| PyArray1::from_slice(py, w))
     }
     #[getter]
     fn readout_ridge(&self) -> f64 {
-        self.0.params().readout_ridge()
+        self.params.readout_ridge()
     }
     #[getter]
     fn learn_readouts(&self) -> bool {
-        self.0.params().learn_readouts()
+        self.params.learn_readouts()
     }
     #[getter]
     fn learn_termination(&self) -> bool {
-        self.0.params().learn_termination()
+        self.params.learn_termination()
     }
     #[getter]
     fn ends<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f32>>> {
-        self.0.ends().map(|e| PyArray1::from_slice(py, e.tau()))
+        let model_guard = self.read(py);
+        model_guard
+            .ends()
+            .map(|e| PyArray1::from_slice(py, e.tau()))
     }
     #[getter]
     fn readout_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = self.0.params();
+        let model_guard = self.read(py);
+        let p = &self.params;
         let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
         let (names, shapes) = (STATISTICS, statistic_shapes(k, n, d));
         let out = PyDict::new(py);
-        let Some(stats) = self.0.readout_stats() else {
+        let Some(stats) = model_guard.readout_stats() else {
             return Ok(out);
         };
         for ((name, shape), values) in names.into_iter().zip(shapes).zip(stats.to_arrays()) {
@@ -989,15 +1039,17 @@ impl PySapSom {
         state: &Bound<'py, PyAny>,
         readout: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let model_guard = self.read(py);
         let readout = self::readout(readout)?;
-        let u = vector(state, "state", self.0.params().dim())?;
-        let model = self.0.linearise(&u, readout).map_err(to_py)?;
+        let u = vector(state, "state", self.params.dim())?;
+        let model = model_guard.linearise(&u, readout).map_err(to_py)?;
         linearisation_dict(py, &model)
     }
     fn local_maps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = self.0.params();
+        let model_guard = self.read(py);
+        let p = &self.params;
         let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
-        let maps = self.0.local_maps().map_err(to_py)?;
+        let maps = model_guard.local_maps().map_err(to_py)?;
         let cells = || (0..k).flat_map(|a| (0..n).map(move |s| (a, s)));
         let known: Vec<bool> = cells().map(|(a, s)| maps.known(a, s)).collect();
         let gather = |part: fn(&crate::readout::LocalMaps, usize, usize) -> &[f32]| -> Vec<f32> {
@@ -1023,39 +1075,46 @@ impl PySapSom {
         Ok(out)
     }
     #[getter]
-    fn episodes_pretrained(&self) -> u64 {
-        self.0.counters().episodes_pretrained
+    fn episodes_pretrained(&self, py: Python<'_>) -> u64 {
+        let model_guard = self.read(py);
+        model_guard.counters().episodes_pretrained
     }
     #[getter]
-    fn episodes_trained(&self) -> u64 {
-        self.0.counters().episodes_trained
+    fn episodes_trained(&self, py: Python<'_>) -> u64 {
+        let model_guard = self.read(py);
+        model_guard.counters().episodes_trained
     }
     #[getter]
-    fn steps_trained(&self) -> u64 {
-        self.0.counters().steps_trained
+    fn steps_trained(&self, py: Python<'_>) -> u64 {
+        let model_guard = self.read(py);
+        model_guard.counters().steps_trained
     }
     #[getter]
-    fn transitions_trained(&self) -> u64 {
-        self.0.counters().transitions_trained
+    fn transitions_trained(&self, py: Python<'_>) -> u64 {
+        let model_guard = self.read(py);
+        model_guard.counters().transitions_trained
     }
     #[getter]
-    fn episode_open(&self) -> bool {
-        self.0.episode_open()
+    fn episode_open(&self, py: Python<'_>) -> bool {
+        let model_guard = self.read(py);
+        model_guard.episode_open()
     }
 
     #[getter]
     fn get_codebook<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        let d = self.0.params().dim();
-        let mut values = vec![0.0; self.0.params().n_units() * d];
+        let model_guard = self.read(py);
+        let d = self.params.dim();
+        let mut values = vec![0.0; self.params.n_units() * d];
         for (j, row) in values.chunks_exact_mut(d).enumerate() {
-            self.0.som().unit_into(j, row);
+            model_guard.som().unit_into(j, row);
         }
         matrix(py, values, d)
     }
 
     #[setter]
-    fn set_codebook(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let (n, d) = (self.0.params().n_units(), self.0.params().dim());
+    fn set_codebook(&self, py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut model_guard = self.write(py);
+        let (n, d) = (self.params.n_units(), self.params.dim());
         let (values, shape) = floats(value, "codebook")?;
         if shape != [n, d] {
             return Err(value_err(format!(
@@ -1063,15 +1122,16 @@ impl PySapSom {
                 shape_text(&shape)
             )));
         }
-        self.0
+        model_guard
             .set_codebook(DMatrix::from_row_slice(n, d, &values))
             .map_err(to_py)
     }
 
     #[getter]
     fn get_transitions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f32>> {
-        let (k, n) = (self.0.params().n_actions(), self.0.params().n_units());
-        let model = &self.0;
+        let model_guard = self.read(py);
+        let (k, n) = (self.params.n_actions(), self.params.n_units());
+        let model = &*model_guard;
         let values = py.detach(|| model.transitions().to_row_major());
         Array3::from_shape_vec((k, n, n), values)
             .expect("k n n values")
@@ -1079,8 +1139,9 @@ impl PySapSom {
     }
 
     #[setter]
-    fn set_transitions(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let (k, n) = (self.0.params().n_actions(), self.0.params().n_units());
+    fn set_transitions(&self, py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut model_guard = self.write(py);
+        let (k, n) = (self.params.n_actions(), self.params.n_units());
         let (values, shape) = floats(value, "transitions")?;
         if shape != [k, n, n] {
             return Err(value_err(format!(
@@ -1089,21 +1150,22 @@ impl PySapSom {
             )));
         }
         let transitions = Transitions::from_row_major(&values, k, n).map_err(to_py)?;
-        self.0.set_transitions(transitions).map_err(to_py)
+        model_guard.set_transitions(transitions).map_err(to_py)
     }
 
     // -- learning -----------------------------------------------------------
 
     #[pyo3(signature = (states, *, sigma, eta))]
     fn pretrain_episode(
-        &mut self,
+        &self,
         py: Python<'_>,
         states: &Bound<'_, PyAny>,
         sigma: f64,
         eta: f64,
     ) -> PyResult<PyEpisodeStats> {
-        let states = rows(states, "states", self.0.params().dim())?;
-        let model = &mut self.0;
+        let mut model_guard = self.write(py);
+        let states = rows(states, "states", self.params.dim())?;
+        let model = &mut *model_guard;
         py.detach(|| model.pretrain_episode(&states, sigma, eta))
             .map(PyEpisodeStats)
             .map_err(to_py)
@@ -1111,16 +1173,17 @@ impl PySapSom {
 
     #[pyo3(signature = (states, actions, *, learn_transitions = true, terminated = false))]
     fn train_episode(
-        &mut self,
+        &self,
         py: Python<'_>,
         states: &Bound<'_, PyAny>,
         actions: &Bound<'_, PyAny>,
         learn_transitions: bool,
         terminated: bool,
     ) -> PyResult<PyEpisodeStats> {
-        let states = rows(states, "states", self.0.params().dim())?;
+        let mut model_guard = self.write(py);
+        let states = rows(states, "states", self.params.dim())?;
         let actions = indices(actions, "actions")?;
-        let model = &mut self.0;
+        let model = &mut *model_guard;
         let ending = ending(terminated);
         py.detach(|| model.train_episode_to(&states, &actions, learn_transitions, ending))
             .map(PyEpisodeStats)
@@ -1128,24 +1191,35 @@ impl PySapSom {
     }
 
     #[pyo3(signature = (state, *, learn_transitions = true))]
-    fn begin_episode(&mut self, state: &Bound<'_, PyAny>, learn_transitions: bool) -> PyResult<()> {
-        let u = vector(state, "state", self.0.params().dim())?;
-        self.0.begin_episode(&u, learn_transitions).map_err(to_py)
+    fn begin_episode(
+        &self,
+        py: Python<'_>,
+        state: &Bound<'_, PyAny>,
+        learn_transitions: bool,
+    ) -> PyResult<()> {
+        let mut model_guard = self.write(py);
+        let u = vector(state, "state", self.params.dim())?;
+        model_guard
+            .begin_episode(&u, learn_transitions)
+            .map_err(to_py)
     }
 
     fn observe(
-        &mut self,
+        &self,
+        py: Python<'_>,
         action: &Bound<'_, PyAny>,
         next_state: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
+        let mut model_guard = self.write(py);
         let action = index(action, "action")?;
-        let u = vector(next_state, "next_state", self.0.params().dim())?;
-        self.0.observe(action, &u).map_err(to_py)
+        let u = vector(next_state, "next_state", self.params.dim())?;
+        model_guard.observe(action, &u).map_err(to_py)
     }
 
     #[pyo3(signature = (*, terminated = false))]
-    fn end_episode(&mut self, terminated: bool) -> PyResult<PyEpisodeStats> {
-        self.0
+    fn end_episode(&self, py: Python<'_>, terminated: bool) -> PyResult<PyEpisodeStats> {
+        let mut model_guard = self.write(py);
+        model_guard
             .end_episode_as(ending(terminated))
             .map(PyEpisodeStats)
             .map_err(to_py)
@@ -1153,9 +1227,10 @@ impl PySapSom {
 
     // -- inspection -----------------------------------------------------------
 
-    fn winner(&self, state: &Bound<'_, PyAny>) -> PyResult<usize> {
-        let u = vector(state, "state", self.0.params().dim())?;
-        self.0.winner(&u).map_err(to_py)
+    fn winner(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let model_guard = self.read(py);
+        let u = vector(state, "state", self.params.dim())?;
+        model_guard.winner(&u).map_err(to_py)
     }
 
     fn winners<'py>(
@@ -1163,8 +1238,9 @@ impl PySapSom {
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let states = rows(states, "states", self.0.params().dim())?;
-        let model = &self.0;
+        let model_guard = self.read(py);
+        let states = rows(states, "states", self.params.dim())?;
+        let model = &*model_guard;
         let units = py.detach(|| model.winners(&states)).map_err(to_py)?;
         Ok(usizes(py, &units))
     }
@@ -1174,14 +1250,16 @@ impl PySapSom {
         py: Python<'py>,
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let u = vector(state, "state", self.0.params().dim())?;
-        let novelty = self.0.novelty(&u).map_err(to_py)?;
+        let model_guard = self.read(py);
+        let u = vector(state, "state", self.params.dim())?;
+        let novelty = model_guard.novelty(&u).map_err(to_py)?;
         Ok(PyArray1::from_vec(py, novelty))
     }
 
-    fn curious_action(&self, state: &Bound<'_, PyAny>) -> PyResult<usize> {
-        let u = vector(state, "state", self.0.params().dim())?;
-        self.0.curious_action(&u).map_err(to_py)
+    fn curious_action(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let model_guard = self.read(py);
+        let u = vector(state, "state", self.params.dim())?;
+        model_guard.curious_action(&u).map_err(to_py)
     }
 
     fn recognition_density<'py>(
@@ -1189,30 +1267,35 @@ impl PySapSom {
         py: Python<'py>,
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let u = vector(state, "state", self.0.params().dim())?;
-        let rec = self.0.recognise(&u).map_err(to_py)?;
+        let model_guard = self.read(py);
+        let u = vector(state, "state", self.params.dim())?;
+        let rec = model_guard.recognise(&u).map_err(to_py)?;
         Ok(PyArray1::from_slice(py, rec.density()))
     }
 
     fn quantization_error(&self, py: Python<'_>, states: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let states = rows(states, "states", self.0.params().dim())?;
-        let som = self.0.som();
+        let model_guard = self.read(py);
+        let states = rows(states, "states", self.params.dim())?;
+        let som = model_guard.som();
         py.detach(|| som.quantization_error(&states)).map_err(to_py)
     }
 
     fn topographic_error(&self, py: Python<'_>, states: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let states = rows(states, "states", self.0.params().dim())?;
-        let som = self.0.som();
+        let model_guard = self.read(py);
+        let states = rows(states, "states", self.params.dim())?;
+        let som = model_guard.som();
         py.detach(|| som.topographic_error(&states)).map_err(to_py)
     }
 
     fn distance_map<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        matrix(py, self.0.som().distance_map(), self.0.params().cols())
+        let model_guard = self.read(py);
+        matrix(py, model_guard.som().distance_map(), self.params.cols())
     }
 
     fn next_units<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        let (k, n) = (self.0.params().n_actions(), self.0.params().n_units());
-        let table = self.0.next_units();
+        let model_guard = self.read(py);
+        let (k, n) = (self.params.n_actions(), self.params.n_units());
+        let table = model_guard.next_units();
         let values: Vec<i64> = (0..k)
             .flat_map(|a| (0..n).map(move |s| (a, s)))
             .map(|(a, s)| {
@@ -1238,14 +1321,15 @@ impl PySapSom {
         actions: &Bound<'py, PyAny>,
         readout: &str,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let model_guard = self.read(py);
         let readout = self::readout(readout)?;
-        let u = vector(state, "state", self.0.params().dim())?;
+        let u = vector(state, "state", self.params.dim())?;
         let actions = indices(actions, "actions")?;
-        let model = &self.0;
+        let model = &*model_guard;
         let states = py
             .detach(|| model.predict(&u, &actions, readout))
             .map_err(to_py)?;
-        Ok(matrix(py, states, self.0.params().dim()))
+        Ok(matrix(py, states, self.params.dim()))
     }
 
     #[allow(clippy::type_complexity)]
@@ -1255,9 +1339,10 @@ impl PySapSom {
         state: &Bound<'py, PyAny>,
         actions: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<bool>>)> {
-        let u = vector(state, "state", self.0.params().dim())?;
+        let model_guard = self.read(py);
+        let u = vector(state, "state", self.params.dim())?;
         let actions = indices(actions, "actions")?;
-        let model = &self.0;
+        let model = &*model_guard;
         let (units, known) = py
             .detach(|| model.predict_units(&u, &actions))
             .map_err(to_py)?;
@@ -1283,6 +1368,7 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<PyPlanner> {
+        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1292,7 +1378,7 @@ impl PySapSom {
             terminal,
             readout,
         )?;
-        let (model, goal) = (&self.0, &goal.get().0);
+        let (model, goal) = (&*model_guard, &goal.get().0);
         // Compiling walks the whole table (value iteration: many times).
         py.detach(|| model.planner_for(goal, kind, readout))
             .map(PyPlanner)
@@ -1317,6 +1403,7 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<usize> {
+        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1326,8 +1413,8 @@ impl PySapSom {
             terminal,
             readout,
         )?;
-        let u = vector(state, "state", self.0.params().dim())?;
-        let (model, goal) = (&self.0, &goal.get().0);
+        let u = vector(state, "state", self.params.dim())?;
+        let (model, goal) = (&*model_guard, &goal.get().0);
         py.detach(|| model.planner_for(goal, kind, readout)?.act(&u))
             .map_err(to_py)
     }
@@ -1350,6 +1437,7 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1359,8 +1447,8 @@ impl PySapSom {
             terminal,
             readout,
         )?;
-        let states = rows(states, "states", self.0.params().dim())?;
-        let (model, goal) = (&self.0, &goal.get().0);
+        let states = rows(states, "states", self.params.dim())?;
+        let (model, goal) = (&*model_guard, &goal.get().0);
         let actions = py
             .detach(|| model.planner_for(goal, kind, readout)?.act_batch(&states))
             .map_err(to_py)?;
@@ -1424,6 +1512,7 @@ impl PySapSom {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
+        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1434,7 +1523,7 @@ impl PySapSom {
             readout,
         )?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
-        let (model, goal) = (&self.0, &goal.get().0);
+        let (model, goal) = (&*model_guard, &goal.get().0);
         let run = py
             .detach(|| {
                 model.control_cartpole(
@@ -1460,7 +1549,7 @@ impl PySapSom {
     )]
     #[allow(clippy::too_many_arguments)]
     fn control_cartpole_online(
-        &mut self,
+        &self,
         py: Python<'_>,
         goal: &Bound<'_, PyGoal>,
         seeds: &Bound<'_, PyAny>,
@@ -1474,6 +1563,7 @@ impl PySapSom {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
+        let mut model_guard = self.write(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1484,7 +1574,7 @@ impl PySapSom {
             readout,
         )?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
-        let (model, goal) = (&mut self.0, &goal.get().0);
+        let (model, goal) = (&mut *model_guard, &goal.get().0);
         let run = py
             .detach(|| {
                 model.control_cartpole_online(
@@ -1503,17 +1593,21 @@ impl PySapSom {
     // -- files ------------------------------------------------------------------
 
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        let model = &self.0;
+        let model_guard = self.read(py);
+        let model = &*model_guard;
         py.detach(|| model.save(&path)).map_err(to_py)
     }
 
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        py.detach(|| SapSom::load(&path)).map(Self).map_err(to_py)
+        py.detach(|| SapSom::load(&path))
+            .map(Self::wrap)
+            .map_err(to_py)
     }
 
     fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let model = &self.0;
+        let model_guard = self.read(py);
+        let model = &*model_guard;
         let bytes = py.detach(|| model.to_bytes());
         PyBytes::new(py, &bytes)
     }
@@ -1532,7 +1626,7 @@ impl PySapSom {
         };
         let data = data.as_bytes();
         py.detach(|| SapSom::from_bytes(data))
-            .map(Self)
+            .map(Self::wrap)
             .map_err(to_py)
     }
 
@@ -1544,8 +1638,9 @@ impl PySapSom {
         Ok((from_bytes, (slf.borrow().to_bytes(py),)))
     }
 
-    fn __repr__(&self) -> String {
-        let (p, c) = (self.0.params(), self.0.counters());
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let model_guard = self.read(py);
+        let (p, c) = (&self.params, model_guard.counters());
         format!(
             "SapSom(rows={}, cols={}, dim={}, n_actions={}, seed={}, episodes_pretrained={}, \
              episodes_trained={})",

@@ -4,11 +4,10 @@
   the call runs (measured as the longest pause between its steps, which would
   be the whole call if the GIL were held).
 - One model shared by several threads: concurrent reads give exactly the
-  sequential results; a write while another thread is inside a call on the
-  same model is refused with ``RuntimeError("Already borrowed")`` (pyo3's
-  borrow check; a read during a write likewise gets
-  ``"Already mutably borrowed"``), never a data race: the model afterwards is
-  bit-identical to the successful calls replayed in order.
+  sequential results; a write waits for the calls inside the model to finish
+  (and they for it), the GIL released while it waits: no call is refused,
+  none waits forever, and the model afterwards is bit-identical to the calls
+  replayed in the order they got through.
 - Several models in several threads run concurrently.
 
 No assertion depends on how fast this machine is; the speedup of two models in
@@ -33,9 +32,6 @@ from sapsom_rs import MAX_HORIZON, CartPole, Goal, SapSom
 
 BALANCE = Goal([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0])
 LEAN = Goal([0.0, 0.0, 0.05, 0.0], [0.0, 0.0, 1.0, 0.0], imprint=False)
-
-#: What pyo3 says when a call finds the model borrowed by another thread's call.
-BORROW_MESSAGES = ("Already borrowed", "Already mutably borrowed")
 
 
 def _cartpole_episodes(n: int, seed: int) -> list[tuple[Any, Any]]:
@@ -82,10 +78,6 @@ def long_episode(n: int, seed: int) -> tuple[Any, Any]:
         rng.normal(0.0, 0.1, size=(n + 1, 4)).astype(np.float32),
         rng.integers(0, 2, size=n),
     )
-
-
-def is_borrow_refusal(error: BaseException) -> bool:
-    return type(error) is RuntimeError and str(error) in BORROW_MESSAGES
 
 
 def run_threads(targets: list[Callable[[], None]]) -> None:
@@ -148,18 +140,16 @@ def test_concurrent_reads_of_one_model_equal_the_sequential_results() -> None:
     assert snapshot(model) == snapshot(SapSom.from_bytes(TRAINED)), "reading changed the model"
 
 
-# -- a writer among readers -----------------------------------------------------------
+# -- writers among readers ----------------------------------------------------------
 
 
-def test_training_while_other_threads_read_is_refused_or_safe_never_a_race() -> None:
-    """A writer trains episodes while three readers query the same model. Every call either
-    succeeds or is refused with pyo3's borrow error; afterwards the model equals the
-    successful episodes replayed in order (bit for bit), and every successful read was
-    a valid answer."""
+def test_training_while_other_threads_read_waits_never_a_race() -> None:
+    """A writer trains episodes while three readers query the same model. No call is
+    refused or fails (a call waits for the model, the GIL released); afterwards the model
+    equals the episodes trained in order (bit for bit), and every read was a valid
+    answer."""
     model = SapSom.from_bytes(TRAINED)
     episodes = [long_episode(3000, seed) for seed in range(12)]
-    trained: list[int] = []
-    refusals: dict[str, int] = {"writer": 0, "readers": 0}
     reads = {"ok": 0}
     problems: list[str] = []
     done = threading.Event()
@@ -167,15 +157,10 @@ def test_training_while_other_threads_read_is_refused_or_safe_never_a_race() -> 
 
     def writer() -> None:
         try:
-            for i, (states, actions) in enumerate(episodes):
-                try:
-                    model.train_episode(states, actions)
-                    trained.append(i)
-                except RuntimeError as error:
-                    if not is_borrow_refusal(error):
-                        problems.append(f"writer: {error!r}")
-                    refusals["writer"] += 1
-                    time.sleep(0.001)
+            for states, actions in episodes:
+                model.train_episode(states, actions)
+        except BaseException as error:
+            problems.append(f"writer: {error!r}")
         finally:
             done.set()
 
@@ -190,11 +175,6 @@ def test_training_while_other_threads_read_is_refused_or_safe_never_a_race() -> 
             for call in calls:
                 try:
                     out = call()
-                except RuntimeError as error:
-                    if not is_borrow_refusal(error):
-                        problems.append(f"reader {k}: {error!r}")
-                    refusals["readers"] += 1
-                    continue
                 except BaseException as error:
                     problems.append(f"reader {k}: {type(error).__name__}: {error}")
                     continue
@@ -205,79 +185,85 @@ def test_training_while_other_threads_read_is_refused_or_safe_never_a_race() -> 
                     problems.append(f"reader {k}: non-finite answer")
 
     run_threads([writer, *[lambda k=k: reader(k) for k in range(3)]])
-    print(
-        f"\nwriter trained {len(trained)} of {len(episodes)} episodes, "
-        f"refused {refusals['writer']}; readers: {reads['ok']} answers, "
-        f"{refusals['readers']} refused"
-    )
+    print(f"\nreaders: {reads['ok']} answers while the writer trained")
     assert not problems, "\n".join(problems[:20])
-    assert refusals["writer"] + refusals["readers"] > 0, "no conflict was ever refused"
+    assert reads["ok"] > 0
     replay = SapSom.from_bytes(TRAINED)
-    for i in trained:
-        replay.train_episode(*episodes[i])
+    for states, actions in episodes:
+        replay.train_episode(states, actions)
     assert snapshot(model) == snapshot(replay)
 
 
-def test_two_writers_on_one_model_never_race() -> None:
-    """Two threads train the same episode on one model: calls are refused while the other
-    thread's call runs; the result is the episode trained exactly (successes) times."""
+def test_two_writers_on_one_model_take_turns() -> None:
+    """Two threads train the same episode ten times each on one model: every call gets
+    through, one after the other; the result is the episode trained twenty times."""
     model = SapSom.from_bytes(TRAINED)
     states, actions = long_episode(3000, seed=99)
-    successes = [0, 0]
     problems: list[str] = []
     barrier = threading.Barrier(2)
 
-    def writer(k: int) -> None:
+    def writer() -> None:
         barrier.wait()
         for _ in range(10):
             try:
                 model.train_episode(states, actions)
-                successes[k] += 1
-            except RuntimeError as error:
-                if not is_borrow_refusal(error):
-                    problems.append(repr(error))
+            except BaseException as error:
+                problems.append(repr(error))
 
-    run_threads([lambda: writer(0), lambda: writer(1)])
+    run_threads([writer, writer])
     assert not problems, problems
     replay = SapSom.from_bytes(TRAINED)
-    for _ in range(sum(successes)):
+    for _ in range(20):
         replay.train_episode(states, actions)
     assert snapshot(model) == snapshot(replay)
-    assert model.episodes_trained == replay.episodes_trained
 
 
-def test_a_write_during_a_long_read_is_refused_with_a_clear_error() -> None:
-    """While one thread runs a long read (the GIL released), the main thread keeps writing
-    the model's own codebook back: those writes are refused with pyo3's borrow error."""
+def test_a_write_during_a_long_read_waits_for_it() -> None:
+    """While one thread runs a long read (the GIL released), a write from the main thread
+    waits until the read is done, then goes through."""
     model = SapSom.from_bytes(TRAINED)
     before = snapshot(model)
     codebook = model.codebook
-    big = np.repeat(PROBES, 500, axis=0)  # 200000 states: a read of a few tenths of a second
-    inside = threading.Event()
-    outcomes = {"refused": 0, "written": 0}
-    others: list[BaseException] = []
+    big = np.repeat(PROBES, 5000, axis=0)  # 2,000,000 states: a read of a few tenths of a second
+    finished: list[float] = []
 
     def long_read() -> None:
-        inside.set()
         model.act_batch(big, BALANCE)
+        finished.append(time.perf_counter())
 
     reader = threading.Thread(target=long_read)
     reader.start()
-    inside.wait()
-    while reader.is_alive():
-        try:
-            model.codebook = codebook  # a write that changes nothing when it gets through
-            outcomes["written"] += 1
-        except RuntimeError as error:
-            if is_borrow_refusal(error):
-                outcomes["refused"] += 1
-            else:
-                others.append(error)
+    time.sleep(0.05)  # the read is inside Rust, holding the model
+    model.codebook = codebook  # a write that changes nothing
+    written = time.perf_counter()
     reader.join()
-    print(f"\nwrites during a long read: {outcomes}")
-    assert not others, others
-    assert outcomes["refused"] > 0, "no write was refused while the read ran"
+    assert finished, "the read did not finish"
+    assert finished[0] <= written, "the write went through during the read"
     assert snapshot(model) == before
+
+
+def test_four_threads_training_and_acting_on_one_model() -> None:
+    """Four threads each train their own episodes on one model and act between them: no
+    error, no deadlock, and every episode is counted."""
+    model = SapSom.from_bytes(TRAINED)
+    start = model.episodes_trained
+    problems: list[str] = []
+    barrier = threading.Barrier(4)
+
+    def work(k: int) -> None:
+        barrier.wait()
+        try:
+            for states, actions in _cartpole_episodes(15, seed=10 + k):
+                model.train_episode(states, actions)
+                action = model.act(states[0], BALANCE, planner="value")
+                assert action in (0, 1)
+                model.act_batch(PROBES, BALANCE)
+        except BaseException as error:
+            problems.append(f"thread {k}: {type(error).__name__}: {error}")
+
+    run_threads([lambda k=k: work(k) for k in range(4)])
+    assert not problems, "\n".join(problems)
+    assert model.episodes_trained == start + 4 * 15
 
 
 def test_shared_goals_and_cartpoles_across_threads() -> None:
