@@ -1,8 +1,8 @@
-"""Writes the seed corpus of the ``load`` fuzz target into fuzz/corpus/load/.
-
-Small valid model files (so that libFuzzer's mutations reach every check of the
-loader quickly), untrained and trained, of several shapes. Run from the
-repository root with the extension installed:
+"""Writes the seed corpora of the fuzz targets: small valid model files for
+``load`` into fuzz/corpus/load/, and small valid policy artifacts (with and
+without recognition weights) for ``policy`` and ``capi_load`` into
+fuzz/corpus/policy/ (so that libFuzzer's mutations reach every check quickly),
+of several shapes. Run from the repository root with the extension installed:
 
     .venv/bin/python fuzz/make_corpus.py
 """
@@ -13,6 +13,7 @@ import numpy as np
 import sapsom_rs
 
 OUT = Path(__file__).resolve().parent / "corpus" / "load"
+POLICIES = OUT.parent / "policy"
 
 SHAPES = [
     # rows, cols, dim, n_actions
@@ -25,8 +26,14 @@ SHAPES = [
 ]
 
 
+def write_policy(model: sapsom_rs.SapSom, name: str) -> None:
+    goal = sapsom_rs.Goal(np.zeros(model.dim), np.ones(model.dim), imprint=False)
+    model.planner(goal).save_policy(POLICIES / f"{name}.sapsom-policy")
+
+
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
+    POLICIES.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(0)
     for rows, cols, dim, n_actions in SHAPES:
         model = sapsom_rs.SapSom(rows=rows, cols=cols, dim=dim, n_actions=n_actions, seed=rows)
@@ -38,7 +45,15 @@ def main() -> None:
         (OUT / f"trained_{rows}x{cols}_d{dim}_k{n_actions}.safetensors").write_bytes(
             model.to_bytes()
         )
-    print(f"wrote {len(list(OUT.iterdir()))} files to {OUT}")
+        write_policy(model, f"trained_{rows}x{cols}_d{dim}_k{n_actions}")
+        weights = rng.uniform(0.5, 2.0, size=dim)
+        weighted = sapsom_rs.SapSom(
+            rows=rows, cols=cols, dim=dim, n_actions=n_actions, recognition_weights=weights
+        )
+        weighted.train_episode(states, actions)
+        write_policy(weighted, f"weighted_{rows}x{cols}_d{dim}_k{n_actions}")
+    for folder in (OUT, POLICIES):
+        print(f"wrote {len(list(folder.iterdir()))} files to {folder}")
 
 
 if __name__ == "__main__":
