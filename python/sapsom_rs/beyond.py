@@ -30,6 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from sapsom_rs._core import SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import Backend
 from sapsom_rs.experiments import balancing, controlled_tilt, tilted_balancing
@@ -105,6 +106,84 @@ def _ablation_row(name: str, balancing: dict[str, Any], env_steps: int) -> dict[
     }
 
 
+#: The parts of the beyond section that depend on the seed and the
+#: configuration only (each trains its own agents), in the order they run.
+PARTS = ("improved", "value_planner", "ablation")
+
+
+def parts(config: BeyondConfig) -> tuple[str, ...]:
+    """The parts ``config`` runs (see :data:`PARTS`)."""
+    out = ["improved"]
+    if config.recipe.model_based and config.value_planner is not None:
+        out.append("value_planner")
+    if config.ablation:
+        out.append("ablation")
+    return tuple(out)
+
+
+def run_part(
+    part: str,
+    config: BeyondConfig,
+    *,
+    seed: int,
+    backend: Backend,
+    progress: bool | None = None,
+    log: Callable[[str], None] = print,
+) -> Any:
+    """One of :func:`parts`: the improved agent measured, the value-planner
+    agent measured, or the ablation's rows. Depends on ``config`` and
+    ``seed`` only, so that the parts can run in any order or process."""
+    recipe = config.recipe
+    if part == "improved":
+        agent = train_agent(recipe, seed=seed, backend=backend, progress=progress)
+        return measure(agent, recipe, config, seed)
+    if part == "value_planner":
+        baseline = config.value_planner
+        if baseline is None:
+            raise SapSomError("this configuration measures no value planner (value_planner=None)")
+        log(f"beyond: {baseline.name!r} ...")
+        trained = train_agent(baseline, seed=seed, backend=backend, progress=progress)
+        return measure(trained, baseline, config, seed)
+    if part == "ablation":
+        rows = []
+        for variant in ablations(recipe):
+            log(f"beyond: ablation {variant.name!r} ...")
+            trained = train_agent(variant, seed=seed, backend=backend, progress=progress)
+            scored = _balancing(trained, _for_recipe(config.balancing, variant), seed)
+            rows.append(_ablation_row(variant.name, scored, trained.env_steps))
+        return rows
+    raise SapSomError(f"unknown part {part!r}; choose from {PARTS}")
+
+
+def assemble(
+    done: dict[str, Any], faithful: SapSomAgent, config: BeyondConfig, *, seed: int
+) -> dict[str, Any]:
+    """The ``beyond`` result from the parts ``done`` and ``faithful`` (the
+    paper's agent, measured here)."""
+    out = dict(done["improved"])
+    out["faithful"] = {
+        "balancing": _balancing(faithful, config.balancing, seed),
+        "balancing_long": _balancing(faithful, config.balancing_long, seed),
+    }
+    if "value_planner" in done:
+        out["value_planner"] = done["value_planner"]
+    out["ablation"] = list(done.get("ablation", []))
+    if "ablation" in done and "value_planner" in done:
+        value = done["value_planner"]
+        name = value["config"]["name"]
+        out["ablation"].append(
+            _ablation_row(name, value["balancing"], value["training"]["env_steps"])
+        )
+        out["ablation"].append(
+            _ablation_row(
+                "the paper's recipe (the faithful agent)",
+                out["faithful"]["balancing"],
+                faithful.env_steps,
+            )
+        )
+    return out
+
+
 def run(
     faithful: SapSomAgent,
     config: BeyondConfig,
@@ -116,36 +195,11 @@ def run(
 ) -> dict[str, Any]:
     """Trains the improved agent and measures it beside ``faithful`` (the
     paper's agent, already trained) and, for a model-based recipe, beside
-    the value-planner recipe it replaces; see the module docstring."""
-    recipe = config.recipe
-    agent = train_agent(recipe, seed=seed, backend=backend, progress=progress)
-    out = measure(agent, recipe, config, seed)
-    out["faithful"] = {
-        "balancing": _balancing(faithful, config.balancing, seed),
-        "balancing_long": _balancing(faithful, config.balancing_long, seed),
+    the value-planner recipe it replaces; see the module docstring. The
+    parts run one after the other here (``sapsom reproduce`` runs them in
+    worker processes)."""
+    done = {
+        part: run_part(part, config, seed=seed, backend=backend, progress=progress, log=log)
+        for part in parts(config)
     }
-    baseline = config.value_planner if recipe.model_based else None
-    if baseline is not None:
-        log(f"beyond: {baseline.name!r} ...")
-        trained = train_agent(baseline, seed=seed, backend=backend, progress=progress)
-        out["value_planner"] = measure(trained, baseline, config, seed)
-    out["ablation"] = []
-    if config.ablation:
-        for variant in ablations(recipe):
-            log(f"beyond: ablation {variant.name!r} ...")
-            trained = train_agent(variant, seed=seed, backend=backend, progress=progress)
-            scored = _balancing(trained, _for_recipe(config.balancing, variant), seed)
-            out["ablation"].append(_ablation_row(variant.name, scored, trained.env_steps))
-        if baseline is not None:
-            value = out["value_planner"]
-            out["ablation"].append(
-                _ablation_row(baseline.name, value["balancing"], value["training"]["env_steps"])
-            )
-            out["ablation"].append(
-                _ablation_row(
-                    "the paper's recipe (the faithful agent)",
-                    out["faithful"]["balancing"],
-                    faithful.env_steps,
-                )
-            )
-    return out
+    return assemble(done, faithful, config, seed=seed)

@@ -84,6 +84,14 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="reproduce the paper's experiments")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--quick", action="store_true", help="shrink every budget (tests, demos)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes for the parts that train their own agents (the Q-learning baseline, "
+        "the beyond section); 1 runs everything in this one (default: one per CPU; the "
+        "results are the same)",
+    )
     _common(p)
 
     p = sub.add_parser("train", help="train a model and save it")
@@ -191,7 +199,9 @@ def _dispatch(args: argparse.Namespace) -> int:
             else reproduce.ReproduceConfig(seed=args.seed, backend=args.backend)
         )
     if args.command == "reproduce":
-        results, extras = reproduce.run_all(config, log=log, progress=progress)
+        results, extras = reproduce.run_all(
+            config, log=log, progress=progress, workers=args.workers
+        )
         for path in reproduce.write_outputs(results, extras, args.out, log=log):
             print(path)
         print(reproduce.summary(results))

@@ -34,9 +34,12 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import multiprocessing
+import os
 import platform
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from importlib import metadata
@@ -273,15 +276,49 @@ def evaluate(
     return results, extras
 
 
+def _qlearning(config: ReproduceConfig) -> tuple[dict[str, Any], float]:
+    """The Q-learning baseline's result and its seconds (a worker's task)."""
+    start = time.perf_counter()
+    result = run_qlearning(config.qlearning, seed=config.seed, backend=config.backend).to_dict()
+    return result, time.perf_counter() - start
+
+
+def _beyond_part(config: ReproduceConfig, part: str) -> tuple[Any, float]:
+    """One part of the beyond section and its seconds (a worker's task)."""
+    start = time.perf_counter()
+    result = beyond.run_part(
+        part,
+        config.beyond,
+        seed=config.seed,
+        backend=config.backend,
+        progress=False,
+        log=lambda _: None,
+    )
+    return result, time.perf_counter() - start
+
+
 def run_all(
     config: ReproduceConfig,
     *,
     log: Callable[[str], None] = print,
     progress: bool | None = None,
+    workers: int | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Trains with the paper's schedule and runs every experiment and the
     Q-learning baseline; returns ``results`` (as written to ``results.json``)
-    and the extras JSON does not hold (``frames``, the trained ``model``)."""
+    and the extras JSON does not hold (``frames``, the trained ``model``).
+
+    With ``workers`` > 1 (default: one per CPU) the parts that depend on the
+    seed alone (the Q-learning baseline and each part of the beyond section,
+    which train their own agents) run in that many worker processes while
+    this one trains the paper's agent and runs its experiments; the results
+    are those of ``workers=1``, which runs everything here, in order. Their
+    ``timings`` are each part's own seconds (the beyond section's summed over
+    its parts); ``total`` is the wall time."""
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if workers < 1:
+        raise SapSomError(f"workers must be >= 1, got {workers}")
     timings: dict[str, float] = {}
     results: dict[str, Any] = {
         "seed": config.seed,
@@ -291,26 +328,71 @@ def run_all(
         "timings": timings,
     }
     wall = time.perf_counter()
+    if workers == 1:
+        agent, extras = _paper(config, results, timings, log, progress)
+        with _timed(timings, "qlearning", log):
+            results["qlearning"] = _qlearning(config)[0]
+        with _timed(timings, "beyond", log):
+            results["beyond"] = beyond.run(
+                agent,
+                config.beyond,
+                seed=config.seed,
+                backend=config.backend,
+                progress=progress,
+                log=log,
+            )
+    else:
+        agent, extras = _parallel(config, results, timings, log, progress, workers)
+    timings["total"] = time.perf_counter() - wall
+    extras["model"] = agent.model
+    return results, extras
+
+
+def _paper(
+    config: ReproduceConfig,
+    results: dict[str, Any],
+    timings: dict[str, float],
+    log: Callable[[str], None],
+    progress: bool | None,
+) -> tuple[SapSomAgent, dict[str, Any]]:
+    """Trains the paper's agent and runs its experiments into ``results``."""
     with _timed(timings, "training", log):
         agent, results["training"] = train(config, progress)
     measured, extras = evaluate(agent, config, timings=timings, log=log)
     results.update(measured)
-    with _timed(timings, "qlearning", log):
-        results["qlearning"] = run_qlearning(
-            config.qlearning, seed=config.seed, backend=config.backend
-        ).to_dict()
-    with _timed(timings, "beyond", log):
-        results["beyond"] = beyond.run(
-            agent,
-            config.beyond,
-            seed=config.seed,
-            backend=config.backend,
-            progress=progress,
-            log=log,
-        )
-    timings["total"] = time.perf_counter() - wall
-    extras["model"] = agent.model
-    return results, extras
+    return agent, extras
+
+
+def _parallel(
+    config: ReproduceConfig,
+    results: dict[str, Any],
+    timings: dict[str, float],
+    log: Callable[[str], None],
+    progress: bool | None,
+    workers: int,
+) -> tuple[SapSomAgent, dict[str, Any]]:
+    """:func:`run_all`'s parts in ``workers`` processes beside this one's."""
+    names = [f"beyond.{part}" for part in beyond.parts(config.beyond)]
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures: dict[str, Future[tuple[Any, float]]] = {
+            name: pool.submit(_beyond_part, config, name.split(".", 1)[1]) for name in names
+        }
+        futures["qlearning"] = pool.submit(_qlearning, config)
+        log(f"in {workers} worker processes: {', '.join(futures)} ...")
+        agent, extras = _paper(config, results, timings, log, progress)
+        done: dict[str, tuple[Any, float]] = {}
+        for future in as_completed(futures.values()):
+            name = next(n for n, f in futures.items() if f is future)
+            done[name] = future.result()
+            log(f"{name}: {done[name][1]:.2f} s")
+    results["qlearning"], timings["qlearning"] = done["qlearning"]
+    log("beyond: the faithful agent ...")
+    start = time.perf_counter()
+    parts = {name.split(".", 1)[1]: done[name][0] for name in names}
+    results["beyond"] = beyond.assemble(parts, agent, config.beyond, seed=config.seed)
+    timings["beyond"] = sum(done[name][1] for name in names) + time.perf_counter() - start
+    return agent, extras
 
 
 def write_results(results: dict[str, Any], out: Path) -> Path:
