@@ -1039,7 +1039,16 @@ def _timings(results: dict[str, Any]) -> list[str]:
         for phase, seconds in timings.items()
     ]
     rows.append(("**total**", f"**{fmt(float(total))}**", "100 %"))
-    return ["## Wall time", "", *_table(("phase", "seconds", "share"), rows)]
+    lines = ["## Wall time", "", *_table(("phase", "seconds", "share"), rows)]
+    if total and sum(timings.values()) > 1.05 * total:
+        lines += [
+            "The phases overlap: the Q-learning baseline and the beyond section ran in worker "
+            "processes beside the paper's training and experiments (`--workers`), so their "
+            "seconds (each part's own, the beyond section's summed over its parts) add up to "
+            "more than the wall time.",
+            "",
+        ]
+    return lines
 
 
 def render_report(results: dict[str, Any], figure_files: list[Path]) -> str:
