@@ -13,25 +13,15 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from sapsom_rs import CartPole, Goal, SapSom
+from sapsom_rs import Goal, SapSom
+from sapsom_rs.env import make_environment, random_episode
 
 EPISODES = 50
 
 
 def episodes(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    pole, rng = CartPole(seed=seed), np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        states, actions = [pole.reset()], []
-        while True:
-            action = int(rng.integers(2))
-            obs, fell = pole.step(action)
-            states.append(obs)
-            actions.append(action)
-            if fell:
-                break
-        out.append((np.array(states), np.array(actions)))
-    return out
+    env, rng = make_environment("native", seed=seed), np.random.default_rng(seed)
+    return [(e.states, e.actions) for e in (random_episode(env, rng) for _ in range(n))]
 
 
 def per_step(model: SapSom, batch: list[tuple[np.ndarray, np.ndarray]]) -> float:

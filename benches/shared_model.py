@@ -13,24 +13,18 @@ import threading
 import time
 
 import numpy as np
-from sapsom_rs import CartPole, Goal, SapSom
+from sapsom_rs import Goal, SapSom
+from sapsom_rs.env import make_environment, random_episode
 
 CALLS_PER_THREAD = 2
 
 
 def trained() -> SapSom:
     model = SapSom(rows=16, cols=16, seed=0)
-    pole, rng = CartPole(seed=0), np.random.default_rng(0)
+    env, rng = make_environment("native", seed=0), np.random.default_rng(0)
     for _ in range(200):
-        states, actions = [pole.reset()], []
-        while True:
-            action = int(rng.integers(2))
-            obs, fell = pole.step(action)
-            states.append(obs)
-            actions.append(action)
-            if fell:
-                break
-        model.train_episode(np.array(states), np.array(actions))
+        episode = random_episode(env, rng)
+        model.train_episode(episode.states, episode.actions)
     return model
 
 

@@ -276,24 +276,26 @@ def evaluate(
     return results, extras
 
 
-def _qlearning(config: ReproduceConfig) -> tuple[dict[str, Any], float]:
-    """The Q-learning baseline's result and its seconds (a worker's task)."""
-    start = time.perf_counter()
-    result = run_qlearning(config.qlearning, seed=config.seed, backend=config.backend).to_dict()
-    return result, time.perf_counter() - start
+def _qlearning(config: ReproduceConfig) -> dict[str, Any]:
+    """The Q-learning baseline's result."""
+    return run_qlearning(config.qlearning, seed=config.seed, backend=config.backend).to_dict()
 
 
-def _beyond_part(config: ReproduceConfig, part: str) -> tuple[Any, float]:
-    """One part of the beyond section and its seconds (a worker's task)."""
-    start = time.perf_counter()
-    result = beyond.run_part(
-        part,
-        config.beyond,
-        seed=config.seed,
-        backend=config.backend,
-        progress=False,
-        log=lambda _: None,
+def _beyond_part(config: ReproduceConfig, part: str) -> Any:
+    """One part of the beyond section, silently (a worker's task)."""
+    return beyond.run_part(
+        part, config.beyond, seed=config.seed, backend=config.backend, progress=False, log=_quiet
     )
+
+
+def _quiet(_: str) -> None:
+    """A log that says nothing (picklable, unlike a lambda)."""
+
+
+def _seconds(task: Callable[..., Any], *args: Any) -> tuple[Any, float]:
+    """``task(*args)`` and the seconds it took (what a worker returns)."""
+    start = time.perf_counter()
+    result = task(*args)
     return result, time.perf_counter() - start
 
 
@@ -331,7 +333,7 @@ def run_all(
     if workers == 1:
         agent, extras = _paper(config, results, timings, log, progress)
         with _timed(timings, "qlearning", log):
-            results["qlearning"] = _qlearning(config)[0]
+            results["qlearning"] = _qlearning(config)
         with _timed(timings, "beyond", log):
             results["beyond"] = beyond.run(
                 agent,
@@ -376,9 +378,10 @@ def _parallel(
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         futures: dict[str, Future[tuple[Any, float]]] = {
-            name: pool.submit(_beyond_part, config, name.split(".", 1)[1]) for name in names
+            name: pool.submit(_seconds, _beyond_part, config, name.split(".", 1)[1])
+            for name in names
         }
-        futures["qlearning"] = pool.submit(_qlearning, config)
+        futures["qlearning"] = pool.submit(_seconds, _qlearning, config)
         log(f"in {workers} worker processes: {', '.join(futures)} ...")
         agent, extras = _paper(config, results, timings, log, progress)
         done: dict[str, tuple[Any, float]] = {}
