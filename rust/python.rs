@@ -1019,11 +1019,11 @@ impl PySapSom {
     }
     #[getter]
     fn readout_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let model_guard = self.read(py);
         let p = &self.params;
         let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
         let (names, shapes) = (STATISTICS, statistic_shapes(k, n, d));
         let out = PyDict::new(py);
+        let model_guard = self.read(py);
         let Some(stats) = model_guard.readout_stats() else {
             return Ok(out);
         };
@@ -1039,16 +1039,16 @@ impl PySapSom {
         state: &Bound<'py, PyAny>,
         readout: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let model_guard = self.read(py);
         let readout = self::readout(readout)?;
         let u = vector(state, "state", self.params.dim())?;
+        let model_guard = self.read(py);
         let model = model_guard.linearise(&u, readout).map_err(to_py)?;
         linearisation_dict(py, &model)
     }
     fn local_maps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let model_guard = self.read(py);
         let p = &self.params;
         let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
+        let model_guard = self.read(py);
         let maps = model_guard.local_maps().map_err(to_py)?;
         let cells = || (0..k).flat_map(|a| (0..n).map(move |s| (a, s)));
         let known: Vec<bool> = cells().map(|(a, s)| maps.known(a, s)).collect();
@@ -1102,9 +1102,9 @@ impl PySapSom {
 
     #[getter]
     fn get_codebook<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        let model_guard = self.read(py);
         let d = self.params.dim();
         let mut values = vec![0.0; self.params.n_units() * d];
+        let model_guard = self.read(py);
         for (j, row) in values.chunks_exact_mut(d).enumerate() {
             model_guard.som().unit_into(j, row);
         }
@@ -1113,7 +1113,6 @@ impl PySapSom {
 
     #[setter]
     fn set_codebook(&self, py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let mut model_guard = self.write(py);
         let (n, d) = (self.params.n_units(), self.params.dim());
         let (values, shape) = floats(value, "codebook")?;
         if shape != [n, d] {
@@ -1122,6 +1121,7 @@ impl PySapSom {
                 shape_text(&shape)
             )));
         }
+        let mut model_guard = self.write(py);
         model_guard
             .set_codebook(DMatrix::from_row_slice(n, d, &values))
             .map_err(to_py)
@@ -1129,8 +1129,8 @@ impl PySapSom {
 
     #[getter]
     fn get_transitions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f32>> {
-        let model_guard = self.read(py);
         let (k, n) = (self.params.n_actions(), self.params.n_units());
+        let model_guard = self.read(py);
         let model = &*model_guard;
         let values = py.detach(|| model.transitions().to_row_major());
         Array3::from_shape_vec((k, n, n), values)
@@ -1140,7 +1140,6 @@ impl PySapSom {
 
     #[setter]
     fn set_transitions(&self, py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let mut model_guard = self.write(py);
         let (k, n) = (self.params.n_actions(), self.params.n_units());
         let (values, shape) = floats(value, "transitions")?;
         if shape != [k, n, n] {
@@ -1150,6 +1149,7 @@ impl PySapSom {
             )));
         }
         let transitions = Transitions::from_row_major(&values, k, n).map_err(to_py)?;
+        let mut model_guard = self.write(py);
         model_guard.set_transitions(transitions).map_err(to_py)
     }
 
@@ -1163,8 +1163,8 @@ impl PySapSom {
         sigma: f64,
         eta: f64,
     ) -> PyResult<PyEpisodeStats> {
-        let mut model_guard = self.write(py);
         let states = rows(states, "states", self.params.dim())?;
+        let mut model_guard = self.write(py);
         let model = &mut *model_guard;
         py.detach(|| model.pretrain_episode(&states, sigma, eta))
             .map(PyEpisodeStats)
@@ -1180,9 +1180,9 @@ impl PySapSom {
         learn_transitions: bool,
         terminated: bool,
     ) -> PyResult<PyEpisodeStats> {
-        let mut model_guard = self.write(py);
         let states = rows(states, "states", self.params.dim())?;
         let actions = indices(actions, "actions")?;
+        let mut model_guard = self.write(py);
         let model = &mut *model_guard;
         let ending = ending(terminated);
         py.detach(|| model.train_episode_to(&states, &actions, learn_transitions, ending))
@@ -1197,8 +1197,8 @@ impl PySapSom {
         state: &Bound<'_, PyAny>,
         learn_transitions: bool,
     ) -> PyResult<()> {
-        let mut model_guard = self.write(py);
         let u = vector(state, "state", self.params.dim())?;
+        let mut model_guard = self.write(py);
         model_guard
             .begin_episode(&u, learn_transitions)
             .map_err(to_py)
@@ -1210,9 +1210,9 @@ impl PySapSom {
         action: &Bound<'_, PyAny>,
         next_state: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let mut model_guard = self.write(py);
         let action = index(action, "action")?;
         let u = vector(next_state, "next_state", self.params.dim())?;
+        let mut model_guard = self.write(py);
         model_guard.observe(action, &u).map_err(to_py)
     }
 
@@ -1228,8 +1228,8 @@ impl PySapSom {
     // -- inspection -----------------------------------------------------------
 
     fn winner(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<usize> {
-        let model_guard = self.read(py);
         let u = vector(state, "state", self.params.dim())?;
+        let model_guard = self.read(py);
         model_guard.winner(&u).map_err(to_py)
     }
 
@@ -1238,8 +1238,8 @@ impl PySapSom {
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let model_guard = self.read(py);
         let states = rows(states, "states", self.params.dim())?;
+        let model_guard = self.read(py);
         let model = &*model_guard;
         let units = py.detach(|| model.winners(&states)).map_err(to_py)?;
         Ok(usizes(py, &units))
@@ -1250,15 +1250,15 @@ impl PySapSom {
         py: Python<'py>,
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let model_guard = self.read(py);
         let u = vector(state, "state", self.params.dim())?;
+        let model_guard = self.read(py);
         let novelty = model_guard.novelty(&u).map_err(to_py)?;
         Ok(PyArray1::from_vec(py, novelty))
     }
 
     fn curious_action(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<usize> {
-        let model_guard = self.read(py);
         let u = vector(state, "state", self.params.dim())?;
+        let model_guard = self.read(py);
         model_guard.curious_action(&u).map_err(to_py)
     }
 
@@ -1267,22 +1267,22 @@ impl PySapSom {
         py: Python<'py>,
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let model_guard = self.read(py);
         let u = vector(state, "state", self.params.dim())?;
+        let model_guard = self.read(py);
         let rec = model_guard.recognise(&u).map_err(to_py)?;
         Ok(PyArray1::from_slice(py, rec.density()))
     }
 
     fn quantization_error(&self, py: Python<'_>, states: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let model_guard = self.read(py);
         let states = rows(states, "states", self.params.dim())?;
+        let model_guard = self.read(py);
         let som = model_guard.som();
         py.detach(|| som.quantization_error(&states)).map_err(to_py)
     }
 
     fn topographic_error(&self, py: Python<'_>, states: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let model_guard = self.read(py);
         let states = rows(states, "states", self.params.dim())?;
+        let model_guard = self.read(py);
         let som = model_guard.som();
         py.detach(|| som.topographic_error(&states)).map_err(to_py)
     }
@@ -1293,8 +1293,8 @@ impl PySapSom {
     }
 
     fn next_units<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        let model_guard = self.read(py);
         let (k, n) = (self.params.n_actions(), self.params.n_units());
+        let model_guard = self.read(py);
         let table = model_guard.next_units();
         let values: Vec<i64> = (0..k)
             .flat_map(|a| (0..n).map(move |s| (a, s)))
@@ -1321,10 +1321,10 @@ impl PySapSom {
         actions: &Bound<'py, PyAny>,
         readout: &str,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let model_guard = self.read(py);
         let readout = self::readout(readout)?;
         let u = vector(state, "state", self.params.dim())?;
         let actions = indices(actions, "actions")?;
+        let model_guard = self.read(py);
         let model = &*model_guard;
         let states = py
             .detach(|| model.predict(&u, &actions, readout))
@@ -1339,9 +1339,9 @@ impl PySapSom {
         state: &Bound<'py, PyAny>,
         actions: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<bool>>)> {
-        let model_guard = self.read(py);
         let u = vector(state, "state", self.params.dim())?;
         let actions = indices(actions, "actions")?;
+        let model_guard = self.read(py);
         let model = &*model_guard;
         let (units, known) = py
             .detach(|| model.predict_units(&u, &actions))
@@ -1368,7 +1368,6 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<PyPlanner> {
-        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1378,6 +1377,7 @@ impl PySapSom {
             terminal,
             readout,
         )?;
+        let model_guard = self.read(py);
         let (model, goal) = (&*model_guard, &goal.get().0);
         // Compiling walks the whole table (value iteration: many times).
         py.detach(|| model.planner_for(goal, kind, readout))
@@ -1403,7 +1403,6 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<usize> {
-        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1414,6 +1413,7 @@ impl PySapSom {
             readout,
         )?;
         let u = vector(state, "state", self.params.dim())?;
+        let model_guard = self.read(py);
         let (model, goal) = (&*model_guard, &goal.get().0);
         py.detach(|| model.planner_for(goal, kind, readout)?.act(&u))
             .map_err(to_py)
@@ -1437,7 +1437,6 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1448,6 +1447,7 @@ impl PySapSom {
             readout,
         )?;
         let states = rows(states, "states", self.params.dim())?;
+        let model_guard = self.read(py);
         let (model, goal) = (&*model_guard, &goal.get().0);
         let actions = py
             .detach(|| model.planner_for(goal, kind, readout)?.act_batch(&states))
@@ -1512,7 +1512,6 @@ impl PySapSom {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let model_guard = self.read(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1523,6 +1522,7 @@ impl PySapSom {
             readout,
         )?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
+        let model_guard = self.read(py);
         let (model, goal) = (&*model_guard, &goal.get().0);
         let run = py
             .detach(|| {
@@ -1563,7 +1563,6 @@ impl PySapSom {
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyControlResult> {
-        let mut model_guard = self.write(py);
         let (kind, readout) = planning(
             planner,
             horizon,
@@ -1574,6 +1573,7 @@ impl PySapSom {
             readout,
         )?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
+        let mut model_guard = self.write(py);
         let (model, goal) = (&mut *model_guard, &goal.get().0);
         let run = py
             .detach(|| {
