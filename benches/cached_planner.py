@@ -1,20 +1,32 @@
-"""Training cost with a planner in use, beside training without one.
+"""Training cost with a planner in use, beside training without one and
+beside a numpy step.
 
 A 16 x 16 model learns 100 random CartPole episodes, then, timed in one run:
 50 more episodes with no planner compiled, 50 after a decision by the
 paper's search planner, 50 after a decision by the value planner (the next-unit
-table and the learned chain are then compiled). Prints microseconds per step.
+table and the learned chain are then compiled), and the pure-numpy reference
+of the same maths (the test oracle, ``tests/numpy_reference.py``, float64) on
+the last 50 from the same codebook. Prints microseconds per step. BLAS is
+pinned to one thread (two threads make numpy's rank-1 update far slower here).
 
     .venv/bin/python benches/cached_planner.py
 """
 
 from __future__ import annotations
 
-import time
+import os
 
-import numpy as np
-from sapsom_rs import Goal, SapSom
-from sapsom_rs.env import make_environment, random_episode
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import importlib.util  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+from sapsom_rs import Goal, SapSom  # noqa: E402
+from sapsom_rs.env import make_environment, random_episode  # noqa: E402
 
 EPISODES = 50
 
@@ -24,7 +36,18 @@ def episodes(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(e.states, e.actions) for e in (random_episode(env, rng) for _ in range(n))]
 
 
-def per_step(model: SapSom, batch: list[tuple[np.ndarray, np.ndarray]]) -> float:
+def numpy_reference() -> Any:
+    """``tests/numpy_reference.py`` imported by path (the tests are no package)."""
+    path = Path(__file__).resolve().parent.parent / "tests" / "numpy_reference.py"
+    spec = importlib.util.spec_from_file_location("numpy_reference", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"cannot import the numpy reference from {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def per_step(model: Any, batch: list[tuple[np.ndarray, np.ndarray]]) -> float:
     start = time.perf_counter()
     steps = 0
     for states, actions in batch:
@@ -43,8 +66,11 @@ def main() -> None:
     rows = [("no planner", per_step(model, batches[0]))]
     model.act(state, goal)
     rows.append(("the search planner in use", per_step(model, batches[1])))
+    codebook = model.codebook
     model.act(state, goal, planner="value")
     rows.append(("the value planner in use", per_step(model, batches[2])))
+    oracle = numpy_reference().ReferenceSapSom(codebook, 16, 16, 2)
+    rows.append(("numpy reference (float64), no planner", per_step(oracle, batches[2])))
     print("| training | us per step | ratio |")
     print("|---|---|---|")
     for name, us in rows:
