@@ -141,6 +141,24 @@ def test_an_lqr_decision_minimises_the_cost_to_go_of_the_next_state(model: SapSo
     np.testing.assert_array_equal(planner.policy, planner.act_batch(model.codebook))
 
 
+def test_an_lqr_plan_rolls_its_decisions_out_on_the_readout(model: SapSom) -> None:
+    planner = model.planner(TILT, planner="lqr")
+    u = start_states(1, seed=11)[0]
+    plan = planner.plan(u, steps=6)
+    assert len(plan.actions) == 6
+    state = u
+    for action, predicted in zip(plan.actions, plan.states, strict=True):
+        assert action == planner.act(state)
+        np.testing.assert_array_equal(
+            predicted, model.predict(state, [action], readout="local_linear")[0]
+        )
+        state = predicted
+    g = TILT.target.astype(np.float64)
+    assert plan.cost == pytest.approx(quadratic(planner.cost_to_go["p"], u, g), rel=1e-9)
+    with pytest.raises(SapSomError, match="give steps"):
+        planner.plan(u)
+
+
 def test_lqr_balances_the_native_cartpole_from_a_few_hundred_steps(model: SapSom) -> None:
     run = model.control_cartpole(UPRIGHT, seeds=range(5), planner="lqr", max_steps=3000)
     assert (run.steps == 3000).all(), run.steps

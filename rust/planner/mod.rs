@@ -44,6 +44,7 @@ use std::sync::Arc;
 
 mod goal;
 pub mod lqr;
+mod model_based;
 pub mod mpc;
 pub mod riccati;
 pub mod rollout;
@@ -55,11 +56,11 @@ pub use goal::{AtEnd, Goal};
 
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::linear::Linearisation;
-use crate::readout::{LocalMaps, Predictor, Reading, Readout};
+use crate::readout::{LocalMaps, Reading, Readout};
 use crate::som::Som;
 use crate::transitions::{MarkovChain, NextUnits};
-use lqr::{Lqr, LqrScratch};
-use mpc::Sampler;
+use lqr::LqrScratch;
+use model_based::ModelControl;
 use rollout::Rollouts;
 
 /// What a rollout planner predicts with: the model's compiled local maps
@@ -481,14 +482,6 @@ pub struct Planner {
     model: Option<ModelControl>,
 }
 
-/// The LQR of a goal, and the sampling search of the model-predictive
-/// planner.
-#[derive(Clone, Debug, PartialEq)]
-struct ModelControl {
-    lqr: Lqr,
-    sampler: Option<Sampler>,
-}
-
 /// What a planner's compilation produced (before it is wrapped in a
 /// [`Planner`]).
 struct Tables {
@@ -606,61 +599,15 @@ impl Planner {
             maps: p.maps.clone(),
             reading: p.reading,
         });
-        let model = match kind {
-            PlannerKind::Lqr {
-                discount,
-                action_cost,
-            }
-            | PlannerKind::Mpc {
-                discount,
-                action_cost,
-                ..
-            } => {
-                let predictor = rollouts
-                    .as_ref()
-                    .expect("checked: a model-based planner has a readout")
-                    .predictor(som);
-                let lqr = Lqr::compile(
-                    &predictor,
-                    table.n_actions(),
-                    &target,
-                    goal.precision(),
-                    discount,
-                    action_cost,
-                )?;
-                let sampler = match kind {
-                    PlannerKind::Mpc {
-                        horizon,
-                        samples,
-                        terminal,
-                        ..
-                    } => Some(Sampler {
-                        horizon,
-                        samples,
-                        discount,
-                        ends: ends
-                            .map(|tau| (tau.to_vec(), Sampler::end_scale(goal.at_end(), discount))),
-                        terminal_values: match terminal {
-                            Terminal::Lqr => None,
-                            Terminal::Value => {
-                                let at_end = goal.at_end();
-                                Some(
-                                    value::expected_cost(
-                                        &chain(),
-                                        &costs,
-                                        discount,
-                                        None,
-                                        at_end,
-                                        None,
-                                    )
-                                    .values,
-                                )
-                            }
-                        },
-                    }),
-                    _ => None,
+        let model = match (kind, &rollouts) {
+            (PlannerKind::Lqr { .. } | PlannerKind::Mpc { .. }, Some(rollouts)) => {
+                let on = model_based::On {
+                    predictor: rollouts.predictor(som),
+                    n_actions: table.n_actions(),
+                    target: &target,
+                    costs: &costs,
                 };
-                Some(ModelControl { lqr, sampler })
+                Some(ModelControl::compile(kind, goal, &on, ends, &mut chain)?)
             }
             _ => None,
         };
@@ -674,7 +621,7 @@ impl Planner {
             }
             (_, Some(model)) => {
                 let rollouts = rollouts.as_ref().expect("checked above");
-                lqr_tables(som, table.n_actions(), &rollouts.predictor(som), &model.lqr)
+                model.lqr_tables(som, table.n_actions(), &rollouts.predictor(som))
             }
             (_, None) => unreachable!("a model-based planner compiled its LQR"),
         };
@@ -831,17 +778,6 @@ impl Planner {
         }
     }
 
-    /// What the model-predictive search scores against.
-    fn scored<'a>(&'a self, predictor: Predictor<'a>, model: &'a ModelControl) -> mpc::Scored<'a> {
-        mpc::Scored {
-            predictor,
-            n_actions: self.table.n_actions(),
-            lqr: &model.lqr,
-            target: &self.target,
-            precision: self.goal.precision(),
-        }
-    }
-
     fn search_rollouts(&self, rollouts: &Rollouts, u: &[f32]) -> rollout::Best {
         let (horizon, discount) = match self.kind {
             PlannerKind::Path { horizon, discount } => (horizon, Some(discount)),
@@ -941,12 +877,7 @@ impl Planner {
                         let predictor = rollouts.predictor(&self.som);
                         let sampler = model.sampler.as_ref().expect("mpc");
                         let mut lqr = LqrScratch::new(&predictor, self.table.n_actions());
-                        let found = sampler.search(&self.scored(predictor, model), u, &mut lqr);
-                        rollout::Best {
-                            actions: found.actions,
-                            states: found.states,
-                            cost: found.cost,
-                        }
+                        sampler.search(&self.scored(predictor, model), u, &mut lqr)
                     }
                     None => self.search_rollouts(rollouts, u),
                 }
@@ -964,61 +895,6 @@ impl Planner {
             states: best.states,
             cost: best.cost,
         })
-    }
-
-    /// The LQR decisions from `u` for `steps` steps on the readout, and the
-    /// cost-to-go of the start.
-    fn lqr_rollout(
-        &self,
-        rollouts: &Rollouts,
-        lqr: &Lqr,
-        u: &[f32],
-        steps: usize,
-    ) -> rollout::Best {
-        let predictor = rollouts.predictor(&self.som);
-        let d = self.som.dim();
-        let mut scratch = LqrScratch::new(&predictor, self.table.n_actions());
-        let mut q = vec![0.0; self.table.n_actions()];
-        let mut states = vec![0.0f32; steps * d];
-        let mut actions = Vec::with_capacity(steps);
-        let mut current = u.to_vec();
-        for row in states.chunks_exact_mut(d) {
-            let a = lqr.choose(&predictor, &current, &mut scratch, &mut q).0;
-            predictor.step(&current, a, scratch.predictor_mut(), row);
-            actions.push(a);
-            current.copy_from_slice(row);
-        }
-        rollout::Best {
-            actions,
-            states,
-            cost: lqr.value_f32(u),
-        }
-    }
-}
-
-/// The LQR planner's tables: at each unit's codebook vector `w_s`,
-/// `Q(s, a) = V(u'_a)` of the one-step prediction and `V(s) = min_a Q(s, a)`.
-fn lqr_tables(som: &Som, n_actions: usize, predictor: &Predictor<'_>, lqr: &Lqr) -> Tables {
-    let n = som.grid().len();
-    let mut q = vec![0.0; n_actions * n];
-    let mut values = vec![0.0; n];
-    let mut choices = vec![0u8; n];
-    let mut scratch = LqrScratch::new(predictor, n_actions);
-    let (mut unit, mut qa) = (vec![0.0; som.dim()], vec![0.0; n_actions]);
-    for s in 0..n {
-        som.unit_into(s, &mut unit);
-        let (a, v) = lqr.choose(predictor, &unit, &mut scratch, &mut qa);
-        for (action, &value) in qa.iter().enumerate() {
-            q[action * n + s] = value;
-        }
-        values[s] = v;
-        choices[s] = a as u8;
-    }
-    Tables {
-        q,
-        values,
-        choices,
-        iterations: 1,
     }
 }
 

@@ -33,6 +33,7 @@
 
 use super::AtEnd;
 use super::lqr::{Lqr, LqrScratch};
+use super::rollout::Best;
 use super::weighted_distance;
 use crate::readout::Predictor;
 use crate::rng::Random;
@@ -59,13 +60,6 @@ pub(super) struct Sampler {
     pub(super) terminal_values: Option<Vec<f64>>,
 }
 
-/// A sequence and its rollout.
-pub(super) struct Sequence {
-    pub(super) actions: Vec<usize>,
-    pub(super) states: Vec<f32>,
-    pub(super) cost: f64,
-}
-
 /// What a search scores against.
 pub(super) struct Scored<'a> {
     pub(super) predictor: Predictor<'a>,
@@ -85,19 +79,14 @@ impl Sampler {
     }
 
     /// The best sequence from `u` found by the search.
-    pub(super) fn search(
-        &self,
-        scored: &Scored<'_>,
-        u: &[f32],
-        scratch: &mut LqrScratch,
-    ) -> Sequence {
+    pub(super) fn search(&self, scored: &Scored<'_>, u: &[f32], scratch: &mut LqrScratch) -> Best {
         let (h, k, d) = (self.horizon, scored.n_actions, u.len());
         let mut random = Random::new(state_hash(u));
         let mut probs = vec![1.0 / k as f64; h * k];
         let elites = ((self.samples as f64 * CEM_ELITE_SHARE).ceil() as usize).max(1);
         let mut round: Vec<(f64, Vec<usize>)> = Vec::with_capacity(self.samples);
         let mut states = vec![0.0f32; h * d];
-        let mut best = Sequence {
+        let mut best = Best {
             actions: vec![0; h],
             states: vec![0.0; h * d],
             cost: f64::INFINITY,
