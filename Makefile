@@ -20,7 +20,7 @@ install: $(BIN)/maturin
 lint: install
 	cargo fmt --all --check
 	cargo clippy --all-targets --all-features --workspace -- -D warnings
-	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p sapsom_infer -p sapsom_capi
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p sapsom_rs -p sapsom_infer -p sapsom_capi
 	$(BIN)/ruff format --check .
 	$(BIN)/ruff check .
 	$(BIN)/mypy python/sapsom_rs
