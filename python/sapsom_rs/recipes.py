@@ -1,15 +1,26 @@
-"""Named agent configurations ("recipes"): the paper's, and the improved one.
+"""Named agent configurations ("recipes"): the paper's, and the improved ones.
 
 A recipe fixes everything an agent learns and plans with: the map, its
 recognition metric, the exploration (the paper's random pushes, optionally
 followed by goal babbling), the planner, how goals are given to it (imprinted
 or raw) and whether learning stays on during control. :data:`PAPER` is the
-paper's protocol, what ``sapsom reproduce`` measures first; :data:`IMPROVED`
-is this project's best configuration, and :func:`ablations` removes (or adds)
-one ingredient at a time so a reader sees what each buys.
+paper's protocol, what ``sapsom reproduce`` measures first;
+:data:`MODEL_PREDICTIVE` is this project's best configuration (LQR on the local
+linear readout, from about 450 environment steps: README, "Results beyond the
+paper"); :data:`IMPROVED` (also :data:`VALUE_PLANNER`) is the value planner on
+the learned chain that it replaced; :func:`ablations` removes (or adds) one
+ingredient at a time so a reader sees what each buys.
 
-Why :data:`IMPROVED` looks as it does (measured, see the issue notes and
-``BENCHMARKS.md``):
+Why :data:`MODEL_PREDICTIVE` looks as it does (measured on seeds 20..29,
+201..204 and 301..304, BENCHMARKS.md section 11): LQR holds every goal it is
+given from a local linear model learned on 5 + 15 episodes; the readout's ridge
+of 1e-6 keeps the cart's terms of that model unbiased (with the default 1e-3 a
+held tilt was given up on two of three seeds); the balance goal includes the
+cart, or long runs drift off the track; a goal the episode ends at (the
+controlled tilt) is best reached by the paper's one-step search on the same
+readout, since LQR's cost-to-go prefers a pole that stays up.
+
+Why :data:`IMPROVED` looks as it does (measured, BENCHMARKS.md section 7):
 
 - **Recognition weights** ``(1e-4, 1e-4, 100, 1)`` on ``(x, x_dot, theta,
   theta_dot)``: CartPole's angular acceleration does not depend on the cart,

@@ -180,7 +180,7 @@ def get(env_id: str) -> Task:
 
 
 #: The recipe of the tasks beyond CartPole (tuned on seeds 100..109 and
-#: 200..209 only; see the issue notes): observations scaled to unit spread,
+#: 200..209 only; BENCHMARKS.md section 10): observations scaled to unit spread,
 #: random exploration with actions held for a mean of 4 decisions, a sharp
 #: neighbourhood (``sigma0 = 1``, ``sigma_min = 0.3``: the paper's floor of 1
 #: blurs the density over neighbours, and the learned chain then diffuses
