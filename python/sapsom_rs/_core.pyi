@@ -218,7 +218,8 @@ class Planner:
       ``argmin_a V(u'_a)``. No horizon;
     - ``"mpc"``: a receding horizon (default 10) on rollouts of the readout,
       searched by the cross-entropy method (3 rounds of ``samples`` sequences,
-      default 32, the first round seeded with LQR's own rollout), scored by
+      default 32, at most 1,048,576 rollout steps a round with the horizon;
+      the first round seeded with LQR's own rollout), scored by
       ``sum_k beta^(k-1) c(u_k)`` with, at the horizon, LQR's ``V``
       (``terminal="lqr"``, the default) or ``c(u_H) + beta V(s*(u_H))`` with
       the value planner's ``V`` on the learned chain (``terminal="value"``,
@@ -306,8 +307,10 @@ class Planner:
         """The planner's actions from ``state`` walked on the mode table for
         ``steps`` steps (default and at most the horizon; the value planner
         without a horizon takes any ``steps``, which it then needs); a rollout
-        planner's best sequence (exactly its horizon) and its predicted
-        states."""
+        planner's or the model-predictive planner's best sequence (exactly its
+        horizon) and its predicted states; the LQR planner's decisions rolled
+        out on its readout for ``steps`` steps (which it needs), with
+        ``cost`` the cost-to-go ``V`` of ``state``."""
 
     def control_cartpole(
         self,

@@ -103,6 +103,10 @@ pub const DEFAULT_MPC_SAMPLES: usize = 32;
 /// Most sequences a round of [`PlannerKind::Mpc`] draws.
 pub const MAX_MPC_SAMPLES: usize = 1 << 14;
 
+/// Most rollout steps (`horizon * samples`) a round of [`PlannerKind::Mpc`]
+/// makes: a decision then costs at most about a second at 16 x 16.
+pub const MAX_MPC_STEPS: usize = 1 << 20;
+
 /// What the model-predictive planner charges for the state its horizon
 /// ends in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -381,13 +385,19 @@ impl PlannerKind {
                 // The value terminal iterates values to their fixed point.
                 check_discount(discount, terminal == Terminal::Lqr)?;
                 check_action_cost(action_cost)?;
-                if (1..=MAX_MPC_SAMPLES).contains(&samples) {
-                    Ok(())
-                } else {
-                    Err(value_error!(
+                if !(1..=MAX_MPC_SAMPLES).contains(&samples) {
+                    return Err(value_error!(
                         "samples must be in 1..={MAX_MPC_SAMPLES}, got {samples}"
-                    ))
+                    ));
                 }
+                let steps = samples.saturating_mul(self.horizon().unwrap_or(1));
+                if steps > MAX_MPC_STEPS {
+                    return Err(value_error!(
+                        "horizon x samples must be at most {MAX_MPC_STEPS} rollout steps a \
+                         round, got {steps}"
+                    ));
+                }
+                Ok(())
             }
         }
     }
