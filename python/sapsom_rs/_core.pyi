@@ -218,13 +218,13 @@ class Planner:
       ``argmin_a V(u'_a)``. No horizon;
     - ``"mpc"``: a receding horizon (default 10) on rollouts of the readout,
       searched by the cross-entropy method (3 rounds of ``samples`` sequences,
-      default 32, at most 1,048,576 rollout steps a round with the horizon;
-      the first round seeded with LQR's own rollout), scored by
+      default 32, ``horizon x samples`` at most 1,048,576; the first round
+      seeded with LQR's own rollout), scored by
       ``sum_k beta^(k-1) c(u_k)`` with, at the horizon, LQR's ``V``
       (``terminal="lqr"``, the default) or ``c(u_H) + beta V(s*(u_H))`` with
       the value planner's ``V`` on the learned chain (``terminal="value"``,
-      a discount below 1); where the
-      model learned ends (``learn_termination``), each step is weighted by the
+      a discount below 1); where the model learned ends
+      (``learn_termination``), each step is weighted by the
       chance the episode is still on and an end costs its unit's cost once
       (``at_end="stop"``) or for every step left (``"stay"``). Draws are
       seeded by the state, so a decision is repeatable.
