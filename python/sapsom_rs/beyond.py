@@ -46,8 +46,9 @@ class BeyondConfig:
 
     recipe: Recipe = MODEL_PREDICTIVE
     balancing: BalancingConfig = field(default_factory=lambda: BalancingConfig(max_steps=500))
+    #: Two traces of the long runs are kept (10,000 steps each).
     balancing_long: BalancingConfig = field(
-        default_factory=lambda: BalancingConfig(max_steps=10_000)
+        default_factory=lambda: BalancingConfig(max_steps=10_000, traces=2)
     )
     controlled_tilt: ControlledTiltConfig = field(default_factory=ControlledTiltConfig)
     tilted_balancing: TiltedBalancingConfig = field(default_factory=TiltedBalancingConfig)
