@@ -41,6 +41,7 @@
 //! through recognition.
 
 use crate::error::{Result, value_error};
+use crate::grid::Grid;
 use crate::som::{Recognition, Som, Width};
 
 /// Neighbours whose activation is below this (the winner's is 1) do not
@@ -483,10 +484,12 @@ pub struct Predictor<'a> {
     pub reading: Reading,
 }
 
-/// Buffers a [`Predictor`] reuses from step to step.
+/// Buffers a [`Predictor`] reuses from step to step (the recognition's
+/// only once a density readout asks for it).
 #[derive(Clone, Debug)]
 pub struct PredictorScratch {
-    rec: Recognition,
+    grid: Grid,
+    rec: Option<Recognition>,
     pub(crate) distances: Vec<f32>,
     motion: Vec<f64>,
 }
@@ -495,10 +498,16 @@ impl PredictorScratch {
     /// Buffers for `som`.
     pub fn new(som: &Som) -> Self {
         Self {
-            rec: Recognition::new(som.grid()),
+            grid: som.grid(),
+            rec: None,
             distances: vec![0.0; som.grid().len()],
             motion: vec![0.0; som.dim()],
         }
+    }
+
+    fn rec(&mut self) -> &mut Recognition {
+        let grid = self.grid;
+        self.rec.get_or_insert_with(|| Recognition::new(grid))
     }
 }
 
@@ -514,9 +523,9 @@ impl Predictor<'_> {
             support_threshold,
             ..
         } = self.reading;
-        self.som
-            .recognise(u, width, support_threshold, &mut scratch.rec);
-        &scratch.rec
+        let rec = scratch.rec();
+        self.som.recognise(u, width, support_threshold, rec);
+        rec
     }
 
     /// One step: `u' = u + D(u)` under action `a`, into `out`; returns
@@ -538,7 +547,9 @@ impl Predictor<'_> {
         let motion = &mut scratch.motion;
         motion.fill(0.0);
         let known = if readout.is_density() {
-            let rec = &mut scratch.rec;
+            let rec = scratch
+                .rec
+                .get_or_insert_with(|| Recognition::new(scratch.grid));
             self.som.recognise(u, width, support_threshold, rec);
             let mut total = 0.0f64;
             for &s in rec.support() {
