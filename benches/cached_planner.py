@@ -6,7 +6,9 @@ A 16 x 16 model learns 100 random CartPole episodes, then, timed in one run:
 paper's search planner, 50 after a decision by the value planner (the next-unit
 table and the learned chain are then compiled), and the pure-numpy reference
 of the same maths (the test oracle, ``tests/numpy_reference.py``, float64) on
-the last 50 from the same codebook. Prints microseconds per step. BLAS is
+the last 50 from the same codebook, and, last, a model that learns no
+continuous readouts (``learn_readouts=False``) on the first 50. Prints
+microseconds per step. BLAS is
 pinned to one thread (two threads make numpy's rank-1 update far slower here).
 
     .venv/bin/python benches/cached_planner.py
@@ -71,6 +73,10 @@ def main() -> None:
     rows.append(("the value planner in use", per_step(model, batches[2])))
     oracle = numpy_reference().ReferenceSapSom(codebook, 16, 16, 2)
     rows.append(("numpy reference (float64), no planner", per_step(oracle, batches[2])))
+    bare = SapSom(rows=16, cols=16, seed=0, learn_readouts=False)
+    for states, actions in data[:100]:
+        bare.train_episode(states, actions)
+    rows.append(("no planner, no continuous readouts", per_step(bare, batches[0])))
     print("| training | us per step | ratio |")
     print("|---|---|---|")
     for name, us in rows:
