@@ -21,12 +21,11 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
-import importlib.util  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
+from compare import load_reference  # noqa: E402  (benches/, beside this file)
 from sapsom_rs import Goal, SapSom  # noqa: E402
 from sapsom_rs.env import make_environment, random_episode  # noqa: E402
 
@@ -36,17 +35,6 @@ EPISODES = 50
 def episodes(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     env, rng = make_environment("native", seed=seed), np.random.default_rng(seed)
     return [(e.states, e.actions) for e in (random_episode(env, rng) for _ in range(n))]
-
-
-def numpy_reference() -> Any:
-    """``tests/numpy_reference.py`` imported by path (the tests are no package)."""
-    path = Path(__file__).resolve().parent.parent / "tests" / "numpy_reference.py"
-    spec = importlib.util.spec_from_file_location("numpy_reference", path)
-    if spec is None or spec.loader is None:
-        raise SystemExit(f"cannot import the numpy reference from {path}")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def per_step(model: Any, batch: list[tuple[np.ndarray, np.ndarray]]) -> float:
@@ -71,7 +59,7 @@ def main() -> None:
     codebook = model.codebook
     model.act(state, goal, planner="value")
     rows.append(("the value planner in use", per_step(model, batches[2])))
-    oracle = numpy_reference().ReferenceSapSom(codebook, 16, 16, 2)
+    oracle = load_reference().ReferenceSapSom(codebook, 16, 16, 2)
     rows.append(("numpy reference (float64), no planner", per_step(oracle, batches[2])))
     bare = SapSom(rows=16, cols=16, seed=0, learn_readouts=False)
     for states, actions in data[:100]:

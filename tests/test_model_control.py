@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 from sapsom_rs import CartPole, Goal, SapSom, SapSomError
+from test_core_api import random_episodes
 
 UPRIGHT = Goal([0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 100.0, 1.0], imprint=False)
 TILT = Goal([0.0, 0.0, 0.05, 0.2], [0.0, 0.0, 100.0, 1.0], imprint=False)
@@ -22,18 +23,8 @@ TILT = Goal([0.0, 0.0, 0.05, 0.2], [0.0, 0.0, 100.0, 1.0], imprint=False)
 def train(model: SapSom, episodes: int, seed: int) -> SapSom:
     """Random-push episodes of the native CartPole, learned jointly, each
     ended as terminated (the pole fell)."""
-    pole = CartPole(seed=seed)
-    rng = np.random.default_rng(seed)
-    for _ in range(episodes):
-        states, actions = [pole.reset()], []
-        while True:
-            action = int(rng.integers(2))
-            obs, fell = pole.step(action)
-            states.append(obs)
-            actions.append(action)
-            if fell:
-                break
-        model.train_episode(np.array(states), np.array(actions), terminated=True)
+    for states, actions in random_episodes(episodes, seed):
+        model.train_episode(states, actions, terminated=True)
     return model
 
 
