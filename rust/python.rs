@@ -1403,7 +1403,10 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<usize> {
-        let (kind, readout) = planning(
+        let u = vector(state, "state", self.params.dim())?;
+        let compiled = self.planner(
+            py,
+            goal,
             planner,
             horizon,
             discount,
@@ -1412,11 +1415,7 @@ impl PySapSom {
             terminal,
             readout,
         )?;
-        let u = vector(state, "state", self.params.dim())?;
-        let model_guard = self.read(py);
-        let (model, goal) = (&*model_guard, &goal.get().0);
-        py.detach(|| model.planner_for(goal, kind, readout)?.act(&u))
-            .map_err(to_py)
+        compiled.0.act(&u).map_err(to_py)
     }
 
     #[pyo3(
@@ -1437,7 +1436,10 @@ impl PySapSom {
         terminal: Option<&str>,
         readout: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let (kind, readout) = planning(
+        let states = rows(states, "states", self.params.dim())?;
+        let compiled = self.planner(
+            py,
+            goal,
             planner,
             horizon,
             discount,
@@ -1446,12 +1448,8 @@ impl PySapSom {
             terminal,
             readout,
         )?;
-        let states = rows(states, "states", self.params.dim())?;
-        let model_guard = self.read(py);
-        let (model, goal) = (&*model_guard, &goal.get().0);
-        let actions = py
-            .detach(|| model.planner_for(goal, kind, readout)?.act_batch(&states))
-            .map_err(to_py)?;
+        let planner = &compiled.0;
+        let actions = py.detach(|| planner.act_batch(&states)).map_err(to_py)?;
         Ok(usizes(py, &actions))
     }
 

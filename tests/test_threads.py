@@ -219,8 +219,9 @@ def test_two_writers_on_one_model_take_turns() -> None:
 
 
 def test_a_write_during_a_long_read_waits_for_it() -> None:
-    """While one thread runs a long read (the GIL released), a write from the main thread
-    waits until the read is done, then goes through."""
+    """While one thread runs a long read of the model (the GIL released), a write from the
+    main thread waits until the read is done, then goes through. (Decisions are made by a
+    planner, a copy: ``act_batch`` holds the model only while it compiles one.)"""
     model = SapSom.from_bytes(TRAINED)
     before = snapshot(model)
     codebook = model.codebook
@@ -228,7 +229,7 @@ def test_a_write_during_a_long_read_waits_for_it() -> None:
     finished: list[float] = []
 
     def long_read() -> None:
-        model.act_batch(big, BALANCE)
+        model.winners(big)  # reads the model's map throughout
         finished.append(time.perf_counter())
 
     reader = threading.Thread(target=long_read)
