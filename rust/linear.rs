@@ -15,8 +15,8 @@
 //!
 //! This is exactly the one-step prediction of [`Predictor::step`] written as
 //! matrices (the displacement readouts have `J = 0`): it is what LQR solves
-//! on and what model-predictive control rolls out, one linearisation per
-//! step as a rollout crosses units.
+//! on. Rollouts on it are the readout's own ([`Predictor::rollout`]), one
+//! linearisation per step as a rollout crosses units.
 
 use crate::readout::{Predictor, PredictorScratch};
 
@@ -85,11 +85,6 @@ impl Linearisation {
         self.known[action]
     }
 
-    /// Whether every action is known.
-    pub fn all_known(&self) -> bool {
-        self.known.iter().all(|&k| k)
-    }
-
     /// `A_a u + c_a` into `out` (both of D entries).
     pub fn step(&self, action: usize, u: &[f64], out: &mut [f64]) {
         let d = self.dim;
@@ -98,19 +93,6 @@ impl Linearisation {
             let row = &a[i * d..(i + 1) * d];
             out[i] = c[i] + row.iter().zip(u).map(|(&aik, &uk)| aik * uk).sum::<f64>();
         }
-    }
-
-    /// The states after each action from `u` on this one linearisation (rows
-    /// of D, flat): the rollout of a model that stays linear around here.
-    pub fn rollout(&self, u: &[f64], actions: &[usize]) -> Vec<f64> {
-        let d = self.dim;
-        let mut out = vec![0.0; actions.len() * d];
-        let mut current = u.to_vec();
-        for (row, &a) in out.chunks_exact_mut(d).zip(actions) {
-            self.step(a, &current, row);
-            current.copy_from_slice(row);
-        }
-        out
     }
 
     /// Adds `weight * (J, mu_d - J mu_u)` of unit `s` for action `a`.

@@ -84,7 +84,10 @@ impl Sampler {
         let mut random = Random::new(state_hash(u));
         let mut probs = vec![1.0 / k as f64; h * k];
         let elites = ((self.samples as f64 * CEM_ELITE_SHARE).ceil() as usize).max(1);
-        let mut round: Vec<(f64, Vec<usize>)> = Vec::with_capacity(self.samples);
+        // One slot per sample, reused by every round (refilled in sample order).
+        let mut round: Vec<(f64, Vec<usize>)> = (0..self.samples)
+            .map(|_| (0.0, Vec::with_capacity(h)))
+            .collect();
         let mut states = vec![0.0f32; h * d];
         let mut best = Best {
             actions: vec![0; h],
@@ -93,22 +96,20 @@ impl Sampler {
         };
         let mut q = vec![0.0; k];
         for iteration in 0..CEM_ITERATIONS {
-            round.clear();
-            for sample in 0..self.samples {
+            for (sample, (cost, actions)) in round.iter_mut().enumerate() {
                 let warm = iteration == 0 && sample == 0;
-                let mut actions = Vec::with_capacity(h);
+                actions.clear();
                 if !warm {
                     for step in 0..h {
                         actions.push(draw(&probs[step * k..(step + 1) * k], &mut random));
                     }
                 }
-                let cost = self.roll(scored, u, &mut actions, warm, &mut states, scratch, &mut q);
-                if cost < best.cost || (iteration == 0 && sample == 0) {
-                    best.cost = cost;
-                    best.actions.copy_from_slice(&actions);
+                *cost = self.roll(scored, u, actions, warm, &mut states, scratch, &mut q);
+                if *cost < best.cost || warm {
+                    best.cost = *cost;
+                    best.actions.copy_from_slice(actions);
                     best.states.copy_from_slice(&states);
                 }
-                round.push((cost, actions));
             }
             round.sort_by(|x, y| x.0.total_cmp(&y.0));
             probs.fill(CEM_SMOOTHING);
