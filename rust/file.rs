@@ -17,11 +17,18 @@
 //! (`true` or `false`; a model that does not learn them holds no readout
 //! tensors); 4 adds where episodes end ([`crate::transitions::Ends`]): the
 //! key `learn_termination` (`true` or `false`) and, when it is true, the f32
-//! tensor `ends` (N). A file is written with the lowest
-//! version that holds the model, so a model that learned no readout (and has
-//! the default ridge) still gives the bytes earlier readers load; this
-//! library reads all four (an earlier file's model has learned no readout
-//! and no ends).
+//! tensor `ends` (N); 5 adds the action values
+//! ([`Params::action_values`](crate::Params::action_values)): the key
+//! `action_inputs` (M), the f64 tensor `action_values` (K, M) and the
+//! statistics of the readout on `(u, v)` (`P = D + M` inputs, one pooled
+//! action): `action_readout_weight` (1, N), `action_readout_mean_state`
+//! (1, N, P), `action_readout_mean_displacement` (1, N, D),
+//! `action_readout_state_scatter` (1, N, P, P) and
+//! `action_readout_cross_scatter` (1, N, D, P). A file is written with the
+//! lowest version that holds the model, so a model that learned no readout
+//! (and has the default ridge) still gives the bytes earlier readers load;
+//! this library reads all five (an earlier file's model has learned no
+//! readout, no ends and has no action values).
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
@@ -37,14 +44,16 @@ use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::model::{Counters, SapSom};
 use crate::params::{CheckedParams, Params};
-use crate::readout::{DEFAULT_READOUT_RIDGE, ReadoutStats, statistic_shapes};
+use crate::readout::{
+    DEFAULT_READOUT_RIDGE, ReadoutStats, input_statistic_shapes, statistic_shapes,
+};
 use crate::som::Som;
 use crate::transitions::{Ends, Transitions};
 
 /// The `format` metadata value of every sapsom_rs model file.
 pub const FORMAT: &str = "sapsom_rs";
 /// The newest file format version this library writes and reads.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// The readout tensors of a version-3 file: the statistics
 /// [`crate::readout::STATISTICS`], in that order.
@@ -54,6 +63,15 @@ const READOUT_TENSORS: [&str; 5] = [
     "readout_mean_displacement",
     "readout_state_scatter",
     "readout_cross_scatter",
+];
+/// The tensors of the readout on `(u, v)` in a version-5 file, in
+/// [`crate::readout::STATISTICS`] order.
+const ACTION_READOUT_TENSORS: [&str; 5] = [
+    "action_readout_weight",
+    "action_readout_mean_state",
+    "action_readout_mean_displacement",
+    "action_readout_state_scatter",
+    "action_readout_cross_scatter",
 ];
 /// No model header is longer (ours take about 1 KiB).
 const MAX_HEADER_BYTES: u64 = 1 << 20;
@@ -159,7 +177,10 @@ fn field<T: FromStr>(meta: &HashMap<String, String>, key: &str) -> Result<T> {
 /// parameters that describe a valid model.
 struct Header {
     version: u32,
+    /// Checked without the action values, which are a tensor.
     params: CheckedParams,
+    /// `M`, the components of each action value (0: none).
+    action_inputs: usize,
     counters: Counters,
 }
 
@@ -232,6 +253,21 @@ fn header_params(meta: &HashMap<String, String>) -> Result<Header> {
             )));
         }
     };
+    let action_inputs = match (version, meta.contains_key("action_inputs")) {
+        (5.., true) => field(meta, "action_inputs")?,
+        (_, true) => {
+            return Err(format_error(format!(
+                "a version-{version} file cannot hold \"action_inputs\""
+            )));
+        }
+        (_, false) => 0,
+    };
+    if action_inputs > crate::params::MAX_DIM {
+        return Err(format_error(format!(
+            "metadata \"action_inputs\" = {action_inputs} is more than {}",
+            crate::params::MAX_DIM
+        )));
+    }
     let params = Params {
         rows: field(meta, "rows")?,
         cols: field(meta, "cols")?,
@@ -247,6 +283,7 @@ fn header_params(meta: &HashMap<String, String>) -> Result<Header> {
         readout_ridge,
         learn_readouts,
         learn_termination,
+        action_values: None,
     }
     .check()
     .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
@@ -259,17 +296,28 @@ fn header_params(meta: &HashMap<String, String>) -> Result<Header> {
     Ok(Header {
         version,
         params,
+        action_inputs,
         counters,
     })
 }
 
-/// Bytes of tensor data a file of this version and these dimensions holds.
-fn data_bytes(version: u32, params: &CheckedParams) -> u64 {
+/// Bytes of tensor data a file of this header holds.
+fn data_bytes(header: &Header) -> u64 {
+    let (version, params) = (header.version, &header.params);
     let (n, d, k) = (
         params.n_units() as u64,
         params.dim() as u64,
         params.n_actions() as u64,
     );
+    let (m, p) = (
+        header.action_inputs as u64,
+        (header.action_inputs + params.dim()) as u64,
+    );
+    let actions = if m > 0 {
+        8 * (k * m + n * (1 + p + d + p * p + d * p))
+    } else {
+        0
+    };
     let model = 4 * (n * d + k * n * n);
     let readouts = if version >= 3 && params.learn_readouts() {
         8 * k * n * (1 + 2 * d + 2 * d * d)
@@ -277,7 +325,7 @@ fn data_bytes(version: u32, params: &CheckedParams) -> u64 {
         0
     };
     let ends = if params.learn_termination() { 4 * n } else { 0 };
-    model + readouts + ends
+    model + readouts + ends + actions
 }
 
 /// Reads a model file without trusting it: a header of at most
@@ -316,7 +364,7 @@ fn read_model_bytes(path: &Path) -> Result<Vec<u8>> {
         .and_then(|m| serde_json::from_value(m.clone()).ok())
         .ok_or_else(|| format_error("the header has no metadata of strings"))?;
     let header = header_params(&meta)?;
-    let data = data_bytes(header.version, &header.params);
+    let data = data_bytes(&header);
     (&mut file).take(data).read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 != header_end as u64 + data {
         return Err(ends_inside("the tensors"));
@@ -344,11 +392,15 @@ impl SapSom {
             .recognition_weights()
             .map(|w| w.iter().map(f64::to_string).collect::<Vec<_>>().join(","));
         let ends = self.ends();
-        // Version 4 holds all of version 3 (its readers expect the readouts' keys).
+        // Versions 4 and 5 hold all of version 3 (their readers expect the
+        // readouts' keys).
         let readouts = self.readout_stats().is_none_or(|r| !r.is_empty())
             || p.readout_ridge() != DEFAULT_READOUT_RIDGE
-            || ends.is_some();
-        let version = if ends.is_some() {
+            || ends.is_some()
+            || p.action_values().is_some();
+        let version = if p.action_values().is_some() {
+            5
+        } else if ends.is_some() {
             4
         } else if readouts {
             3
@@ -411,6 +463,19 @@ impl SapSom {
                 tensors.push((name, "F64", shape, f64_bytes(values)));
             }
         }
+        if let (Some(values), Some(stats)) = (p.action_values(), self.action_readout_stats()) {
+            let m = p.action_inputs();
+            meta.insert("action_inputs", m.to_string());
+            tensors.push(("action_values", "F64", vec![k, m], f64_bytes(values)));
+            let shapes = input_statistic_shapes(1, n, d, d + m);
+            for ((name, shape), values) in ACTION_READOUT_TENSORS
+                .into_iter()
+                .zip(shapes)
+                .zip(stats.to_arrays())
+            {
+                tensors.push((name, "F64", shape, f64_bytes(values)));
+            }
+        }
         safetensors_bytes(&tensors, &meta)
     }
 
@@ -425,6 +490,7 @@ impl SapSom {
         let Header {
             version,
             params,
+            action_inputs,
             counters,
         } = header_params(meta)?;
         let tensors = SafeTensors::deserialize(bytes)
@@ -438,6 +504,10 @@ impl SapSom {
         }
         if params.learn_termination() {
             expected.push("ends");
+        }
+        if action_inputs > 0 {
+            expected.push("action_values");
+            expected.extend(ACTION_READOUT_TENSORS);
         }
         expected.sort_unstable();
         if names != expected {
@@ -481,11 +551,34 @@ impl SapSom {
         } else {
             None
         };
+        let (params, action_readout) = if action_inputs > 0 {
+            let m = action_inputs;
+            let values = f64_values(&tensor("action_values")?, "action_values", &[k, m])?;
+            let params = Params {
+                action_values: Some(values),
+                ..params.to_params()
+            }
+            .check()
+            .map_err(|e| format_error(format!("invalid hyperparameters: {e}")))?;
+            let arrays: Vec<Vec<f64>> = ACTION_READOUT_TENSORS
+                .into_iter()
+                .zip(input_statistic_shapes(1, n, d, d + m))
+                .map(|(name, shape)| f64_values(&tensor(name)?, name, &shape))
+                .collect::<Result<_>>()?;
+            let arrays: [Vec<f64>; 5] = arrays
+                .try_into()
+                .map_err(|_| format_error("five action readout tensors"))?;
+            let stats = ReadoutStats::from_input_arrays(1, n, d, d + m, arrays)
+                .map_err(|e| format_error(e.to_string()))?;
+            (params, Some(stats))
+        } else {
+            (params, None)
+        };
         Ok(SapSom::from_parts(
             params,
             som,
             transitions,
-            readout,
+            [readout, action_readout],
             ends,
             counters,
         ))

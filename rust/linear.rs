@@ -17,6 +17,13 @@
 //! matrices (the displacement readouts have `J = 0`): it is what LQR solves
 //! on. Rollouts on it are the readout's own ([`Predictor::rollout`]), one
 //! linearisation per step as a rollout crosses units.
+//!
+//! On the readout that takes the action as an input (one pooled action,
+//! `J = [J_u J_v]` on `x = (u, v)`), the map has an input matrix:
+//!
+//! ```text
+//! u' = A u + B v + c,    A = I + J_u,    B = J_v,    c = mu_d - J_u mu_u - J_v mu_v
+//! ```
 
 use crate::readout::{Predictor, PredictorScratch};
 
@@ -25,8 +32,12 @@ use crate::readout::{Predictor, PredictorScratch};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Linearisation {
     dim: usize,
+    /// `M`, the action's components (0 for the readouts of the state alone).
+    inputs: usize,
     /// `A_a`, row-major, at `[a * D * D..]`.
     a: Vec<f64>,
+    /// `B_a`, row-major D x M, at `[a * D * M..]`.
+    b: Vec<f64>,
     /// `c_a` at `[a * D..]`.
     c: Vec<f64>,
     /// Whether some unit read for action `a` had data (otherwise `A_a = I`,
@@ -37,9 +48,17 @@ pub struct Linearisation {
 impl Linearisation {
     /// `I` and `0` for every one of `n_actions` actions (nothing known).
     pub fn identity(n_actions: usize, dim: usize) -> Self {
+        Self::with_inputs(n_actions, dim, 0)
+    }
+
+    /// `A = I`, `B = 0`, `c = 0` for `n_actions` actions with `inputs`
+    /// action components each.
+    pub fn with_inputs(n_actions: usize, dim: usize, inputs: usize) -> Self {
         let mut out = Self {
             dim,
+            inputs,
             a: vec![0.0; n_actions * dim * dim],
+            b: vec![0.0; n_actions * dim * inputs],
             c: vec![0.0; n_actions * dim],
             known: vec![false; n_actions],
         };
@@ -50,6 +69,7 @@ impl Linearisation {
     fn reset(&mut self) {
         let d = self.dim;
         self.a.fill(0.0);
+        self.b.fill(0.0);
         self.c.fill(0.0);
         self.known.fill(false);
         for block in self.a.chunks_exact_mut(d * d) {
@@ -75,6 +95,17 @@ impl Linearisation {
         &self.a[action * dd..(action + 1) * dd]
     }
 
+    /// `M`, the action components `B` maps (0 without an action input).
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// `B_a`, row-major (D x M; empty without an action input).
+    pub fn b(&self, action: usize) -> &[f64] {
+        let dm = self.dim * self.inputs;
+        &self.b[action * dm..(action + 1) * dm]
+    }
+
     /// `c_a` (D).
     pub fn c(&self, action: usize) -> &[f64] {
         &self.c[action * self.dim..(action + 1) * self.dim]
@@ -95,20 +126,27 @@ impl Linearisation {
         }
     }
 
-    /// Adds `weight * (J, mu_d - J mu_u)` of unit `s` for action `a`.
+    /// Adds `weight * (J_u, J_v, mu_d - J mu_x)` of unit `s` for action `a`.
     fn add_unit(&mut self, predictor: &Predictor<'_>, a: usize, s: usize, weight: f64) {
-        let d = self.dim;
+        let (d, m) = (self.dim, self.inputs);
+        let p = d + m;
         let maps = predictor.maps;
+        debug_assert_eq!(maps.inputs(), p);
         let linear = predictor.reading.readout.is_linear();
         let (anchor, offset, jac) = (maps.anchor(a, s), maps.offset(a, s), maps.jacobian(a, s));
         let block = &mut self.a[a * d * d..(a + 1) * d * d];
+        let input = &mut self.b[a * d * m..(a + 1) * d * m];
         let c = &mut self.c[a * d..(a + 1) * d];
         for i in 0..d {
             let mut ci = f64::from(offset[i]);
             if linear {
-                for k in 0..d {
-                    let jik = f64::from(jac[i * d + k]);
-                    block[i * d + k] += weight * jik;
+                for k in 0..p {
+                    let jik = f64::from(jac[i * p + k]);
+                    if k < d {
+                        block[i * d + k] += weight * jik;
+                    } else {
+                        input[i * m + k - d] += weight * jik;
+                    }
                     ci -= jik * f64::from(anchor[k]);
                 }
             }
@@ -146,8 +184,10 @@ impl Predictor<'_> {
                     }
                 }
                 if total > 0.0 {
+                    let dm = d * out.inputs;
                     out.a[a * d * d..(a + 1) * d * d]
                         .iter_mut()
+                        .chain(&mut out.b[a * dm..(a + 1) * dm])
                         .for_each(|v| *v /= total);
                     out.c[a * d..(a + 1) * d]
                         .iter_mut()
@@ -195,7 +235,8 @@ impl Predictor<'_> {
 
     /// [`Self::linearise_into`], allocating.
     pub fn linearise(&self, u: &[f32], n_actions: usize) -> Linearisation {
-        let mut out = Linearisation::identity(n_actions, self.som.dim());
+        let (d, p) = (self.som.dim(), self.maps.inputs());
+        let mut out = Linearisation::with_inputs(n_actions, d, p - d);
         self.linearise_into(u, &mut PredictorScratch::new(self.som), &mut out);
         out
     }

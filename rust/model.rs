@@ -22,6 +22,7 @@ use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::grid::Grid;
 use crate::linear::Linearisation;
 use crate::params::{CheckedParams, positive, unit_interval};
+use crate::planner::continuous::{ContinuousKind, ContinuousModel, ContinuousPlanner};
 use crate::planner::{Goal, Plan, Planner, PlannerKind, Prediction};
 use crate::readout::{LocalMaps, Predictor, Reading, Readout, ReadoutStats};
 use crate::som::{Recognition, Som, Width};
@@ -177,12 +178,17 @@ pub struct SapSom {
     /// What the continuous readouts are computed from (`None` when the
     /// model does not learn them).
     readout: Option<ReadoutStats>,
+    /// What the readout that takes the action as an input is computed from
+    /// (`None` without action values).
+    action_readout: Option<ReadoutStats>,
     /// Where episodes terminate (`None` when the model does not learn it).
     ends: Option<Ends>,
     counters: Counters,
     /// The continuous readouts, compiled on first use and dropped when they
     /// learn.
     local_maps: OnceLock<LocalMaps>,
+    /// The readout on `(u, v)`, compiled and dropped as `local_maps`.
+    action_maps: OnceLock<LocalMaps>,
     /// `next_a(s)`, compiled on first use and refreshed, where `T` learned,
     /// when next used.
     next_units: Lazy<NextUnits>,
@@ -206,34 +212,46 @@ impl SapSom {
         let ends = params
             .learn_termination()
             .then(|| Ends::new(params.n_units()));
+        let action_readout = Self::new_action_readout(params);
         Self::from_parts(
             params.clone(),
             som,
             transitions,
-            readout,
+            [readout, action_readout],
             ends,
             Counters::default(),
         )
     }
 
+    /// The empty statistics of the readout on `(u, v)`, for a model with
+    /// action values.
+    pub(crate) fn new_action_readout(params: &CheckedParams) -> Option<ReadoutStats> {
+        let (n, d, m) = (params.n_units(), params.dim(), params.action_inputs());
+        (m > 0).then(|| ReadoutStats::with_inputs(1, n, d, d + m))
+    }
+
     /// A model from checked parts (the loader's constructor).
+    /// `readouts` are those of the state alone and the one on `(u, v)`.
     pub(crate) fn from_parts(
         params: CheckedParams,
         som: Som,
         transitions: Transitions,
-        readout: Option<ReadoutStats>,
+        readouts: [Option<ReadoutStats>; 2],
         ends: Option<Ends>,
         counters: Counters,
     ) -> Self {
         let work = Workspace::new(som.grid(), som.dim());
+        let [readout, action_readout] = readouts;
         Self {
             params,
             som,
             transitions,
             readout,
+            action_readout,
             ends,
             counters,
             local_maps: OnceLock::new(),
+            action_maps: OnceLock::new(),
             next_units: Lazy::default(),
             chain: Lazy::default(),
             planner: PlannerCache::default(),
@@ -266,6 +284,12 @@ impl SapSom {
     /// when the model does not learn them).
     pub fn readout_stats(&self) -> Option<&ReadoutStats> {
         self.readout.as_ref()
+    }
+
+    /// The statistics of the readout that takes the action as an input
+    /// (`None` without action values).
+    pub fn action_readout_stats(&self) -> Option<&ReadoutStats> {
+        self.action_readout.as_ref()
     }
 
     /// The training counters.
@@ -355,6 +379,30 @@ impl SapSom {
         check_vector(name, u, self.params.dim())
     }
 
+    /// Fails unless `v` is a finite continuous action of `M` entries, for a
+    /// model with action values.
+    fn check_input(&self, name: &str, v: &[f64]) -> Result<()> {
+        let m = self.params.action_inputs();
+        if m == 0 {
+            return Err(value_error!(
+                "this model has no action values, so it takes no {name}"
+            ));
+        }
+        if v.len() != m {
+            return Err(value_error!(
+                "{name} must have {m} entries, got {}",
+                v.len()
+            ));
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(value_error!(
+                "{name} must be finite, but entry {i} is {}",
+                v[i]
+            ));
+        }
+        Ok(())
+    }
+
     fn check_action(&self, action: usize) -> Result<()> {
         if action < self.params.n_actions() {
             Ok(())
@@ -434,7 +482,7 @@ impl SapSom {
         self.check_actions(actions)?;
         self.begin_unchecked(&states[..d], learn_transitions);
         for (&a, u) in actions.iter().zip(states[d..].chunks_exact(d)) {
-            self.observe_unchecked(a, u);
+            self.observe_unchecked(a, None, u);
         }
         self.end_episode_as(ending)
     }
@@ -450,12 +498,28 @@ impl SapSom {
 
     /// Streaming form: action `a_t` was taken and `u_{t+1}` observed.
     pub fn observe(&mut self, action: usize, u_next: &[f32]) -> Result<()> {
+        self.observe_input(action, None, u_next)
+    }
+
+    /// [`Self::observe`] where the continuous action taken was `input` (`M`
+    /// entries; the readout on `(u, v)` learns it instead of `v_a`, while
+    /// `T_a` learns under the discrete `action`). Fails if `input` is given to
+    /// a model without action values.
+    pub fn observe_input(
+        &mut self,
+        action: usize,
+        input: Option<&[f64]>,
+        u_next: &[f32],
+    ) -> Result<()> {
         if self.episode.is_none() {
             return Err(value_error!("no episode is open; call begin_episode first"));
         }
         self.check_action(action)?;
+        if let Some(input) = input {
+            self.check_input("action_input", input)?;
+        }
         self.check_state("next_state", u_next)?;
-        self.observe_unchecked(action, u_next);
+        self.observe_unchecked(action, input, u_next);
         Ok(())
     }
 
@@ -515,7 +579,7 @@ impl SapSom {
         self.changed();
     }
 
-    fn observe_unchecked(&mut self, action: usize, u_next: &[f32]) {
+    fn observe_unchecked(&mut self, action: usize, input: Option<&[f64]>, u_next: &[f32]) {
         let Some(mut episode) = self.episode.take() else {
             return;
         };
@@ -539,8 +603,13 @@ impl SapSom {
                 self.transitions.learn(action, prev, next, gamma, error);
             self.counters.transitions_trained += 1;
             if let Some(readout) = &mut self.readout {
-                readout.learn(action, prev_state, u_next, prev);
+                readout.learn(action, prev_state, &[], u_next, prev);
                 self.local_maps.take();
+            }
+            if let Some(readout) = &mut self.action_readout {
+                let v = input.unwrap_or_else(|| self.params.action_value(action));
+                readout.learn(0, prev_state, v, u_next, prev);
+                self.action_maps.take();
             }
             // Only the columns of prev's support changed: what was compiled
             // from them is refreshed when next used.
@@ -617,6 +686,28 @@ impl SapSom {
         Ok(self
             .local_maps
             .get_or_init(|| stats.compile(self.params.readout_ridge())))
+    }
+
+    /// The readout that takes the action as an input, compiled and dropped
+    /// as [`Self::local_maps`]. Fails for a model without action values.
+    pub fn action_maps(&self) -> Result<&LocalMaps> {
+        let stats = self.action_readout.as_ref().ok_or_else(|| {
+            value_error!(
+                "this model has no action values, so no readout takes the action as an input"
+            )
+        })?;
+        Ok(self
+            .action_maps
+            .get_or_init(|| stats.compile(self.params.readout_ridge())))
+    }
+
+    /// The readout on `(u, v)`, read as the continuous `readout` says.
+    pub(crate) fn action_predictor(&self, readout: Readout) -> Result<Predictor<'_>> {
+        Ok(Predictor {
+            som: &self.som,
+            maps: self.action_maps()?,
+            reading: self.reading(readout),
+        })
     }
 
     /// How this model reads the continuous `readout`.
@@ -724,18 +815,92 @@ impl SapSom {
     /// `u' = A_a u + c_a`, as the continuous `readout` predicts from `u`.
     pub fn linearise(&self, u: &[f32], readout: Readout) -> Result<Linearisation> {
         self.check_state("state", u)?;
-        if !readout.is_continuous() {
-            return Err(value_error!(
-                "the {:?} readout names units and has no linearisation; use a continuous one",
-                readout.name()
-            ));
-        }
+        Self::refuse_unit_readout(readout)?;
         Ok(self
             .predictor(readout)?
             .linearise(u, self.params.n_actions()))
     }
 
+    /// The local linear model at `u` of the readout on `(u, v)`:
+    /// `u' = A u + B v + c` ([`crate::linear`]), one pooled action.
+    pub fn linearise_input(&self, u: &[f32], readout: Readout) -> Result<Linearisation> {
+        self.check_state("state", u)?;
+        Self::refuse_unit_readout(readout)?;
+        Ok(self.action_predictor(readout)?.linearise(u, 1))
+    }
+
+    /// States after each continuous action from `u` (`inputs`: rows of `M`;
+    /// the result: rows of D, flat) by the readout on `(u, v)`, each step fed
+    /// back through recognition.
+    pub fn predict_inputs(&self, u: &[f32], inputs: &[f64], readout: Readout) -> Result<Vec<f32>> {
+        self.check_state("state", u)?;
+        Self::refuse_unit_readout(readout)?;
+        let predictor = self.action_predictor(readout)?;
+        let m = self.params.action_inputs();
+        if !inputs.len().is_multiple_of(m) {
+            return Err(value_error!(
+                "action inputs must be rows of {m} entries, got {} entries",
+                inputs.len()
+            ));
+        }
+        let d = self.params.dim();
+        let mut out = vec![0.0; inputs.len() / m * d];
+        let mut scratch = crate::readout::PredictorScratch::new(&self.som);
+        let mut current = u.to_vec();
+        for (row, v) in out.chunks_exact_mut(d).zip(inputs.chunks_exact(m)) {
+            self.check_input("action input", v)?;
+            predictor.step_input(&current, v, &mut scratch, row);
+            crate::error::check_finite("predicted state", row)?;
+            current.copy_from_slice(row);
+        }
+        Ok(out)
+    }
+
+    fn refuse_unit_readout(readout: Readout) -> Result<()> {
+        if readout.is_continuous() {
+            Ok(())
+        } else {
+            Err(value_error!(
+                "the {:?} readout names units and has no linearisation; use a continuous one",
+                readout.name()
+            ))
+        }
+    }
+
     // -- planning ---------------------------------------------------------
+
+    /// `goal` compiled for continuous actions ([`ContinuousPlanner`]) on the
+    /// continuous `readout` of `(u, v)`, with discount `beta` and action cost
+    /// `rho`. Fails for a model without action values.
+    pub fn continuous_planner(
+        &self,
+        goal: &Goal,
+        kind: ContinuousKind,
+        discount: f64,
+        action_cost: f64,
+        readout: Readout,
+    ) -> Result<ContinuousPlanner> {
+        if goal.dim() != self.params.dim() {
+            return Err(value_error!(
+                "the goal has dimension {}, the model {}",
+                goal.dim(),
+                self.params.dim()
+            ));
+        }
+        Self::refuse_unit_readout(readout)?;
+        let model = ContinuousModel {
+            predictor: self.action_predictor(readout)?,
+            values: self.params.action_values().unwrap_or(&[]),
+        };
+        ContinuousPlanner::compile(
+            model,
+            goal.target(),
+            goal.precision(),
+            kind,
+            discount,
+            action_cost,
+        )
+    }
 
     /// `goal` compiled for `kind` on this model (see [`PlannerKind`]). The
     /// last one is kept, so repeated decisions for one goal compile it once;
@@ -848,6 +1013,7 @@ impl PartialEq for SapSom {
             && self.som == other.som
             && self.transitions == other.transitions
             && self.readout == other.readout
+            && self.action_readout == other.action_readout
             && self.ends == other.ends
             && self.counters == other.counters
     }

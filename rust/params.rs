@@ -68,6 +68,13 @@ pub struct Params {
     /// planner then treats as absorbing. Off (the default), the model is the
     /// paper's.
     pub learn_termination: bool,
+    /// The continuous action `v_a` each discrete action stands for, `K x M`
+    /// row-major (finite; for example a Box action space's discretization).
+    /// Given, joint training also learns the readout that takes the action as
+    /// an input ([`crate::readout`]), from which planners read `B` and decide
+    /// continuous actions inside the box the values span. `None` (the
+    /// default): the actions are only labels, as in the paper.
+    pub action_values: Option<Vec<f64>>,
 }
 
 impl Default for Params {
@@ -87,6 +94,7 @@ impl Default for Params {
             readout_ridge: crate::readout::DEFAULT_READOUT_RIDGE,
             learn_readouts: true,
             learn_termination: false,
+            action_values: None,
         }
     }
 }
@@ -163,10 +171,16 @@ impl Params {
                 p.readout_ridge
             ));
         }
-        let readout_bytes = (1 + 2 * p.dim as u128 + 2 * (p.dim as u128).pow(2))
+        let inputs = match &p.action_values {
+            None => 0,
+            Some(values) => check_action_values(values, p.n_actions, p.learn_readouts)?,
+        };
+        // The readouts of the state alone, plus the pooled one on (u, v).
+        let (d, x) = (p.dim as u128, (p.dim + inputs) as u128);
+        let readout_bytes = ((1 + 2 * d + 2 * d * d) * p.n_actions as u128
+            + (1 + d + x + x * x + d * x) * u128::from(inputs > 0))
             * 8
-            * units as u128
-            * p.n_actions as u128;
+            * units as u128;
         if p.learn_readouts && readout_bytes > MAX_READOUT_BYTES as u128 {
             return Err(value_error!(
                 "the continuous readouts of a {}x{} map with dim {} and {} actions need \
@@ -194,6 +208,37 @@ impl Params {
             },
         })
     }
+}
+
+/// `M`, the components of each action value, or an error unless `values`
+/// are `n_actions` rows of the same `M` finite entries (`M` in
+/// `1..=MAX_DIM`) and the readouts are learned.
+fn check_action_values(values: &[f64], n_actions: usize, learn_readouts: bool) -> Result<usize> {
+    if values.is_empty() || !values.len().is_multiple_of(n_actions) {
+        return Err(value_error!(
+            "action_values must have n_actions = {n_actions} rows of equal length, got {} \
+             entries",
+            values.len()
+        ));
+    }
+    let inputs = values.len() / n_actions;
+    if inputs > MAX_DIM {
+        return Err(value_error!(
+            "action_values must have at most {MAX_DIM} components, got {inputs}"
+        ));
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(value_error!(
+            "action_values must be finite, but entry {i} is {}",
+            values[i]
+        ));
+    }
+    if !learn_readouts {
+        return Err(value_error!(
+            "action_values need the continuous readouts (learn_readouts is false)"
+        ));
+    }
+    Ok(inputs)
 }
 
 /// Fails unless `weights` are `dim` finite values >= 0, not all 0, and
@@ -300,6 +345,21 @@ impl CheckedParams {
     /// Whether joint training learns where episodes terminate.
     pub fn learn_termination(&self) -> bool {
         self.params.learn_termination
+    }
+    /// The action values, `K x M` row-major (`None`: actions are labels).
+    pub fn action_values(&self) -> Option<&[f64]> {
+        self.params.action_values.as_deref()
+    }
+    /// `M`, the components of each action value (0 without them).
+    pub fn action_inputs(&self) -> usize {
+        self.action_values()
+            .map_or(0, |v| v.len() / self.params.n_actions)
+    }
+    /// `v_a`, the continuous action that discrete action `a` stands for
+    /// (empty without action values).
+    pub fn action_value(&self, a: usize) -> &[f64] {
+        let m = self.action_inputs();
+        self.action_values().map_or(&[], |v| &v[a * m..(a + 1) * m])
     }
     /// The recognition weights in the map's precision.
     pub(crate) fn som_weights(&self) -> Option<Vec<f32>> {

@@ -940,6 +940,7 @@ impl PySapSom {
             readout_ridge,
             learn_readouts,
             learn_termination,
+            action_values: None,
         }
         .check()
         .map_err(to_py)?;

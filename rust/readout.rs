@@ -39,6 +39,19 @@
 //! A unit that has no data for an action (`W = 0`) predicts no motion and is
 //! reported as unknown. Multi-step predictions feed each predicted state back
 //! through recognition.
+//!
+//! **The action as an input.** A model whose discrete actions stand for
+//! continuous ones ([`Params::action_values`](crate::Params::action_values),
+//! `v_a` of `M` components) also learns one readout per unit pooled over all
+//! actions, on the input `x = (u, v)` with `v` the action taken:
+//!
+//! ```text
+//! d = mu_d + J_u (u - mu_u) + J_v (v - mu_v),    [J_u J_v] = S_dx (S_xx + R)^-1
+//! ```
+//!
+//! the same statistics and fit on `D + M` inputs (`mu_x = (mu_u, mu_v)`,
+//! `S_xx`, `S_dx`), so that a planner reads the input matrix `B = J_v`
+//! straight from the model ([`crate::linear`]).
 
 use crate::error::{Result, value_error};
 use crate::grid::Grid;
@@ -133,14 +146,22 @@ pub const STATISTICS: [&str; 5] = [
     "cross_scatter",
 ];
 
-/// The shapes of [`STATISTICS`] for `k` actions, `n` units and dimension `d`.
+/// The shapes of [`STATISTICS`] for `k` actions, `n` units and dimension `d`
+/// (the readouts of the state alone).
 pub fn statistic_shapes(k: usize, n: usize, d: usize) -> [Vec<usize>; 5] {
+    input_statistic_shapes(k, n, d, d)
+}
+
+/// The shapes of [`STATISTICS`] for `k` actions, `n` units, dimension `d`
+/// and `p` inputs: `W` (K, N), `mu_x` (K, N, P), `mu_d` (K, N, D), `S_xx`
+/// (K, N, P, P) and `S_dx` (K, N, D, P).
+pub fn input_statistic_shapes(k: usize, n: usize, d: usize, p: usize) -> [Vec<usize>; 5] {
     [
         vec![k, n],
+        vec![k, n, p],
         vec![k, n, d],
-        vec![k, n, d],
-        vec![k, n, d, d],
-        vec![k, n, d, d],
+        vec![k, n, p, p],
+        vec![k, n, d, p],
     ]
 }
 
@@ -152,33 +173,46 @@ pub struct ReadoutStats {
     n_actions: usize,
     n_units: usize,
     dim: usize,
+    /// `P`, the inputs: `D` for the state alone, `D + M` with the action.
+    inputs: usize,
     /// `W` at `[a * N + s]`.
     weight: Vec<f64>,
-    /// `mu_u` at `[(a * N + s) * D + i]`.
+    /// `mu_x` (`mu_u` for the state alone) at `[(a * N + s) * P + i]`.
     mean_state: Vec<f64>,
-    /// `mu_d`, laid out as `mean_state`.
+    /// `mu_d` at `[(a * N + s) * D + i]`.
     mean_displacement: Vec<f64>,
-    /// `S_uu[i][k]` at `[((a * N + s) * D + i) * D + k]`.
+    /// `S_xx[i][k]` at `[((a * N + s) * P + i) * P + k]`.
     state_scatter: Vec<f64>,
-    /// `S_du[i][k]` (displacement component i, state component k), laid out
-    /// as `state_scatter`.
+    /// `S_dx[i][k]` (displacement component i, input k) at
+    /// `[((a * N + s) * D + i) * P + k]`.
     cross_scatter: Vec<f64>,
 }
 
 impl ReadoutStats {
-    /// No data yet.
+    /// No data yet, for the readouts of the state alone.
     pub fn new(n_actions: usize, n_units: usize, dim: usize) -> Self {
+        Self::with_inputs(n_actions, n_units, dim, dim)
+    }
+
+    /// No data yet, on `inputs` inputs (the state's `dim` first).
+    pub fn with_inputs(n_actions: usize, n_units: usize, dim: usize, inputs: usize) -> Self {
         let cells = n_actions * n_units;
         Self {
             n_actions,
             n_units,
             dim,
+            inputs,
             weight: vec![0.0; cells],
-            mean_state: vec![0.0; cells * dim],
+            mean_state: vec![0.0; cells * inputs],
             mean_displacement: vec![0.0; cells * dim],
-            state_scatter: vec![0.0; cells * dim * dim],
-            cross_scatter: vec![0.0; cells * dim * dim],
+            state_scatter: vec![0.0; cells * inputs * inputs],
+            cross_scatter: vec![0.0; cells * dim * inputs],
         }
+    }
+
+    /// `P`, the number of inputs.
+    pub fn inputs(&self) -> usize {
+        self.inputs
     }
 
     /// Whether no transition was learned.
@@ -192,91 +226,119 @@ impl ReadoutStats {
     }
 
     /// Learns the transition `u -> u_next` under action `a`, weighted by
-    /// the activation of `rec`, the recognition of `u`.
-    pub(crate) fn learn(&mut self, a: usize, u: &[f32], u_next: &[f32], rec: &Recognition) {
+    /// the activation of `rec`, the recognition of `u`. The inputs are `u`,
+    /// followed by `input` (the action's `M` components) when the statistics
+    /// take the action as an input.
+    pub(crate) fn learn(
+        &mut self,
+        a: usize,
+        u: &[f32],
+        input: &[f64],
+        u_next: &[f32],
+        rec: &Recognition,
+    ) {
+        let x: Vec<f64> = u
+            .iter()
+            .map(|&v| f64::from(v))
+            .chain(input.iter().copied())
+            .collect();
+        debug_assert_eq!(x.len(), self.inputs);
+        // The displacement is taken in f32, as the states are.
+        let d: Vec<f64> = u_next
+            .iter()
+            .zip(u)
+            .map(|(&n, &v)| f64::from(n - v))
+            .collect();
         for &s in rec.support() {
             let h = rec.activation()[s];
             if h >= READOUT_FLOOR {
-                self.add(a * self.n_units + s, f64::from(h), u, u_next);
+                self.add(a * self.n_units + s, f64::from(h), &x, &d);
             }
         }
     }
 
-    /// West's update of cell `a * N + s` with the sample `(u, u_next - u)`
-    /// of weight `h` (the displacement taken in f32, as the states are).
-    fn add(&mut self, cell: usize, h: f64, u: &[f32], u_next: &[f32]) {
-        let d = self.dim;
-        let displacement = |i: usize| f64::from(u_next[i] - u[i]);
+    /// West's update of cell `a * N + s` with the sample `(x, d)` of weight
+    /// `h`.
+    fn add(&mut self, cell: usize, h: f64, x: &[f64], disp: &[f64]) {
+        let (d, p) = (self.dim, self.inputs);
         let total = self.weight[cell] + h;
         let f = h * self.weight[cell] / total;
         let step = h / total;
         self.weight[cell] = total;
-        let mean_u = &mut self.mean_state[cell * d..(cell + 1) * d];
+        let mean_x = &mut self.mean_state[cell * p..(cell + 1) * p];
         let mean_d = &mut self.mean_displacement[cell * d..(cell + 1) * d];
-        let s_uu = &mut self.state_scatter[cell * d * d..(cell + 1) * d * d];
-        let s_du = &mut self.cross_scatter[cell * d * d..(cell + 1) * d * d];
-        for i in 0..d {
-            let di = displacement(i) - mean_d[i];
-            for k in 0..d {
-                let dk = f64::from(u[k]) - mean_u[k];
-                s_uu[i * d + k] += f * (f64::from(u[i]) - mean_u[i]) * dk;
-                s_du[i * d + k] += f * di * dk;
+        let s_xx = &mut self.state_scatter[cell * p * p..(cell + 1) * p * p];
+        let s_dx = &mut self.cross_scatter[cell * d * p..(cell + 1) * d * p];
+        for i in 0..p {
+            for k in 0..p {
+                s_xx[i * p + k] += f * (x[i] - mean_x[i]) * (x[k] - mean_x[k]);
             }
         }
         for i in 0..d {
-            mean_u[i] += step * (f64::from(u[i]) - mean_u[i]);
-            mean_d[i] += step * (displacement(i) - mean_d[i]);
+            let di = disp[i] - mean_d[i];
+            for k in 0..p {
+                s_dx[i * p + k] += f * di * (x[k] - mean_x[k]);
+            }
+        }
+        for i in 0..p {
+            mean_x[i] += step * (x[i] - mean_x[i]);
+        }
+        for i in 0..d {
+            mean_d[i] += step * (disp[i] - mean_d[i]);
         }
     }
 
     /// The local maps of every action and unit, with ridge `rho`.
     pub fn compile(&self, ridge: f64) -> LocalMaps {
-        let (k, n, d) = (self.n_actions, self.n_units, self.dim);
+        let (k, n, d, p) = (self.n_actions, self.n_units, self.dim, self.inputs);
         let mut maps = LocalMaps {
             n_units: n,
             dim: d,
+            inputs: p,
             known: vec![false; k * n],
-            anchor: vec![0.0; k * n * d],
+            anchor: vec![0.0; k * n * p],
             offset: vec![0.0; k * n * d],
-            jacobian: vec![0.0; k * n * d * d],
+            jacobian: vec![0.0; k * n * d * p],
         };
-        let mut system = vec![0.0f64; d * d];
+        let mut system = vec![0.0f64; p * p];
         for cell in 0..k * n {
             if self.weight[cell] == 0.0 {
                 continue;
             }
             maps.known[cell] = true;
-            let vector = cell * d..(cell + 1) * d;
-            let square = cell * d * d..(cell + 1) * d * d;
-            for (out, &m) in maps.anchor[vector.clone()]
+            let inputs = cell * p..(cell + 1) * p;
+            let outputs = cell * d..(cell + 1) * d;
+            let rectangle = cell * d * p..(cell + 1) * d * p;
+            for (out, &m) in maps.anchor[inputs]
                 .iter_mut()
-                .zip(&self.mean_state[vector.clone()])
+                .zip(&self.mean_state[cell * p..])
             {
                 *out = m as f32;
             }
-            for (out, &m) in maps.offset[vector.clone()]
+            for (out, &m) in maps.offset[outputs.clone()]
                 .iter_mut()
-                .zip(&self.mean_displacement[vector])
+                .zip(&self.mean_displacement[outputs])
             {
                 *out = m as f32;
             }
-            let s_uu = &self.state_scatter[square.clone()];
-            system.copy_from_slice(s_uu);
-            for i in 0..d {
-                system[i * d + i] += ridge * s_uu[i * d + i];
+            let s_xx = &self.state_scatter[cell * p * p..(cell + 1) * p * p];
+            system.copy_from_slice(s_xx);
+            for i in 0..p {
+                system[i * p + i] += ridge * s_xx[i * p + i];
             }
             jacobian(
                 &mut system,
-                &self.cross_scatter[square.clone()],
-                d,
-                &mut maps.jacobian[square],
+                &self.cross_scatter[rectangle.clone()],
+                p,
+                &mut maps.jacobian[rectangle],
             );
         }
         maps
     }
 
-    /// The statistics as flat row-major arrays: `W` (K, N), `mu_u` and
-    /// `mu_d` (K, N, D), `S_uu` and `S_du` (K, N, D, D), the model file's
+    /// The statistics as flat row-major arrays in the shapes of
+    /// [`input_statistic_shapes`] (`W` (K, N), `mu_u` and `mu_d` (K, N, D),
+    /// `S_uu` and `S_du` (K, N, D, D) for the state alone), the model file's
     /// tensors in that order.
     pub fn to_arrays(&self) -> [&[f64]; 5] {
         [
@@ -296,7 +358,18 @@ impl ReadoutStats {
         dim: usize,
         arrays: [Vec<f64>; 5],
     ) -> Result<Self> {
-        let shapes = statistic_shapes(n_actions, n_units, dim);
+        Self::from_input_arrays(n_actions, n_units, dim, dim, arrays)
+    }
+
+    /// [`Self::from_arrays`] on `inputs` inputs.
+    pub fn from_input_arrays(
+        n_actions: usize,
+        n_units: usize,
+        dim: usize,
+        inputs: usize,
+        arrays: [Vec<f64>; 5],
+    ) -> Result<Self> {
+        let shapes = input_statistic_shapes(n_actions, n_units, dim, inputs);
         for ((array, shape), name) in arrays.iter().zip(shapes).zip(STATISTICS) {
             let size: usize = shape.iter().product();
             if array.len() != size {
@@ -326,6 +399,7 @@ impl ReadoutStats {
             n_actions,
             n_units,
             dim,
+            inputs,
             weight,
             mean_state,
             mean_displacement,
@@ -335,8 +409,9 @@ impl ReadoutStats {
     }
 }
 
-/// `J = S_du (S_uu + R)^-1`, by a Cholesky factorisation of the symmetric
-/// `system = S_uu + R` (overwritten). Components without spread (a zero
+/// `J = S_dx (S_xx + R)^-1`, by a Cholesky factorisation of the symmetric
+/// `P x P` `system = S_xx + R` (overwritten); `cross` and `out` have rows of
+/// `P`, one per displacement component. Inputs without spread (a zero
 /// pivot) get no Jacobian entries: along them the unit has no information.
 fn jacobian(system: &mut [f64], cross: &[f64], d: usize, out: &mut [f32]) {
     // L L^T = A in the lower triangle; a pivot below `tiny` marks a
@@ -366,9 +441,9 @@ fn jacobian(system: &mut [f64], cross: &[f64], d: usize, out: &mut [f32]) {
             system[i * d + j] = v / root;
         }
     }
-    // Row r of J solves A x = row r of S_du (A is symmetric).
+    // Row r of J solves A x = row r of S_dx (A is symmetric).
     let mut x = vec![0.0f64; d];
-    for r in 0..d {
+    for r in 0..cross.len() / d {
         let b = &cross[r * d..(r + 1) * d];
         for j in 0..d {
             x[j] = if usable[j] {
@@ -405,6 +480,7 @@ fn jacobian(system: &mut [f64], cross: &[f64], d: usize, out: &mut [f32]) {
 pub struct LocalMaps {
     n_units: usize,
     dim: usize,
+    inputs: usize,
     known: Vec<bool>,
     anchor: Vec<f32>,
     offset: Vec<f32>,
@@ -417,10 +493,15 @@ impl LocalMaps {
         self.known[a * self.n_units + s]
     }
 
-    /// `mu_u(a, s)`.
+    /// `P`, the inputs of each map (`D`, or `D + M` with the action).
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// `mu_u(a, s)` (`mu_x` of `P` entries).
     pub fn anchor(&self, a: usize, s: usize) -> &[f32] {
         let cell = a * self.n_units + s;
-        &self.anchor[cell * self.dim..(cell + 1) * self.dim]
+        &self.anchor[cell * self.inputs..(cell + 1) * self.inputs]
     }
 
     /// `mu_d(a, s)`.
@@ -429,31 +510,31 @@ impl LocalMaps {
         &self.offset[cell * self.dim..(cell + 1) * self.dim]
     }
 
-    /// `J(a, s)`, row-major (row i: displacement component i).
+    /// `J(a, s)`, row-major D x P (row i: displacement component i).
     pub fn jacobian(&self, a: usize, s: usize) -> &[f32] {
-        let (cell, d) = (a * self.n_units + s, self.dim);
-        &self.jacobian[cell * d * d..(cell + 1) * d * d]
+        let (cell, dp) = (a * self.n_units + s, self.dim * self.inputs);
+        &self.jacobian[cell * dp..(cell + 1) * dp]
     }
 
-    /// Adds `weight * D_s(u)` to `out`: the displacement `mu_d`, plus
-    /// `J (u - mu_u)` when `linear`.
+    /// Adds `weight * D_s(x)` to `out`: the displacement `mu_d`, plus
+    /// `J (x - mu_x)` when `linear` (`x` of `P` inputs).
     fn add_displacement(
         &self,
         a: usize,
         s: usize,
-        u: &[f32],
+        x: &[f32],
         linear: bool,
         weight: f64,
         out: &mut [f64],
     ) {
-        let d = self.dim;
+        let p = self.inputs;
         let (anchor, offset) = (self.anchor(a, s), self.offset(a, s));
         let jac = self.jacobian(a, s);
-        for i in 0..d {
+        for i in 0..self.dim {
             let mut v = f64::from(offset[i]);
             if linear {
-                for k in 0..d {
-                    v += f64::from(jac[i * d + k]) * (f64::from(u[k]) - f64::from(anchor[k]));
+                for k in 0..p {
+                    v += f64::from(jac[i * p + k]) * (f64::from(x[k]) - f64::from(anchor[k]));
                 }
             }
             out[i] += weight * v;
@@ -492,6 +573,8 @@ pub struct PredictorScratch {
     rec: Option<Recognition>,
     pub(crate) distances: Vec<f32>,
     motion: Vec<f64>,
+    /// `x = (u, v)` of the readouts that take the action as an input.
+    input: Vec<f32>,
 }
 
 impl PredictorScratch {
@@ -502,6 +585,7 @@ impl PredictorScratch {
             rec: None,
             distances: vec![0.0; som.grid().len()],
             motion: vec![0.0; som.dim()],
+            input: Vec::new(),
         }
     }
 
@@ -538,6 +622,43 @@ impl Predictor<'_> {
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
+        let mut x = std::mem::take(&mut scratch.input);
+        x.clear();
+        x.extend_from_slice(u);
+        let known = self.step_on(u, &x, a, scratch, out);
+        scratch.input = x;
+        known
+    }
+
+    /// One step of the readout that takes the action as an input (its maps
+    /// have `D + M` inputs, one pooled action): `u' = u + D(u, v)` for the
+    /// continuous action `v` (M entries), into `out`.
+    pub fn step_input(
+        &self,
+        u: &[f32],
+        v: &[f64],
+        scratch: &mut PredictorScratch,
+        out: &mut [f32],
+    ) -> bool {
+        let mut x = std::mem::take(&mut scratch.input);
+        x.clear();
+        x.extend_from_slice(u);
+        x.extend(v.iter().map(|&c| c as f32));
+        let known = self.step_on(u, &x, 0, scratch, out);
+        scratch.input = x;
+        known
+    }
+
+    /// `u' = u + D(x)` under action `a`, recognising `u` and reading the
+    /// maps at the inputs `x`.
+    fn step_on(
+        &self,
+        u: &[f32],
+        x: &[f32],
+        a: usize,
+        scratch: &mut PredictorScratch,
+        out: &mut [f32],
+    ) -> bool {
         let Reading {
             readout,
             width,
@@ -555,7 +676,7 @@ impl Predictor<'_> {
             for &s in rec.support() {
                 let p = f64::from(rec.density()[s]);
                 if p > 0.0 && self.maps.known(a, s) {
-                    self.maps.add_displacement(a, s, u, linear, p, motion);
+                    self.maps.add_displacement(a, s, x, linear, p, motion);
                     total += p;
                 }
             }
@@ -565,7 +686,7 @@ impl Predictor<'_> {
             total > 0.0
         } else {
             let s = self.som.winner(u, &mut scratch.distances);
-            self.maps.add_displacement(a, s, u, linear, 1.0, motion);
+            self.maps.add_displacement(a, s, x, linear, 1.0, motion);
             self.maps.known(a, s)
         };
         for ((o, &ui), &m) in out.iter_mut().zip(u).zip(motion.iter()) {
@@ -624,8 +745,9 @@ mod tests {
                     (u0 + 0.5 * u0 - 0.1 * u1 + (x * 1.3).sin()) as f32,
                     (u1 + u1 * u1) as f32,
                 ];
-                stats.add(0, h, &u, &next);
-                (h, u, [next[0] - u[0], next[1] - u[1]])
+                let disp = [next[0] - u[0], next[1] - u[1]];
+                stats.add(0, h, &u.map(f64::from), &disp.map(f64::from));
+                (h, u, disp)
             })
             .collect();
         let w: f64 = samples.iter().map(|s| s.0).sum();
@@ -664,7 +786,8 @@ mod tests {
             let u = [(x * 0.9).sin() as f32, (x * 0.4).cos() as f32];
             let dd = [0, 1]
                 .map(|i| (c[i] + a[i][0] * f64::from(u[0]) + a[i][1] * f64::from(u[1])) as f32);
-            stats.add(0, 1.0, &u, &[u[0] + dd[0], u[1] + dd[1]]);
+            let disp = [u[0] + dd[0] - u[0], u[1] + dd[1] - u[1]];
+            stats.add(0, 1.0, &u.map(f64::from), &disp.map(f64::from));
         }
         let maps = stats.compile(0.0);
         let jac = maps.jacobian(0, 0);

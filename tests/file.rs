@@ -291,6 +291,7 @@ fn bytes_round_trip_and_unusual_hyperparameters() {
         readout_ridge: 0.25,
         learn_readouts: true,
         learn_termination: false,
+        action_values: Some(vec![-1.0, 0.0, 2.5]),
     }
     .check()
     .unwrap();
@@ -519,17 +520,17 @@ fn a_newer_format_version_is_refused() {
     let bytes = trained_model().to_bytes();
     let newer = with_metadata(&bytes, |meta| {
         assert_eq!(meta.get("format_version").map(String::as_str), Some("3"));
-        meta.insert("format_version".into(), "5".into());
+        meta.insert("format_version".into(), "6".into());
     });
-    match no_panic("format_version 5", || SapSom::from_bytes(&newer)) {
+    match no_panic("format_version 6", || SapSom::from_bytes(&newer)) {
         Err(Error::Format(message)) => assert!(
-            message.contains("version 5"),
+            message.contains("version 6"),
             "the message {message:?} should name the version"
         ),
-        other => panic!("format_version 5: expected Error::Format, got {other:?}"),
+        other => panic!("format_version 6: expected Error::Format, got {other:?}"),
     }
     let dir = TempDir::new("version");
-    assert_file_refused(&dir, "file of format_version 5", &newer);
+    assert_file_refused(&dir, "file of format_version 6", &newer);
 }
 
 fn weighted_model() -> SapSom {

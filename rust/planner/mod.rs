@@ -29,6 +29,10 @@
 //!   local linear readout, searched by the cross-entropy method, with the
 //!   LQR cost-to-go at the horizon ([`mpc`]).
 //!
+//! Continuous actions (a model with action values) are planned by
+//! [`continuous::ContinuousPlanner`]: LQR with `B` from the readout on
+//! `(u, v)`, clipped to the actions' box, or iLQR over a receding horizon.
+//!
 //! Each compiles to the action values `Q(s, a)`, the values
 //! `V(s) = min_a Q(s, a)` and the policy `argmin_a Q(s, a)` (ties to the
 //! lowest action), the tables a [`Planner`] answers from.
@@ -42,6 +46,7 @@
 
 use std::sync::Arc;
 
+pub mod continuous;
 mod goal;
 pub mod lqr;
 mod model_based;

@@ -1,0 +1,629 @@
+//! Continuous actions planned on the readout that takes the action as an
+//! input ([`crate::readout`]): `u' = A u + B v + c` per unit, `B` read
+//! straight from the model ([`crate::linear`]).
+//!
+//! The goal's quadratic cost `e^T Q e` (`e = u - g`, `Q = diag(pi)`) and an
+//! action cost `w^T R w` on `w = v - v_bar` (`v_bar` the mean of the action
+//! values, `R = rho I`) give two planners:
+//!
+//! - [`ContinuousKind::Lqr`]: the model linearised at the goal, with the
+//!   goal's drift `r = A g + B v_bar + c - g` in the affine state
+//!   `z = (e, 1)`,
+//!
+//!   ```text
+//!   z' = [[A, r], [0, 1]] z + [[B], [0]] w,   P from the discounted Riccati
+//!   equation, K = (R + B_z^T P B_z)^-1 B_z^T P A_z,   v = clip(v_bar - K z)
+//!   ```
+//!
+//!   a winner-free decision: one matrix-vector product;
+//! - [`ContinuousKind::Ilqr`]: iterative LQR (Li & Todorov 2004) over a
+//!   receding horizon `H`, on the time-varying linearisation of the readout
+//!   along the rollout as it crosses units:
+//!
+//!   ```text
+//!   J = sum_{t<H} beta^t (e_t^T Q e_t + w_t^T R w_t) + beta^H z_H^T P z_H
+//!   ```
+//!
+//!   with LQR's `P` as the terminal cost. Each iteration linearises at every
+//!   state of the current rollout (`A_t`, `B_t` of the unit recognising
+//!   `u_t`), runs the backward pass
+//!
+//!   ```text
+//!   Q_u = l_u + A^T V_x      Q_v = l_v + B^T V_x
+//!   Q_uu = l_uu + A^T V_xx A  Q_vv = l_vv + B^T V_xx B  Q_vu = B^T V_xx A
+//!   k = -Q_vv^-1 Q_v,  K = -Q_vv^-1 Q_vu
+//!   V_x = Q_u + K^T Q_vv k + K^T Q_v + Q_vu^T k
+//!   V_xx = Q_uu + K^T Q_vv K + K^T Q_vu + Q_vu^T K
+//!   ```
+//!
+//!   and a forward pass `v_t = clip(v_t + alpha k_t + K_t (u_hat_t - u_t))`
+//!   on the readout itself, halving `alpha` until the cost falls. The first
+//!   sequence is LQR's rollout. Actions are clamped to the box the action
+//!   values span (clamping in the forward pass, not a box-constrained QP).
+//!
+//! A planner holds a copy of the map and the compiled readout, so it decides
+//! without the model and from any thread.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::riccati;
+use crate::error::{Result, value_error};
+use crate::linear::Linearisation;
+use crate::params::positive;
+use crate::readout::{LocalMaps, Predictor, PredictorScratch, Reading};
+use crate::som::Som;
+
+/// The iterations of [`ContinuousKind::Ilqr`] when none is given.
+pub const DEFAULT_ILQR_ITERATIONS: usize = 10;
+
+/// Most iterations of [`ContinuousKind::Ilqr`].
+pub const MAX_ILQR_ITERATIONS: usize = 1000;
+
+/// Halvings of the step `alpha` a forward pass tries before it gives up.
+const LINE_SEARCH_STEPS: usize = 10;
+
+/// iLQR stops once an iteration lowers the cost by less than this fraction.
+const ILQR_TOLERANCE: f64 = 1e-9;
+
+/// Which continuous planner, with its parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContinuousKind {
+    /// LQR at the goal: `v = clip(v_bar - K z)`.
+    Lqr,
+    /// iLQR over a receding horizon with LQR's cost-to-go at its end.
+    Ilqr {
+        /// `H`, in `1..=MAX_HORIZON`.
+        horizon: usize,
+        /// Most iterations, in `1..=MAX_ILQR_ITERATIONS`.
+        iterations: usize,
+    },
+}
+
+/// The goal compiled for continuous actions on a copy of the model's map and
+/// the readout on `(u, v)`.
+#[derive(Clone, Debug)]
+pub struct ContinuousPlanner {
+    kind: ContinuousKind,
+    som: Som,
+    maps: LocalMaps,
+    reading: Reading,
+    /// The action values, `K x M` row-major.
+    values: Vec<f64>,
+    target: DVector<f64>,
+    /// `Q = diag(pi)`.
+    precision: DVector<f64>,
+    discount: f64,
+    action_cost: f64,
+    centre: DVector<f64>,
+    low: DVector<f64>,
+    high: DVector<f64>,
+    /// `P` on `z = (e, 1)`.
+    cost_to_go: DMatrix<f64>,
+    /// `K` of `w = -K z`.
+    gain: DMatrix<f64>,
+    at_goal: Linearisation,
+}
+
+/// What the planner needs from the model: its map, the compiled readout on
+/// `(u, v)` and how it is read, and the action values.
+pub struct ContinuousModel<'a> {
+    /// The readout on `(u, v)` run on the model's map.
+    pub predictor: Predictor<'a>,
+    /// The action values, `K x M` row-major.
+    pub values: &'a [f64],
+}
+
+impl ContinuousPlanner {
+    /// Compiles the goal `target`, `precision` for `kind` with discount
+    /// `beta` in (0, 1] and action cost `rho > 0`. Fails where no unit has
+    /// data or the Riccati equation has no stabilising solution.
+    pub fn compile(
+        model: ContinuousModel<'_>,
+        target: &[f32],
+        precision: &[f32],
+        kind: ContinuousKind,
+        discount: f64,
+        action_cost: f64,
+    ) -> Result<Self> {
+        if !(discount > 0.0 && discount <= 1.0) {
+            return Err(value_error!("discount must be in (0, 1], got {discount}"));
+        }
+        positive("action_cost", action_cost)?;
+        if let ContinuousKind::Ilqr {
+            horizon,
+            iterations,
+        } = kind
+        {
+            if !(1..=super::MAX_HORIZON).contains(&horizon) {
+                return Err(value_error!(
+                    "horizon must be in 1..={}, got {horizon}",
+                    super::MAX_HORIZON
+                ));
+            }
+            if !(1..=MAX_ILQR_ITERATIONS).contains(&iterations) {
+                return Err(value_error!(
+                    "iterations must be in 1..={MAX_ILQR_ITERATIONS}, got {iterations}"
+                ));
+            }
+        }
+        let predictor = &model.predictor;
+        let d = predictor.som.dim();
+        let m = predictor.maps.inputs() - d;
+        let at_goal = predictor.linearise_nearest_known(target, 1);
+        if !at_goal.known(0) {
+            return Err(value_error!(
+                "the readout on (state, action) has no data: train the model on transitions first"
+            ));
+        }
+        let k = model.values.len() / m;
+        let column = |j: usize| (0..k).map(move |a| model.values[a * m + j]);
+        let centre = DVector::from_fn(m, |j, _| column(j).sum::<f64>() / k as f64);
+        let low = DVector::from_fn(m, |j, _| column(j).fold(f64::INFINITY, f64::min));
+        let high = DVector::from_fn(m, |j, _| column(j).fold(f64::NEG_INFINITY, f64::max));
+        let g = DVector::from_iterator(d, target.iter().map(|&v| f64::from(v)));
+        let a = DMatrix::from_row_slice(d, d, at_goal.a(0));
+        let b = DMatrix::from_row_slice(d, m, at_goal.b(0));
+        let c = DVector::from_column_slice(at_goal.c(0));
+        let drift = &a * &g + &b * &centre + c - &g;
+        let n = d + 1;
+        let mut a_z = DMatrix::<f64>::zeros(n, n);
+        a_z.view_mut((0, 0), (d, d)).copy_from(&a);
+        a_z.view_mut((0, d), (d, 1)).copy_from(&drift);
+        a_z[(d, d)] = 1.0;
+        let mut b_z = DMatrix::<f64>::zeros(n, m);
+        b_z.view_mut((0, 0), (d, m)).copy_from(&b);
+        let precision = DVector::from_iterator(d, precision.iter().map(|&v| f64::from(v)));
+        let mut q = DMatrix::<f64>::zeros(n, n);
+        q.view_mut((0, 0), (d, d))
+            .copy_from(&DMatrix::from_diagonal(&precision));
+        let r = DMatrix::<f64>::identity(m, m) * action_cost;
+        let root = discount.sqrt();
+        let (a_z, b_z) = (a_z * root, b_z * root);
+        let cost_to_go = riccati::solve_discrete_are(&a_z, &b_z, &q, &r)?;
+        let gain = riccati::gain(&a_z, &b_z, &r, &cost_to_go)?;
+        Ok(Self {
+            kind,
+            som: predictor.som.clone(),
+            maps: predictor.maps.clone(),
+            reading: predictor.reading,
+            values: model.values.to_vec(),
+            target: g,
+            precision,
+            discount,
+            action_cost,
+            centre,
+            low,
+            high,
+            cost_to_go,
+            gain,
+            at_goal,
+        })
+    }
+
+    /// The planner and its parameters.
+    pub fn kind(&self) -> ContinuousKind {
+        self.kind
+    }
+
+    /// `beta`.
+    pub fn discount(&self) -> f64 {
+        self.discount
+    }
+
+    /// `rho` of `R = rho I`.
+    pub fn action_cost(&self) -> f64 {
+        self.action_cost
+    }
+
+    /// The box actions are clamped to: the per-component minimum and
+    /// maximum of the action values.
+    pub fn bounds(&self) -> (&[f64], &[f64]) {
+        (self.low.as_slice(), self.high.as_slice())
+    }
+
+    /// `P` of `V(u) = z^T P z`, (D + 1) x (D + 1) row-major.
+    pub fn cost_to_go(&self) -> Vec<f64> {
+        self.cost_to_go.transpose().as_slice().to_vec()
+    }
+
+    /// `K` of `v = clip(v_bar - K z)`, M x (D + 1) row-major.
+    pub fn gain(&self) -> Vec<f64> {
+        self.gain.transpose().as_slice().to_vec()
+    }
+
+    /// The linearisation at the goal (`A`, `B`, `c`).
+    pub fn at_goal(&self) -> &Linearisation {
+        &self.at_goal
+    }
+
+    fn predictor(&self) -> Predictor<'_> {
+        Predictor {
+            som: &self.som,
+            maps: &self.maps,
+            reading: self.reading,
+        }
+    }
+
+    fn clamp(&self, v: &mut DVector<f64>) {
+        for ((x, &lo), &hi) in v.iter_mut().zip(&self.low).zip(&self.high) {
+            *x = x.clamp(lo, hi);
+        }
+    }
+
+    /// LQR's action at `u`: `clip(v_bar - K z)`.
+    fn lqr_action(&self, u: &DVector<f64>) -> DVector<f64> {
+        let d = u.len();
+        let mut z = DVector::<f64>::zeros(d + 1);
+        z.rows_mut(0, d).copy_from(&(u - &self.target));
+        z[d] = 1.0;
+        let mut v = &self.centre - &self.gain * z;
+        self.clamp(&mut v);
+        v
+    }
+
+    /// `V(u) = z^T P z`.
+    fn terminal_cost(&self, u: &DVector<f64>) -> f64 {
+        let d = u.len();
+        let mut z = DVector::<f64>::zeros(d + 1);
+        z.rows_mut(0, d).copy_from(&(u - &self.target));
+        z[d] = 1.0;
+        z.dot(&(&self.cost_to_go * &z))
+    }
+
+    /// `e^T Q e + w^T R w`.
+    fn stage_cost(&self, u: &DVector<f64>, v: &DVector<f64>) -> f64 {
+        let e = u - &self.target;
+        let w = v - &self.centre;
+        e.component_mul(&e).dot(&self.precision) + self.action_cost * w.norm_squared()
+    }
+
+    /// The continuous action for state `u` (D entries; M returned).
+    pub fn decide(&self, u: &[f32]) -> Result<Vec<f64>> {
+        crate::error::check_vector("state", u, self.som.dim())?;
+        let x = DVector::from_iterator(u.len(), u.iter().map(|&v| f64::from(v)));
+        let v = match self.kind {
+            ContinuousKind::Lqr => self.lqr_action(&x),
+            ContinuousKind::Ilqr {
+                horizon,
+                iterations,
+            } => self.ilqr(&x, horizon, iterations).swap_remove(0),
+        };
+        Ok(v.as_slice().to_vec())
+    }
+
+    /// The discrete action whose value is nearest (Euclidean) to
+    /// [`Self::decide`]'s (ties to the lowest action).
+    pub fn decide_discrete(&self, u: &[f32]) -> Result<usize> {
+        let v = self.decide(u)?;
+        let m = v.len();
+        let distance = |a: usize| -> f64 {
+            self.values[a * m..(a + 1) * m]
+                .iter()
+                .zip(&v)
+                .map(|(x, y)| (x - y).powi(2))
+                .sum()
+        };
+        let k = self.values.len() / m;
+        Ok((0..k)
+            .min_by(|&x, &y| distance(x).total_cmp(&distance(y)))
+            .unwrap_or(0))
+    }
+
+    /// The states after each action of `actions` from `u` on the readout,
+    /// and the cost `J` of the sequence.
+    fn rollout(
+        &self,
+        u: &DVector<f64>,
+        actions: &[DVector<f64>],
+        scratch: &mut PredictorScratch,
+    ) -> (Vec<DVector<f64>>, f64) {
+        let predictor = self.predictor();
+        let d = u.len();
+        let mut states = Vec::with_capacity(actions.len() + 1);
+        states.push(u.clone());
+        let (mut cost, mut weight) = (0.0, 1.0);
+        let mut here: Vec<f32> = u.iter().map(|&x| x as f32).collect();
+        let mut next = vec![0.0f32; d];
+        for v in actions {
+            cost += weight * self.stage_cost(states.last().expect("one state"), v);
+            weight *= self.discount;
+            predictor.step_input(&here, v.as_slice(), scratch, &mut next);
+            here.copy_from_slice(&next);
+            states.push(DVector::from_iterator(
+                d,
+                next.iter().map(|&x| f64::from(x)),
+            ));
+        }
+        let last = states.last().expect("one state");
+        cost += weight * self.terminal_cost(last);
+        let cost = if cost.is_finite() {
+            cost
+        } else {
+            f64::INFINITY
+        };
+        (states, cost)
+    }
+
+    /// The iLQR action sequence from `u` (see the module documentation).
+    fn ilqr(&self, u: &DVector<f64>, horizon: usize, iterations: usize) -> Vec<DVector<f64>> {
+        let predictor = self.predictor();
+        let mut scratch = PredictorScratch::new(&self.som);
+        let (d, m) = (u.len(), self.centre.len());
+        // LQR's rollout as the first sequence.
+        let mut actions = Vec::with_capacity(horizon);
+        let mut state = u.clone();
+        let mut next = vec![0.0f32; d];
+        for _ in 0..horizon {
+            let v = self.lqr_action(&state);
+            let here: Vec<f32> = state.iter().map(|&x| x as f32).collect();
+            predictor.step_input(&here, v.as_slice(), &mut scratch, &mut next);
+            state = DVector::from_iterator(d, next.iter().map(|&x| f64::from(x)));
+            actions.push(v);
+        }
+        let (mut states, mut cost) = self.rollout(u, &actions, &mut scratch);
+        let two_q = DMatrix::from_diagonal(&(&self.precision * 2.0));
+        let two_r = DMatrix::<f64>::identity(m, m) * (2.0 * self.action_cost);
+        let p_ee = self.cost_to_go.view((0, 0), (d, d)).into_owned();
+        let p_e1 = self.cost_to_go.view((0, d), (d, 1)).column(0).into_owned();
+        let mut local = Linearisation::with_inputs(1, d, m);
+        let mut feedforward = vec![DVector::<f64>::zeros(m); horizon];
+        let mut feedback = vec![DMatrix::<f64>::zeros(m, d); horizon];
+        let mut weights = Vec::with_capacity(horizon + 1);
+        let mut w = 1.0;
+        for _ in 0..=horizon {
+            weights.push(w);
+            w *= self.discount;
+        }
+        for _ in 0..iterations {
+            // Backward pass on the linearisation along the rollout.
+            let e_h = &states[horizon] - &self.target;
+            let mut v_x = (&p_ee * &e_h + &p_e1) * (2.0 * weights[horizon]);
+            let mut v_xx = &p_ee * (2.0 * weights[horizon]);
+            let mut solvable = true;
+            for t in (0..horizon).rev() {
+                let here: Vec<f32> = states[t].iter().map(|&x| x as f32).collect();
+                predictor.linearise_into(&here, &mut scratch, &mut local);
+                let a = DMatrix::from_row_slice(d, d, local.a(0));
+                let b = DMatrix::from_row_slice(d, m, local.b(0));
+                let wt = weights[t];
+                let e = &states[t] - &self.target;
+                let l_x = (&two_q * e) * wt;
+                let l_v = (&two_r * (&actions[t] - &self.centre)) * wt;
+                let at_v = a.transpose() * &v_xx;
+                let bt_v = b.transpose() * &v_xx;
+                let q_x = l_x + a.transpose() * &v_x;
+                let q_v = l_v + b.transpose() * &v_x;
+                let q_xx = &two_q * wt + &at_v * &a;
+                let q_vv = &two_r * wt + &bt_v * &b;
+                let q_vx = &bt_v * &a;
+                let Some(chol) = q_vv.clone().cholesky() else {
+                    solvable = false;
+                    break;
+                };
+                let k = -chol.solve(&q_v);
+                let big_k = -chol.solve(&q_vx);
+                v_x = &q_x + big_k.transpose() * (&q_vv * &k + &q_v) + q_vx.transpose() * &k;
+                let v_new = &q_xx
+                    + big_k.transpose() * &q_vv * &big_k
+                    + big_k.transpose() * &q_vx
+                    + q_vx.transpose() * &big_k;
+                v_xx = (&v_new + v_new.transpose()) * 0.5;
+                feedforward[t] = k;
+                feedback[t] = big_k;
+            }
+            if !solvable {
+                break;
+            }
+            // Forward pass with a backtracking line search.
+            let mut improved = None;
+            let mut alpha = 1.0;
+            for _ in 0..LINE_SEARCH_STEPS {
+                let mut trial = Vec::with_capacity(horizon);
+                let mut x = u.clone();
+                for t in 0..horizon {
+                    let mut v =
+                        &actions[t] + &feedforward[t] * alpha + &feedback[t] * (&x - &states[t]);
+                    self.clamp(&mut v);
+                    let here: Vec<f32> = x.iter().map(|&c| c as f32).collect();
+                    predictor.step_input(&here, v.as_slice(), &mut scratch, &mut next);
+                    x = DVector::from_iterator(d, next.iter().map(|&c| f64::from(c)));
+                    trial.push(v);
+                }
+                let (trial_states, trial_cost) = self.rollout(u, &trial, &mut scratch);
+                if trial_cost < cost {
+                    improved = Some((trial, trial_states, trial_cost));
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some((trial, trial_states, trial_cost)) = improved else {
+                break;
+            };
+            let gain = cost - trial_cost;
+            actions = trial;
+            states = trial_states;
+            cost = trial_cost;
+            if gain <= ILQR_TOLERANCE * cost.abs().max(f64::MIN_POSITIVE) {
+                break;
+            }
+        }
+        actions
+    }
+
+    /// The iLQR (or, for [`ContinuousKind::Lqr`], LQR-policy) action
+    /// sequence of `steps` from `u` and its cost `J`: what a decision
+    /// plans, for inspection.
+    pub fn plan(&self, u: &[f32], steps: usize) -> Result<(Vec<f64>, f64)> {
+        crate::error::check_vector("state", u, self.som.dim())?;
+        if !(1..=super::MAX_HORIZON).contains(&steps) {
+            return Err(value_error!(
+                "steps must be in 1..={}, got {steps}",
+                super::MAX_HORIZON
+            ));
+        }
+        let x = DVector::from_iterator(u.len(), u.iter().map(|&v| f64::from(v)));
+        let mut scratch = PredictorScratch::new(&self.som);
+        let actions = match self.kind {
+            ContinuousKind::Ilqr { iterations, .. } => self.ilqr(&x, steps, iterations),
+            ContinuousKind::Lqr => self.ilqr(&x, steps, 0),
+        };
+        let (_, cost) = self.rollout(&x, &actions, &mut scratch);
+        Ok((
+            actions.iter().flat_map(|v| v.iter().copied()).collect(),
+            cost,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::SapSom;
+    use crate::params::Params;
+    use crate::planner::Goal;
+    use crate::readout::Readout;
+    use crate::rng::Random;
+
+    /// `x' = A x + B v`, exactly linear.
+    const A: [[f64; 2]; 2] = [[1.0, 0.1], [0.05, 0.98]];
+    const B: [f64; 2] = [0.0, 0.1];
+
+    fn step(x: [f64; 2], v: f64) -> [f64; 2] {
+        [0, 1].map(|i| A[i][0] * x[0] + A[i][1] * x[1] + B[i] * v)
+    }
+
+    /// A 3 x 3 map whose readout on `(u, v)` learned the linear system from
+    /// discrete and continuous actions in `[-1, 1]`.
+    fn linear_model() -> SapSom {
+        let params = Params {
+            rows: 3,
+            cols: 3,
+            dim: 2,
+            n_actions: 3,
+            readout_ridge: 0.0,
+            action_values: Some(vec![-1.0, 0.0, 1.0]),
+            ..Default::default()
+        }
+        .check()
+        .unwrap();
+        let mut model = SapSom::new(&params);
+        let mut rng = Random::new(7);
+        for episode in 0..400 {
+            let x = [rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0)];
+            let a = episode % 3;
+            let v = if episode % 2 == 0 {
+                rng.uniform_in(-1.0, 1.0)
+            } else {
+                model.params().action_value(a)[0]
+            };
+            let next = step(x, v);
+            let f = |p: [f64; 2]| p.map(|c| c as f32);
+            model.begin_episode(&f(x), true).unwrap();
+            model.observe_input(a, Some(&[v]), &f(next)).unwrap();
+            model.end_episode().unwrap();
+        }
+        model
+    }
+
+    #[test]
+    fn the_readout_on_state_and_action_recovers_a_and_b() {
+        let model = linear_model();
+        for u in [[0.3f32, -0.2], [-0.7, 0.6], [0.0, 0.0]] {
+            let lin = model.linearise_input(&u, Readout::LocalLinear).unwrap();
+            assert!(lin.known(0));
+            let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(p, q)| (p - q).abs() < 1e-3);
+            assert!(close(lin.a(0), A.as_flattened()), "{lin:?}");
+            assert!(close(lin.b(0), &B), "{lin:?}");
+            assert!(close(lin.c(0), &[0.0, 0.0]), "{lin:?}");
+        }
+        let path = model
+            .predict_inputs(&[0.5, 0.5], &[1.0, -0.5], Readout::LocalLinear)
+            .unwrap();
+        let first = step([0.5, 0.5], 1.0);
+        let second = step(first, -0.5);
+        for (p, t) in path.iter().zip(first.iter().chain(&second)) {
+            assert!((f64::from(*p) - t).abs() < 1e-3, "{path:?}");
+        }
+    }
+
+    /// On an exactly linear model LQR's `P` is a fixed point of the Riccati
+    /// recursion, so iLQR with it as the terminal cost plans LQR's action
+    /// wherever no clamp is active; where one is, iLQR plans no worse.
+    #[test]
+    fn ilqr_plans_lqrs_action_on_a_linear_model_and_respects_the_box() {
+        let model = linear_model();
+        let goal = Goal::new(vec![0.0, 0.0], vec![1.0, 1.0], false).unwrap();
+        let compile = |kind| {
+            model
+                .continuous_planner(&goal, kind, 0.99, 0.1, Readout::LocalLinear)
+                .unwrap()
+        };
+        let lqr = compile(ContinuousKind::Lqr);
+        let ilqr = compile(ContinuousKind::Ilqr {
+            horizon: 8,
+            iterations: 10,
+        });
+        assert_eq!(lqr.bounds(), (&[-1.0][..], &[1.0][..]));
+        let small = [0.05f32, -0.05];
+        let (v_lqr, v_ilqr) = (lqr.decide(&small).unwrap(), ilqr.decide(&small).unwrap());
+        assert!(v_lqr[0].abs() < 1.0, "{v_lqr:?}");
+        assert!((v_lqr[0] - v_ilqr[0]).abs() < 1e-3, "{v_lqr:?} {v_ilqr:?}");
+        let far = [0.9f32, 0.9];
+        let v = ilqr.decide(&far).unwrap();
+        assert!((-1.0..=1.0).contains(&v[0]), "{v:?}");
+        let (_, cost_lqr) = lqr.plan(&far, 8).unwrap();
+        let (plan, cost_ilqr) = ilqr.plan(&far, 8).unwrap();
+        assert_eq!(plan.len(), 8);
+        assert!(cost_ilqr <= cost_lqr + 1e-12, "{cost_ilqr} > {cost_lqr}");
+        // The nearest discrete action to LQR's push.
+        let a = lqr.decide_discrete(&far).unwrap();
+        assert_eq!(
+            model.params().action_value(a)[0],
+            lqr.decide(&far).unwrap()[0].signum()
+        );
+    }
+
+    #[test]
+    fn models_without_action_values_and_bad_options_are_refused() {
+        let plain = SapSom::new(&Params::default().check().unwrap());
+        let goal = Goal::new(vec![0.0; 4], vec![1.0; 4], false).unwrap();
+        let err = plain
+            .continuous_planner(&goal, ContinuousKind::Lqr, 0.99, 0.1, Readout::LocalLinear)
+            .unwrap_err();
+        assert!(err.to_string().contains("action values"), "{err}");
+        let model = linear_model();
+        let goal = Goal::new(vec![0.0, 0.0], vec![1.0, 1.0], false).unwrap();
+        for (kind, discount, cost, needle) in [
+            (ContinuousKind::Lqr, 0.0, 0.1, "discount"),
+            (ContinuousKind::Lqr, 0.9, -1.0, "action_cost"),
+            (
+                ContinuousKind::Ilqr {
+                    horizon: 0,
+                    iterations: 1,
+                },
+                0.9,
+                0.1,
+                "horizon",
+            ),
+            (
+                ContinuousKind::Ilqr {
+                    horizon: 3,
+                    iterations: 0,
+                },
+                0.9,
+                0.1,
+                "iterations",
+            ),
+        ] {
+            let err = model
+                .continuous_planner(&goal, kind, discount, cost, Readout::LocalLinear)
+                .unwrap_err();
+            assert!(err.to_string().contains(needle), "{err}");
+        }
+        assert!(
+            model
+                .continuous_planner(&goal, ContinuousKind::Lqr, 0.9, 0.1, Readout::Mode)
+                .is_err()
+        );
+    }
+}
