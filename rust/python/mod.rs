@@ -1,0 +1,49 @@
+//! The Python binding, `sapsom_rs._core`: names, numpy in and out, errors to
+//! exceptions, and the GIL released around every call that loops. No logic.
+//!
+//! This file only registers the module's names: the exceptions are in
+//! `errors`, the numpy conversions in `convert`, and each exposed class (and
+//! the one function) has a file of its own.
+
+use pyo3::prelude::*;
+
+use crate::planner::MAX_HORIZON;
+
+mod cartpole;
+mod control_result;
+mod convert;
+mod episode_stats;
+mod errors;
+mod goal;
+mod plan;
+mod planner;
+mod sapsom;
+mod schedule;
+
+use cartpole::PyCartPole;
+use control_result::PyControlResult;
+use episode_stats::PyEpisodeStats;
+use errors::{ModelFileError, SapSomError};
+use goal::PyGoal;
+use plan::PyPlan;
+use planner::PyPlanner;
+use sapsom::PySapSom;
+use schedule::exponential_schedule;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_HORIZON", MAX_HORIZON)?;
+    m.add("SapSomError", py.get_type::<SapSomError>())?;
+    m.add("ModelFileError", py.get_type::<ModelFileError>())?;
+    m.add_class::<PySapSom>()?;
+    m.add_class::<PyGoal>()?;
+    m.add_class::<PyPlan>()?;
+    m.add_class::<PyPlanner>()?;
+    m.add_class::<PyEpisodeStats>()?;
+    m.add_class::<PyControlResult>()?;
+    m.add_class::<PyCartPole>()?;
+    m.add_function(wrap_pyfunction!(exponential_schedule, m)?)?;
+    Ok(())
+}
