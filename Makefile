@@ -6,16 +6,16 @@ OUT    ?= results
 DIST   ?= dist
 TARGET := $(or $(CARGO_TARGET_DIR),target)
 
-.PHONY: install test lint rust-test py-test bench reproduce clean wheel sdist c-example
+.PHONY: install test lint rust-test py-test docs bench reproduce clean wheel sdist c-example
 
 $(BIN)/maturin:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip "maturin>=1.9,<2"
 
-# Builds the extension (release) into this project's virtualenv with the dev tools
-# (VIRTUAL_ENV pins the target even when another environment is active).
+# Builds the extension (release) into this project's virtualenv with the dev and docs
+# tools (VIRTUAL_ENV pins the target even when another environment is active).
 install: $(BIN)/maturin
-	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --extras dev
+	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --extras dev,docs
 
 lint: install
 	cargo fmt --all --check
@@ -54,7 +54,12 @@ c-example:
 	gcc -O2 -std=c11 -Wall -Wextra -Werror -Iinclude examples/c/decide.c \
 		$(TARGET)/release/libsapsom_capi.a -lpthread -ldl -lm -o $(TARGET)/c/decide
 
-test: lint rust-test py-test
+# The documentation site into site/ (mkdocs.yml, docs/); the API reference is read from
+# the sources and the extension's stub, _core.pyi. Warnings fail it.
+docs: install
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+test: lint rust-test py-test docs
 
 bench: install
 	cargo bench
@@ -65,4 +70,4 @@ reproduce: install
 
 clean:
 	cargo clean
-	rm -rf $(VENV) $(OUT)
+	rm -rf $(VENV) $(OUT) site
