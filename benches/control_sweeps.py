@@ -1,4 +1,4 @@
-"""The tuning sweeps behind the improved recipe (issue 8), on tuning seeds only.
+"""The tuning sweeps behind the improved recipe (IMPROVED), on tuning seeds only.
 
 Each sweep trains an agent per (setting, seed) with the paper's schedule on
 the native CartPole and scores balancing at 500 and 2000 steps (100 episodes,

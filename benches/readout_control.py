@@ -1,5 +1,5 @@
 """Control with continuous readouts beside the unit-walk planners, over many seeds
-(issue 9: "measure what that does to balancing, controlled tilt and tilted
+(what they do to balancing, controlled tilt and tilted
 balancing"), on the native backend.
 
 For each seed, the faithful agent (the paper's schedule) and the improved one

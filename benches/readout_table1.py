@@ -1,5 +1,5 @@
 """Table 1 over many seeds: theta RMSE by horizon for every readout and baseline
-(issue 9's targets), on the native backend with the paper's training budget.
+(target: 0.0005 rad at every horizon), on the native backend with the paper's training budget.
 
 For each seed: the paper's schedule (``sapsom_rs.reproduce.train``) and the
 prediction-error experiment exactly as ``sapsom reproduce`` runs it. Prints the

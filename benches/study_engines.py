@@ -1,6 +1,6 @@
 """The same study on the local pool and on a 2-worker Dask ``LocalCluster``,
 back to back: wall time of each ``sapsom study`` command and whether the two
-``summary.json`` files are identical (issue 11's target: Dask adds <= 20 %).
+``summary.json`` files are identical (the target: Dask adds <= 20 %).
 
     python benches/study_engines.py [--seeds 0-19] [--out DIR]
 """

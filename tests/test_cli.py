@@ -13,7 +13,7 @@ from sapsom_rs.cli import main
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
-#: Keys other tools read from results.json (issue 3).
+#: Keys other tools read from results.json.
 REQUIRED = {
     "seed": None,
     "versions": None,

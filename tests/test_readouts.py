@@ -1,4 +1,4 @@
-"""The continuous readouts (issue 9) against numpy computations of the same rules.
+"""The continuous readouts against numpy computations of the same rules.
 
 Small maps, a few episodes: every statistic, Jacobian, prediction and rollout
 decision of the Rust core is recomputed here from first principles.

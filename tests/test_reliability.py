@@ -1,6 +1,6 @@
-"""Reliability of the Python API (issue #5): bad input, broken files, saves, determinism.
+"""Reliability of the Python API: bad input, broken files, saves, determinism.
 
-Every public entry point is handed every class of bad input the issue lists.
+Every public entry point is handed every class of bad input listed below.
 The only acceptable answers are a valid result or a ``SapSomError`` (a
 ``ValueError``) whose message names the offending argument or value; for model
 files a ``ModelFileError`` (an ``OSError``), ``FileNotFoundError`` or

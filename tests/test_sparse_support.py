@@ -1,4 +1,4 @@
-"""The sparse transition update against the exact dense one (issue 4's bound).
+"""The sparse transition update against the exact dense one (its stated bound).
 
 Transition learning walks only the units whose activation is at least
 ``support_threshold`` times the winner's. Over the paper's whole schedule

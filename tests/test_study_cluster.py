@@ -1,4 +1,4 @@
-"""``sapsom study`` on a real Dask cluster (issue 11): a
+"""``sapsom study`` on a real Dask cluster: a
 ``distributed.LocalCluster`` of two worker processes with one thread each,
 no mocks.
 

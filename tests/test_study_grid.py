@@ -1,5 +1,5 @@
 """Study grids: seeds, TOML grid files, task ids, config overrides, and
-their errors (issue 11). Every error is a StudyError, a ValueError through
+their errors. Every error is a StudyError, a ValueError through
 sapsom_rs.SapSomError, whose message names what is wrong."""
 
 from __future__ import annotations

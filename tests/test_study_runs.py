@@ -1,4 +1,4 @@
-"""Run files and resumption of ``sapsom study`` (issue 11), on tiny budgets.
+"""Run files and resumption of ``sapsom study``, on tiny budgets.
 
 - A run file is written atomically: a writer killed with SIGKILL at random
   moments, and a reader polling meanwhile, never see a half-written file.

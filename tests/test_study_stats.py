@@ -1,4 +1,4 @@
-"""The study statistics against scipy on fixed data (issue 11).
+"""The study statistics against scipy on fixed data.
 
 The IQM is scipy.stats.trim_mean(x, 0.25); the percentile bootstrap is
 compared with scipy.stats.bootstrap(method="percentile"), whose resampling

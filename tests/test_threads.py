@@ -1,4 +1,4 @@
-"""Threads and the GIL (issue #5).
+"""Threads and the GIL.
 
 - Long calls release the GIL: a pure-Python thread keeps making progress while
   the call runs (measured as the longest pause between its steps, which would

@@ -20,7 +20,9 @@ discretization:
 ...                        exploration_steps=50, rows=6, cols=6, progress=False)
 >>> pendulum = pendulum.pretrain(4).learn(4)
 >>> pendulum.model.dim, pendulum.model.n_actions
-(3, 3) One seed fixes the whole run: the codebook initialisation, the
+(3, 3)
+
+One seed fixes the whole run: the codebook initialisation, the
 exploration environment's resets (seeded once, on the first episode, as
 gymnasium intends) and the action draws. ``env_steps`` counts every
 environment step the agent learned from.
