@@ -10,6 +10,7 @@ agent, the paper's experiments, figures and the ``sapsom`` command.
 from sapsom_rs._core import (
     MAX_HORIZON,
     CartPole,
+    ContinuousPlanner,
     ControlResult,
     EpisodeStats,
     Goal,
@@ -25,6 +26,7 @@ from sapsom_rs._core import (
 __all__ = [
     "MAX_HORIZON",
     "CartPole",
+    "ContinuousPlanner",
     "ControlResult",
     "EpisodeStats",
     "Goal",

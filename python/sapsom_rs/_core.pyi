@@ -7,7 +7,7 @@ as float64 (gymnasium's precision).
 """
 
 from os import PathLike
-from typing import Literal, final
+from typing import Any, Literal, final
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +15,7 @@ import numpy.typing as npt
 __all__ = [
     "MAX_HORIZON",
     "CartPole",
+    "ContinuousPlanner",
     "ControlResult",
     "EpisodeStats",
     "Goal",
@@ -323,6 +324,69 @@ class Planner:
         :meth:`SapSom.control_cartpole`)."""
 
 @final
+class ContinuousPlanner:
+    """A goal compiled for continuous actions on the readout that takes the
+    action as an input, ``u' = A u + B v + c`` per unit.
+
+    The goal's quadratic cost ``e^T Q e`` (``e = u - g``, ``Q = diag(pi)``)
+    and an action cost ``rho |v - v_bar|^2`` (``v_bar`` the mean of the
+    action values) give:
+
+    - ``"lqr"``: the model linearised at the goal (the nearest unit with data
+      where the goal's own has none), the goal's drift
+      ``r = A g + B v_bar + c - g`` in the affine state ``z = (e, 1)``, the
+      discounted Riccati equation's ``P`` and gain ``K``, and
+      ``v = clip(v_bar - K z)``;
+    - ``"ilqr"``: iterative LQR over ``horizon`` steps on the readout itself,
+      linearised along the rollout as it crosses units, minimising
+      ``sum_t beta^t (e_t^T Q e_t + rho |w_t|^2) + beta^H z_H^T P z_H`` from
+      LQR's rollout, with a backtracking line search; the first action is
+      returned (a receding horizon).
+
+    Actions are clamped to the box the action values span (:attr:`bounds`).
+    The planner holds a copy of the map and the readout, so it decides
+    without the model and from any thread.
+    """
+
+    @property
+    def name(self) -> Literal["lqr", "ilqr"]: ...
+    @property
+    def horizon(self) -> int | None: ...
+    @property
+    def iterations(self) -> int | None: ...
+    @property
+    def discount(self) -> float: ...
+    @property
+    def action_cost(self) -> float: ...
+    @property
+    def bounds(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """The per-component minimum and maximum of the action values."""
+
+    @property
+    def cost_to_go(self) -> npt.NDArray[np.float64]:
+        """``P`` of ``V(u) = z^T P z``, ``z = (u - g, 1)``, (dim + 1, dim + 1)."""
+
+    @property
+    def gain(self) -> npt.NDArray[np.float64]:
+        """``K`` of ``v = clip(v_bar - K z)``, (M, dim + 1)."""
+
+    def linearisation(self) -> dict[str, Any]:
+        """``a``, ``b``, ``c``, ``known`` at the goal (see :meth:`SapSom.linearise_input`)."""
+
+    def act(self, state: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """The continuous action for ``state``, shape (M,)."""
+
+    def act_discrete(self, state: npt.ArrayLike) -> int:
+        """The discrete action whose value is nearest (Euclidean) to :meth:`act`'s."""
+
+    def plan(
+        self, state: npt.ArrayLike, *, steps: int | None = None
+    ) -> tuple[npt.NDArray[np.float64], float]:
+        """The action sequence a decision plans from ``state`` (``steps``,
+        default the horizon, or 10 for LQR, whose sequence is its policy's
+        rollout), shape (steps, M), and its cost ``J``."""
+
+@final
 class ControlResult:
     """Greedy-control episodes run natively on the Rust CartPole.
 
@@ -368,6 +432,7 @@ class SapSom:
         readout_ridge: float = 0.001,
         learn_readouts: bool = True,
         learn_termination: bool = False,
+        action_values: npt.ArrayLike | None = None,
     ) -> SapSom:
         """``recognition_weights`` (``dim`` numbers >= 0, not all 0) replace
         the paper's Euclidean distance by ``sum_i lambda_i (u_i - w_j,i)^2`` in
@@ -380,7 +445,14 @@ class SapSom:
         ``8 n_actions n_units (1 + 2 dim + 2 dim^2)`` bytes, at most 1 GiB).
         ``learn_termination=True`` learns where episodes end (:attr:`ends`),
         which the value planner then treats as absorbing; off (the default),
-        the model and its planners are as before."""
+        the model and its planners are as before. ``action_values``
+        (``n_actions`` scalars, or an ``(n_actions, M)`` array) are the
+        continuous actions the discrete ones stand for (a ``Box`` action
+        space's discretization): given, joint training also learns the
+        readout that takes the action as an input,
+        ``d = mu_d + J_u (u - mu_u) + J_v (v - mu_v)`` per unit pooled over
+        the actions (:meth:`linearise_input`, :meth:`predict_inputs`,
+        :meth:`continuous_planner`); it needs ``learn_readouts``."""
 
     # -- hyperparameters and counters ------------------------------------
     @property
@@ -414,6 +486,10 @@ class SapSom:
     @property
     def learn_termination(self) -> bool: ...
     @property
+    def action_values(self) -> npt.NDArray[np.float64] | None:
+        """The continuous action of each discrete action, (n_actions, M), or None."""
+
+    @property
     def ends(self) -> npt.NDArray[np.float32] | None:
         """``tau_s``, how often a state recognised at unit ``s`` was the last
         of a *terminated* episode (``terminated=True``: the environment ended
@@ -445,6 +521,15 @@ class SapSom:
         readout's one-step prediction. ``a`` (n_actions, dim, dim), ``c``
         (n_actions, dim), ``known`` (n_actions,): whether the readout had data
         (otherwise ``A = I``, ``c = 0``)."""
+
+    def linearise_input(
+        self, state: npt.ArrayLike, *, readout: _ReadoutName = "local_linear"
+    ) -> dict[str, Any]:
+        """The local linear model at ``state`` of the readout that takes the
+        action as an input (a model with :attr:`action_values`):
+        ``u' = A u + B v + c`` with ``A = I + J_u``, ``B = J_v`` and
+        ``c = mu_d - J_u mu_u - J_v mu_v``. ``a`` (dim, dim), ``b`` (dim, M),
+        ``c`` (dim,), ``known`` (bool)."""
 
     def local_maps(self) -> dict[str, npt.NDArray[np.float32] | npt.NDArray[np.bool_]]:
         """The compiled continuous readouts: ``known`` (W > 0, shape
@@ -496,8 +581,14 @@ class SapSom:
     def begin_episode(self, state: npt.ArrayLike, *, learn_transitions: bool = True) -> None:
         """Streaming form of ``train_episode``: present the first state."""
 
-    def observe(self, action: int, next_state: npt.ArrayLike) -> None:
-        """Streaming form: action ``a_t`` was taken and ``u_{t+1}`` observed."""
+    def observe(
+        self, action: int, next_state: npt.ArrayLike, *, action_input: npt.ArrayLike | None = None
+    ) -> None:
+        """Streaming form: action ``a_t`` was taken and ``u_{t+1}`` observed.
+        ``action_input`` (M numbers; models with :attr:`action_values` only)
+        is the continuous action actually taken, which the readout on
+        ``(u, v)`` learns instead of ``action_values[action]`` (``T_a`` learns
+        under ``action``)."""
 
     def end_episode(self, *, terminated: bool = False) -> EpisodeStats:
         """Close the streamed episode (``terminated`` as for
@@ -555,6 +646,34 @@ class SapSom:
         self, state: npt.ArrayLike, actions: npt.ArrayLike
     ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
         """Mode rollout as units, and whether each step's prediction was known."""
+
+    def predict_inputs(
+        self,
+        state: npt.ArrayLike,
+        inputs: npt.ArrayLike,
+        *,
+        readout: _ReadoutName = "local_linear",
+    ) -> npt.NDArray[np.float32]:
+        """Predicted states after each continuous action (``inputs``: (T, M),
+        or (T,) for M = 1) by the readout on ``(u, v)``, each step fed back
+        through recognition; shape (T, dim)."""
+
+    def continuous_planner(
+        self,
+        goal: Goal,
+        *,
+        planner: Literal["lqr", "ilqr"] = "lqr",
+        horizon: int | None = None,
+        iterations: int | None = None,
+        discount: float | None = None,
+        action_cost: float | None = None,
+        readout: _ReadoutName = "local_linear",
+    ) -> ContinuousPlanner:
+        """``goal`` compiled for continuous actions on the readout on
+        ``(u, v)`` (see :class:`ContinuousPlanner`): ``discount`` defaults to
+        0.99, ``action_cost`` to 0.1, iLQR's ``horizon`` to 10 and its
+        ``iterations`` to 10. The goal's target is used as it is (no
+        imprint)."""
 
     # -- planning -----------------------------------------------------------
     def planner(

@@ -312,5 +312,25 @@ pub(super) fn linearisation_dict<'py>(
     out.set_item("a", PyArray1::from_vec(py, a).reshape([k, d, d])?)?;
     out.set_item("c", PyArray1::from_vec(py, c).reshape([k, d])?)?;
     out.set_item("known", PyArray1::from_vec(py, known))?;
+    if model.inputs() > 0 {
+        let m = model.inputs();
+        let b: Vec<f64> = (0..k).flat_map(|a| model.b(a).to_vec()).collect();
+        out.set_item("b", PyArray1::from_vec(py, b).reshape([k, d, m])?)?;
+    }
     Ok(out)
+}
+
+/// Action values or continuous actions: a 1-d array of `K` scalars (one
+/// component each) or a 2-d array `(K, M)`, as flat values and `(K, M)`.
+pub(super) fn action_rows(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, usize)> {
+    let (values, shape) = reals(obj, name)?;
+    match shape[..] {
+        [_] => Ok((values, 1)),
+        [_, m] => Ok((values, m)),
+        _ => Err(value_err(format!(
+            "{name} must be a 1-d array (one component each) or a 2-d array (rows, components), \
+             got shape {}",
+            shape_text(&shape)
+        ))),
+    }
 }

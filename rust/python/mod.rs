@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use crate::planner::MAX_HORIZON;
 
 mod cartpole;
+mod continuous_planner;
 mod control_result;
 mod convert;
 mod episode_stats;
@@ -21,6 +22,7 @@ mod sapsom;
 mod schedule;
 
 use cartpole::PyCartPole;
+use continuous_planner::PyContinuousPlanner;
 use control_result::PyControlResult;
 use episode_stats::PyEpisodeStats;
 use errors::{ModelFileError, SapSomError};
@@ -41,6 +43,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyGoal>()?;
     m.add_class::<PyPlan>()?;
     m.add_class::<PyPlanner>()?;
+    m.add_class::<PyContinuousPlanner>()?;
     m.add_class::<PyEpisodeStats>()?;
     m.add_class::<PyControlResult>()?;
     m.add_class::<PyCartPole>()?;

@@ -14,14 +14,19 @@ use pyo3::types::{PyBytes, PyDict};
 
 use crate::model::{Ending, SapSom};
 use crate::params::{CheckedParams, Params};
-use crate::planner::{PlannerKind, PlannerOptions, Terminal};
+use crate::planner::continuous::{ContinuousKind, DEFAULT_ILQR_ITERATIONS};
+use crate::planner::{
+    DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON, PlannerKind, PlannerOptions,
+    Terminal,
+};
 use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
 use crate::transitions::Transitions;
 
+use super::continuous_planner::PyContinuousPlanner;
 use super::control_result::PyControlResult;
 use super::convert::{
-    ControlArgs, Count, floats, index, indices, linearisation_dict, matrix, reals, rows,
-    shape_text, usizes, vector,
+    ControlArgs, Count, action_rows, floats, index, indices, linearisation_dict, matrix, reals,
+    rows, shape_text, usizes, vector,
 };
 use super::episode_stats::PyEpisodeStats;
 use super::errors::{to_py, value_err};
@@ -31,6 +36,39 @@ use super::planner::PyPlanner;
 
 fn readout(name: &str) -> PyResult<Readout> {
     Readout::from_name(name).map_err(to_py)
+}
+
+/// The continuous planner named `name` (`"lqr"`, `"ilqr"`); only iLQR takes
+/// a horizon (default [`DEFAULT_MPC_HORIZON`]) and iterations (default
+/// [`DEFAULT_ILQR_ITERATIONS`]).
+fn continuous_kind(
+    name: &str,
+    horizon: Option<Count>,
+    iterations: Option<Count>,
+) -> PyResult<ContinuousKind> {
+    match name {
+        "lqr" => {
+            if horizon.is_some() || iterations.is_some() {
+                return Err(value_err(
+                    "the continuous lqr planner takes no horizon and no iterations".into(),
+                ));
+            }
+            Ok(ContinuousKind::Lqr)
+        }
+        "ilqr" => Ok(ContinuousKind::Ilqr {
+            horizon: horizon
+                .map(|h| h.usize("horizon"))
+                .transpose()?
+                .unwrap_or(DEFAULT_MPC_HORIZON),
+            iterations: iterations
+                .map(|i| i.usize("iterations"))
+                .transpose()?
+                .unwrap_or(DEFAULT_ILQR_ITERATIONS),
+        }),
+        other => Err(value_err(format!(
+            "a continuous planner must be \"lqr\" or \"ilqr\", got {other:?}"
+        ))),
+    }
 }
 
 /// The planner named `name` with the parameters given, and the readout it
@@ -131,13 +169,13 @@ impl PySapSom {
             n_actions = Count::of(2), seed = Count::of(0), sigma0 = None, sigma_min = 1.0,
             som_learning_rate = 0.05, transition_learning_rate = 0.05, support_threshold = 1e-6,
             recognition_weights = None, readout_ridge = DEFAULT_READOUT_RIDGE,
-            learn_readouts = true, learn_termination = false
+            learn_readouts = true, learn_termination = false, action_values = None
         ),
         text_signature = "(*, rows=16, cols=16, dim=4, n_actions=2, seed=0, sigma0=None, \
                           sigma_min=1.0, som_learning_rate=0.05, \
                           transition_learning_rate=0.05, support_threshold=1e-6, \
                           recognition_weights=None, readout_ridge=0.001, \
-                          learn_readouts=True, learn_termination=False)"
+                          learn_readouts=True, learn_termination=False, action_values=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -155,7 +193,11 @@ impl PySapSom {
         readout_ridge: f64,
         learn_readouts: bool,
         learn_termination: bool,
+        action_values: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let action_values = action_values
+            .map(|obj| action_rows(obj, "action_values").map(|(values, _)| values))
+            .transpose()?;
         let recognition_weights = match recognition_weights {
             None => None,
             Some(obj) => {
@@ -184,7 +226,7 @@ impl PySapSom {
             readout_ridge,
             learn_readouts,
             learn_termination,
-            action_values: None,
+            action_values,
         }
         .check()
         .map_err(to_py)?;
@@ -256,6 +298,17 @@ impl PySapSom {
         self.params.learn_termination()
     }
     #[getter]
+    fn action_values<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let m = self.params.action_inputs();
+        self.params
+            .action_values()
+            .map(|v| {
+                let rows = PyArray1::from_slice(py, v).reshape([v.len() / m, m])?;
+                Ok(rows)
+            })
+            .transpose()
+    }
+    #[getter]
     fn ends<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f32>>> {
         let model_guard = self.read(py);
         model_guard
@@ -289,6 +342,25 @@ impl PySapSom {
         let model_guard = self.read(py);
         let model = model_guard.linearise(&u, readout).map_err(to_py)?;
         linearisation_dict(py, &model)
+    }
+    #[pyo3(signature = (state, *, readout = "local_linear"))]
+    fn linearise_input<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        readout: &str,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let readout = self::readout(readout)?;
+        let u = vector(state, "state", self.params.dim())?;
+        let model_guard = self.read(py);
+        let model = model_guard.linearise_input(&u, readout).map_err(to_py)?;
+        let out = linearisation_dict(py, &model)?;
+        for key in ["a", "b", "c"] {
+            let stacked = out.get_item(key)?.expect("set by linearisation_dict");
+            out.set_item(key, stacked.get_item(0)?)?;
+        }
+        out.set_item("known", model.known(0))?;
+        Ok(out)
     }
     fn local_maps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let p = &self.params;
@@ -449,16 +521,23 @@ impl PySapSom {
             .map_err(to_py)
     }
 
+    #[pyo3(signature = (action, next_state, *, action_input = None))]
     fn observe(
         &self,
         py: Python<'_>,
         action: &Bound<'_, PyAny>,
         next_state: &Bound<'_, PyAny>,
+        action_input: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let action = index(action, "action")?;
         let u = vector(next_state, "next_state", self.params.dim())?;
+        let input = action_input
+            .map(|obj| action_rows(obj, "action_input").map(|(values, _)| values))
+            .transpose()?;
         let mut model_guard = self.write(py);
-        model_guard.observe(action, &u).map_err(to_py)
+        model_guard
+            .observe_input(action, input.as_deref(), &u)
+            .map_err(to_py)
     }
 
     #[pyo3(signature = (*, terminated = false))]
@@ -575,6 +654,59 @@ impl PySapSom {
             .detach(|| model.predict(&u, &actions, readout))
             .map_err(to_py)?;
         Ok(matrix(py, states, self.params.dim()))
+    }
+
+    #[pyo3(signature = (state, inputs, *, readout = "local_linear"))]
+    fn predict_inputs<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        inputs: &Bound<'py, PyAny>,
+        readout: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let readout = self::readout(readout)?;
+        let u = vector(state, "state", self.params.dim())?;
+        let (inputs, m) = action_rows(inputs, "inputs")?;
+        if m != self.params.action_inputs() {
+            return Err(value_err(format!(
+                "inputs must have rows of the model's {} action components, got {m}",
+                self.params.action_inputs()
+            )));
+        }
+        let model_guard = self.read(py);
+        let model = &*model_guard;
+        let states = py
+            .detach(|| model.predict_inputs(&u, &inputs, readout))
+            .map_err(to_py)?;
+        Ok(matrix(py, states, self.params.dim()))
+    }
+
+    #[pyo3(
+        signature = (goal, *, planner = "lqr", horizon = None, iterations = None, discount = None, action_cost = None, readout = "local_linear"),
+        text_signature = "(self, goal, *, planner='lqr', horizon=None, iterations=None, discount=None, action_cost=None, readout='local_linear')"
+    )]
+    #[allow(clippy::too_many_arguments)]
+    fn continuous_planner(
+        &self,
+        py: Python<'_>,
+        goal: &Bound<'_, PyGoal>,
+        planner: &str,
+        horizon: Option<Count>,
+        iterations: Option<Count>,
+        discount: Option<f64>,
+        action_cost: Option<f64>,
+        readout: &str,
+    ) -> PyResult<PyContinuousPlanner> {
+        let kind = continuous_kind(planner, horizon, iterations)?;
+        let readout = self::readout(readout)?;
+        let goal = goal.get().0.clone();
+        let discount = discount.unwrap_or(DEFAULT_LQR_DISCOUNT);
+        let action_cost = action_cost.unwrap_or(DEFAULT_ACTION_COST);
+        let model_guard = self.read(py);
+        let model = &*model_guard;
+        py.detach(|| model.continuous_planner(&goal, kind, discount, action_cost, readout))
+            .map(PyContinuousPlanner)
+            .map_err(to_py)
     }
 
     #[allow(clippy::type_complexity)]
