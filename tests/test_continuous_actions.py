@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-
 from sapsom_rs import ContinuousPlanner, Goal, SapSom, SapSomError
 
 #: ``x' = A x + B v``, exactly linear (a damped oscillator pushed by ``v``).
@@ -207,7 +206,8 @@ def test_ilqr_brings_the_pendulum_to_the_goal(pendulum: SapSom) -> None:
     x = np.array([0.8, 0.0])
     for _ in range(60):
         x = pendulum_step(x, float(planner.act(x.astype(np.float32))[0]))
-    assert abs(x[0]) < 0.05 and abs(x[1]) < 0.2, x
+    assert abs(x[0]) < 0.05, x
+    assert abs(x[1]) < 0.2, x
 
 
 def test_models_files_keep_the_action_values_and_their_readout(pendulum: SapSom, tmp_path) -> None:
