@@ -3,10 +3,14 @@ and iLQR on it, against numpy and scipy computations of the same rules."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.linalg
 from sapsom_rs import ContinuousPlanner, Goal, SapSom, SapSomError
+from sapsom_rs.agent import SapSomAgent
+from sapsom_rs.env import Planning
 
 #: ``x' = A x + B v``, exactly linear (a damped oscillator pushed by ``v``).
 A = np.array([[1.0, 0.1], [-0.05, 0.98]])
@@ -269,3 +273,43 @@ def test_continuous_calls_on_bad_input_raise_clear_errors(pendulum: SapSom) -> N
         planner.act([0.0, 0.0, 0.0])
     with pytest.raises(SapSomError, match="steps"):
         planner.plan([0.0, 0.0], steps=0)
+
+
+def test_an_agent_on_a_box_space_learns_its_action_values_and_controls_continuously() -> None:
+    """Pendulum's torques reach the planner as inputs and the environment as
+    continuous actions, recorded beside the nearest model action; control
+    with learning streams them into the readout on (u, v)."""
+    agent = SapSomAgent(
+        env_id="Pendulum-v1", rows=4, cols=4, actions=[-2.0, 0.0, 2.0], exploration_steps=30
+    )
+    np.testing.assert_array_equal(agent.model.action_values, [[-2.0], [0.0], [2.0]])
+    agent.pretrain(2).learn(4)
+    goal = Goal([1.0, 0.0, 0.0], [1.0, 1.0, 0.1], imprint=False)
+    planning = Planning("ilqr", horizon=4, iterations=3)
+    (episode,) = agent.control(goal, [7], planning=planning, max_steps=12)
+    assert episode.inputs is not None
+    assert episode.inputs.shape == (12, 1)
+    assert np.all(np.abs(episode.inputs) <= 2.0)
+    nearest = np.abs(agent.model.action_values[:, 0][None, :] - episode.inputs).argmin(axis=1)
+    np.testing.assert_array_equal(episode.actions, nearest)
+    before = agent.model.transitions_trained
+    agent.control(goal, [8], planning=replace(planning, continuous=True, planner="lqr",
+                                              horizon=None, iterations=None),
+                  max_steps=5, learn=True)  # fmt: skip
+    assert agent.model.transitions_trained == before + 5
+    with pytest.raises(SapSomError, match="continuous"):
+        Planning("ilqr").as_dict()
+    with pytest.raises(SapSomError, match="'lqr' or 'ilqr'"):
+        Planning("mpc", continuous=True).continuous_settings()
+
+
+def test_continuous_planning_on_a_discrete_space_takes_the_nearest_action() -> None:
+    """CartPole has no Box space: a model given action values (the force of
+    each push) is controlled by the action nearest the planned force."""
+    agent = SapSomAgent(rows=4, cols=4, action_values=[-10.0, 10.0], backend="native")
+    agent.pretrain(2).learn(6)
+    goal = Goal([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0], imprint=False)
+    (episode,) = agent.control(goal, [3], planning=Planning("lqr", continuous=True), max_steps=20)
+    assert episode.inputs is None
+    assert set(episode.actions.tolist()) <= {0, 1}
+    assert episode.steps >= 1

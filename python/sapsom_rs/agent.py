@@ -189,6 +189,9 @@ class SapSomAgent:
             for name, value in (("dim", self.env.dim), ("n_actions", self.env.n_actions)):
                 if hyperparameters.setdefault(name, value) != value:
                     raise SapSomError(f"{env_id} has {name} {value}, not {hyperparameters[name]}")
+            if self.env.action_values is not None:
+                # A Box action space: the model learns what its actions are.
+                hyperparameters.setdefault("action_values", self.env.action_values)
         self.env_id = env_id
         if scale is not None and not isinstance(scale, str):
             hyperparameters["recognition_weights"] = scale_weights(scale)

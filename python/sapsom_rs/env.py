@@ -34,7 +34,7 @@ BACKENDS: tuple[Backend, ...] = ("gymnasium", "native")
 MAX_EXPLORATION_STEPS = 100_000
 
 
-PlannerName = Literal["search", "path", "value", "lqr", "mpc"]
+PlannerName = Literal["search", "path", "value", "lqr", "mpc", "ilqr"]
 #: Every readout :meth:`sapsom_rs.SapSom.predict` knows.
 ReadoutName = Literal[
     "mode",
@@ -73,9 +73,47 @@ class Planning:
     #: what LQR and MPC linearise. None: ``"mode"`` for the table planners,
     #: ``"local_linear"`` for LQR and MPC.
     readout: PlanReadoutName | None = None
+    #: Plan continuous actions (a model with action values): ``"lqr"`` as
+    #: :class:`sapsom_rs.ContinuousPlanner`'s LQR, clipped to the actions'
+    #: box; ``"ilqr"`` always plans them. A ``Box`` action space then receives
+    #: the action itself, a discrete one the action whose value is nearest.
+    continuous: bool = False
+    #: Most iterations of ``"ilqr"`` (default 10).
+    iterations: int | None = None
+
+    @property
+    def is_continuous(self) -> bool:
+        """Whether this plans continuous actions (``"ilqr"``, or ``continuous``)."""
+        return self.continuous or self.planner == "ilqr"
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The keywords of :meth:`sapsom_rs.SapSom.planner` (table and
+        model-based planners)."""
+        if self.is_continuous:
+            raise SapSomError(
+                f"planner={self.planner!r} plans continuous actions: use continuous_settings()"
+            )
+        settings = asdict(self)
+        del settings["continuous"], settings["iterations"]
+        return settings
+
+    def continuous_settings(self) -> dict[str, Any]:
+        """The keywords of :meth:`sapsom_rs.SapSom.continuous_planner`."""
+        if self.planner not in ("lqr", "ilqr") or self.samples or self.terminal:
+            raise SapSomError(
+                f"continuous actions are planned by 'lqr' or 'ilqr' (no samples or terminal), "
+                f"got planner={self.planner!r}"
+            )
+        settings: dict[str, Any] = {
+            "planner": self.planner,
+            "horizon": self.horizon,
+            "iterations": self.iterations,
+            "discount": self.discount,
+            "action_cost": self.action_cost,
+        }
+        if self.readout is not None:
+            settings["readout"] = self.readout
+        return settings
 
 
 #: The paper's planning, the default of agents and control loops.
@@ -87,12 +125,14 @@ class Episode:
     """One episode: ``states`` (T + 1, D) float32 observations, ``actions`` (T,)
     (indices of the model's actions), and, where the loop recorded them, the
     environment's ``rewards`` (T,) (summed over an action's repeats; used to
-    score, never to learn)."""
+    score, never to learn) and the continuous ``inputs`` (T, M) taken (then
+    ``actions`` holds the discrete action nearest each)."""
 
     states: npt.NDArray[np.float32]
     actions: npt.NDArray[np.int64]
     terminated: bool
     rewards: npt.NDArray[np.float64] | None = None
+    inputs: npt.NDArray[np.float64] | None = None
 
     @property
     def steps(self) -> int:
@@ -190,6 +230,12 @@ class GymnasiumEnvironment:
         self.dim = observation_dim(env.observation_space)
         self._actions = discretization(env.action_space, actions)
         self.n_actions = len(self._actions)
+        #: The continuous action of each model action, (n_actions, M), for a
+        #: ``Box`` action space (None for a ``Discrete`` one).
+        self.action_values: npt.NDArray[np.float64] | None = None
+        if isinstance(env.action_space, gymnasium.spaces.Box):
+            self.action_values = np.array([np.ravel(a) for a in self._actions], dtype=np.float64)
+            self._box: gymnasium.spaces.Box = env.action_space
         self.action_repeat = action_repeat
         #: The environment's reward of the last :meth:`step` (summed over its repeats).
         self.reward = 0.0
@@ -206,9 +252,33 @@ class GymnasiumEnvironment:
     def step(self, action: int) -> tuple[npt.NDArray[np.float32], bool]:
         """Model action ``action`` held for ``action_repeat`` environment
         steps, or until the episode terminates or is truncated."""
+        return self._hold(self._actions[action])
+
+    def step_input(self, value: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], bool]:
+        """The continuous action ``value`` (M numbers, clipped to the ``Box``
+        action space), held as :meth:`step` holds a model action."""
+        if self.action_values is None:
+            raise SapSomError(f"{self.env_id} has a Discrete action space: it takes no inputs")
+        box = self._box
+        flat = np.asarray(value, dtype=np.float64).reshape(-1)
+        if flat.size != self.action_values.shape[1] or not np.all(np.isfinite(flat)):
+            raise SapSomError(
+                f"an input needs {self.action_values.shape[1]} finite numbers, got {value!r}"
+            )
+        env_action = np.clip(flat.reshape(box.shape), box.low, box.high).astype(box.dtype)
+        return self._hold(env_action)
+
+    def nearest_action(self, value: npt.ArrayLike) -> int:
+        """The model action whose value is nearest (Euclidean) ``value``."""
+        if self.action_values is None:
+            raise SapSomError(f"{self.env_id} has a Discrete action space: it takes no inputs")
+        flat = np.asarray(value, dtype=np.float64).reshape(1, -1)
+        return int(np.argmin(((self.action_values - flat) ** 2).sum(axis=1)))
+
+    def _hold(self, env_action: Any) -> tuple[npt.NDArray[np.float32], bool]:
         self.reward, terminated = 0.0, False
         for _ in range(self.action_repeat):
-            obs, reward, terminated, truncated, _ = self._driven.step(self._actions[action])
+            obs, reward, terminated, truncated, _ = self._driven.step(env_action)
             self.reward += float(reward)
             self.truncated = bool(truncated)
             self.steps += 1
@@ -311,21 +381,34 @@ def make_environment(
 def rollout(
     env: Environment,
     first: npt.NDArray[np.float32],
-    choose: Callable[[npt.NDArray[np.float32]], int],
+    choose: Callable[[npt.NDArray[np.float32]], int | npt.NDArray[np.float64]],
     max_steps: int,
 ) -> Episode:
     """Steps ``env`` from observation ``first`` with ``choose(obs)`` until the
     episode terminates (the pole falls), is truncated (an environment with a
     time limit) or ``max_steps`` actions have been taken; the rewards are
-    recorded where the environment reports them (:class:`GymnasiumEnvironment`)."""
+    recorded where the environment reports them (:class:`GymnasiumEnvironment`).
+    ``choose`` returns a model action, or a continuous action (an array) for
+    a ``Box`` action space, recorded in the episode's ``inputs`` beside the
+    nearest model action."""
     scored = env if isinstance(env, GymnasiumEnvironment) else None
     states = [first]
     actions: list[int] = []
     rewards: list[float] = []
+    inputs: list[npt.NDArray[np.float64]] = []
     obs, terminated, truncated = first, False, False
     while not (terminated or truncated) and len(actions) < max_steps:
         action = choose(obs)
-        obs, terminated = env.step(action)
+        if isinstance(action, np.ndarray):
+            if scored is None:
+                raise SapSomError(
+                    "continuous actions need a gymnasium environment with a Box space"
+                )
+            obs, terminated = scored.step_input(action)
+            inputs.append(action)
+            action = scored.nearest_action(action)
+        else:
+            obs, terminated = env.step(action)
         actions.append(action)
         states.append(obs)
         if scored is not None:
@@ -336,6 +419,7 @@ def rollout(
         np.asarray(actions, np.int64),
         terminated,
         None if scored is None else np.asarray(rewards, np.float64),
+        np.asarray(inputs, np.float64) if inputs else None,
     )
 
 
@@ -418,6 +502,10 @@ def control_episodes(
     action; the native backend runs every episode in one Rust call.
     ``max_steps`` caps the actions taken.
     """
+    if planning.is_continuous:
+        return _continuous_episodes(
+            model, goal, seeds, backend, env_id, planning, max_steps, learn, env, gymnasium_options
+        )
     settings = planning.as_dict()
     if backend == "native" and env is None:
         if learn:
@@ -443,6 +531,77 @@ def control_episodes(
             planner = model.planner(goal, **settings)
             episodes.append(rollout(env, first, planner.act, max_steps))
     return episodes
+
+
+def _continuous_episodes(
+    model: SapSom,
+    goal: Goal,
+    seeds: Sequence[int],
+    backend: Backend,
+    env_id: str,
+    planning: Planning,
+    max_steps: int,
+    learn: bool,
+    env: Environment | None,
+    gymnasium_options: dict[str, Any],
+) -> list[Episode]:
+    """:func:`control_episodes` for a planning of continuous actions: a ``Box``
+    action space receives them, a discrete one the nearest model action.
+    With ``learn=True`` each episode is streamed into the model (the inputs
+    taken into its readout on ``(u, v)``) and the planner compiled anew for
+    each decision."""
+    if env is None:
+        env = make_environment(backend, env_id, **gymnasium_options)
+    box = isinstance(env, GymnasiumEnvironment) and env.action_values is not None
+    settings = planning.continuous_settings()
+    episodes = []
+    for seed in seeds:
+        first = env.reset(int(seed))
+        if learn:
+            episodes.append(
+                _continuous_learning_rollout(model, env, first, goal, settings, max_steps)
+            )
+        else:
+            planner = model.continuous_planner(goal, **settings)
+            act = planner.act if box else planner.act_discrete
+            episodes.append(rollout(env, first, act, max_steps))
+    return episodes
+
+
+def _continuous_learning_rollout(
+    model: SapSom,
+    env: Environment,
+    first: npt.NDArray[np.float32],
+    goal: Goal,
+    settings: dict[str, Any],
+    max_steps: int,
+) -> Episode:
+    """One control episode of continuous actions streamed into ``model`` as
+    it happens (each input into the readout on ``(u, v)``), the planner
+    compiled anew on the model as it is for each decision."""
+    box = env if isinstance(env, GymnasiumEnvironment) and env.action_values is not None else None
+    model.begin_episode(first)
+    last: list[tuple[int, npt.NDArray[np.float64] | None]] = []
+
+    def observe(obs: npt.NDArray[np.float32]) -> None:
+        action, value = last[-1]
+        model.observe(action, obs, action_input=value)
+
+    def choose(obs: npt.NDArray[np.float32]) -> int | npt.NDArray[np.float64]:
+        if last:
+            observe(obs)
+        planner = model.continuous_planner(goal, **settings)
+        if box is None:
+            last.append((planner.act_discrete(obs), None))
+            return last[-1][0]
+        value = planner.act(obs)
+        last.append((box.nearest_action(value), value))
+        return value
+
+    episode = rollout(env, first, choose, max_steps)
+    observe(episode.states[-1])
+    model.end_episode(terminated=episode.terminated)
+    return episode
 
 
 def _learning_rollout(

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs._core import EpisodeStats, Planner, SapSomError
+from sapsom_rs._core import EpisodeStats, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import BACKENDS, Backend, Episode, rollout, seeds_for
 from sapsom_rs.recipes import Recipe, train_agent
@@ -37,8 +37,8 @@ from sapsom_rs.tasks import Task, get
 
 __all__ = ["SolveConfig", "Solved", "evaluate", "run", "summary", "write_outputs"]
 
-#: A policy: observation -> model action.
-Policy = Callable[[npt.NDArray[np.float32]], int]
+#: A policy: observation -> model action (or, for a Box action space, the action itself).
+Policy = Callable[[npt.NDArray[np.float32]], int | npt.NDArray[np.float64]]
 
 
 @dataclass(frozen=True)
@@ -107,12 +107,14 @@ def evaluate(task: Task, policy: Policy, seeds: Sequence[int]) -> Evaluated:
     return Evaluated(episodes, steps)
 
 
-def _decision_time(planner: Planner, evaluated: Evaluated) -> float:
-    """Microseconds per decision of ``planner``, over the states the
-    evaluation visited, decided in one batch (no environment in the loop)."""
+def _decision_time(
+    decide_all: Callable[[npt.NDArray[np.float32]], Any], evaluated: Evaluated
+) -> float:
+    """Microseconds per decision over the states the evaluation visited, all
+    decided by ``decide_all`` (no environment in the loop)."""
     states = np.vstack([e.states for e in evaluated.episodes])
     start = time.perf_counter()
-    planner.act_batch(states)
+    decide_all(states)
     return (time.perf_counter() - start) / len(states) * 1e6
 
 
@@ -152,10 +154,17 @@ def run(
     agent, curve = _train(task, recipe, config, progress)
     trained = time.perf_counter()
     log(f"trained on {agent.env_steps} environment steps in {trained - started:.1f} s")
-    planner = agent.model.planner(agent.planned(task.goal()), **agent.planning.as_dict())
     seeds = seeds_for(config.seed, "evaluation", config.episodes)
-    ours = evaluate(task, planner.act, seeds)
-    decision_us = _decision_time(planner, ours)
+    goal = agent.planned(task.goal())
+    if agent.planning.is_continuous:
+        continuous = agent.model.continuous_planner(goal, **agent.planning.continuous_settings())
+        box = agent.model.action_values is not None and task.actions is not None
+        ours = evaluate(task, continuous.act if box else continuous.act_discrete, seeds)
+        decision_us = _decision_time(lambda states: [continuous.act(u) for u in states], ours)
+    else:
+        planner = agent.model.planner(goal, **agent.planning.as_dict())
+        ours = evaluate(task, planner.act, seeds)
+        decision_us = _decision_time(planner.act_batch, ours)
     rng = np.random.default_rng([config.seed, 1])
     n_actions = agent.model.n_actions
     random = evaluate(task, lambda _: int(rng.integers(n_actions)), seeds)
