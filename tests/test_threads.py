@@ -218,29 +218,45 @@ def test_two_writers_on_one_model_take_turns() -> None:
     assert snapshot(model) == snapshot(replay)
 
 
-def test_a_write_during_a_long_read_waits_for_it() -> None:
-    """While one thread runs a long read of the model (the GIL released), a write from the
-    main thread waits until the read is done, then goes through. (Decisions are made by a
-    planner, a copy: ``act_batch`` holds the model only while it compiles one.)"""
+def _read_during_a_write(delay: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A long read (the winners of 2,000,000 states, a few tenths of a second) on one
+    thread while the main thread, ``delay`` s after the read began, reverses the codebook:
+    the read's winners, and the probes' winners before and after the write."""
     model = SapSom.from_bytes(TRAINED)
-    before = snapshot(model)
     codebook = model.codebook
-    big = np.repeat(PROBES, 5000, axis=0)  # 2,000,000 states: a read of a few tenths of a second
-    finished: list[float] = []
+    before = model.winners(PROBES)
+    big = np.repeat(PROBES, 5000, axis=0)
+    started = threading.Event()
+    result: list[np.ndarray] = []
 
     def long_read() -> None:
-        model.winners(big)  # reads the model's map throughout
-        finished.append(time.perf_counter())
+        started.set()
+        result.append(model.winners(big))  # reads the model's map throughout
 
     reader = threading.Thread(target=long_read)
     reader.start()
-    time.sleep(0.05)  # the read is inside Rust, holding the model
-    model.codebook = codebook  # a write that changes nothing
-    written = time.perf_counter()
+    started.wait()
+    time.sleep(delay)  # the read is inside Rust, holding the model
+    model.codebook = codebook[::-1]  # waits for the read
     reader.join()
-    assert finished, "the read did not finish"
-    assert finished[0] <= written, "the write went through during the read"
-    assert snapshot(model) == before
+    return result[0], np.repeat(before, 5000), np.repeat(model.winners(PROBES), 5000)
+
+
+def test_a_write_during_a_long_read_waits_for_it() -> None:
+    """While one thread runs a long read of the model (the GIL released), a write from the
+    main thread waits until the read is done, then goes through: the read sees one map
+    throughout, never a mix. The write reverses the codebook, so every probe's winner after
+    it differs; which came first is read off the result, not off clocks. (Decisions are made
+    by a planner, a copy: ``act_batch`` holds the model only while it compiles one.)"""
+    for attempt in range(5):
+        winners, old, new = _read_during_a_write(0.05 * (attempt + 1))
+        assert np.all(old != new)
+        assert np.array_equal(winners, old) or np.array_equal(winners, new), (
+            "the write went through during the read"
+        )
+        if np.array_equal(winners, old):
+            return  # the read began first and the write waited for it
+    pytest.fail("the read never began before the write")
 
 
 def test_four_threads_training_and_acting_on_one_model() -> None:
