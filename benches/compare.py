@@ -668,8 +668,8 @@ def sweeps(report: Report, budget: Budget, model: SapSom) -> None:
     """(f) the evaluation sweeps of the paper, natively and on gymnasium."""
     from sapsom_rs.agent import SapSomAgent
     from sapsom_rs.env import control_episodes, seeds_for
-    from sapsom_rs.experiments.common import goal_grid
-    from sapsom_rs.reproduce import ReproduceConfig, evaluate
+    from sapsom_rs.paper.experiments.common import goal_grid
+    from sapsom_rs.paper.reproduce import ReproduceConfig, evaluate
 
     tilt = goal_grid(0, 5, 0.25)[: budget.tilt_goals]
     tilted = goal_grid(-0.2, 0.2, 0.025)[: budget.tilted_goals]

@@ -2,7 +2,7 @@
 beyond-the-paper targets (issue 8), on the native backend.
 
 For each seed: the paper's schedule and experiments (the faithful agent) and
-:func:`sapsom_rs.beyond.run` (the improved recipe, its ablation), exactly as
+:func:`sapsom_rs.paper.beyond.run` (the improved recipe, its ablation), exactly as
 ``sapsom reproduce --backend native --seed S`` runs them; seeds run in a process
 pool. Writes a Markdown table and the raw rows as JSON.
 
@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sapsom_rs import beyond
-from sapsom_rs.experiments import balancing
-from sapsom_rs.reproduce import ReproduceConfig, train
+from sapsom_rs.paper import beyond
+from sapsom_rs.paper.experiments import balancing
+from sapsom_rs.paper.reproduce import ReproduceConfig, train
 
 TILT_GOALS = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)
 

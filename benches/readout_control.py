@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from control_seeds import seeds
 from sapsom_rs.env import Planning
-from sapsom_rs.experiments import balancing, controlled_tilt, tilted_balancing
+from sapsom_rs.paper.experiments import balancing, controlled_tilt, tilted_balancing
 from sapsom_rs.recipes import IMPROVED, PAPER, train_agent
 
 TILT_GOALS = (0.5, 1.0, 1.5, 2.0)

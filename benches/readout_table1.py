@@ -1,7 +1,7 @@
 """Table 1 over many seeds: theta RMSE by horizon for every readout and baseline
 (issue 9's targets), on the native backend with the paper's training budget.
 
-For each seed: the paper's schedule (``sapsom_rs.reproduce.train``) and the
+For each seed: the paper's schedule (``sapsom_rs.paper.reproduce.train``) and the
 prediction-error experiment exactly as ``sapsom reproduce`` runs it. Prints the
 mean and the worst seed per predictor and horizon.
 
@@ -16,8 +16,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from control_seeds import seeds
-from sapsom_rs.experiments import prediction_error
-from sapsom_rs.reproduce import ReproduceConfig, train
+from sapsom_rs.paper.experiments import prediction_error
+from sapsom_rs.paper.reproduce import ReproduceConfig, train
 
 
 def one_seed(seed: int) -> dict[str, list[float]]:

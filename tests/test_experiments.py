@@ -17,7 +17,7 @@ from sapsom_rs.env import (
     rollout,
     seeds_for,
 )
-from sapsom_rs.experiments import (
+from sapsom_rs.paper.experiments import (
     balancing,
     controlled_tilt,
     intuitive_physics,
@@ -25,7 +25,7 @@ from sapsom_rs.experiments import (
     tilted_balancing,
     virtual_episodes,
 )
-from sapsom_rs.experiments.common import goal_grid, mean_std
+from sapsom_rs.paper.experiments.common import goal_grid, mean_std
 
 SEED = 3
 

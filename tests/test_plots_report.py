@@ -1,5 +1,5 @@
-"""Tests of the figures (sapsom_rs.plots) and the report (sapsom_rs.report), drawn from the
-results of one quick reproduction run."""
+"""Tests of the figures (sapsom_rs.paper.plots) and the report (sapsom_rs.paper.report),
+drawn from the results of one quick reproduction run."""
 
 from __future__ import annotations
 
@@ -20,9 +20,9 @@ pytest.importorskip("matplotlib")
 
 from matplotlib.figure import Figure
 from matplotlib.image import imread
-from sapsom_rs import plots, report
+from sapsom_rs.paper import plots, report
+from sapsom_rs.paper.reproduce import ReproduceConfig, run_all
 from sapsom_rs.recipes import MODEL_PREDICTIVE, ablations
-from sapsom_rs.reproduce import ReproduceConfig, run_all
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -287,9 +287,9 @@ def test_figures_redraw_from_json(results: dict[str, Any], saved: tuple[Path, li
 def test_plots_import_without_matplotlib() -> None:
     code = (
         "import sys; sys.modules['matplotlib'] = None\n"
-        "import sapsom_rs.plots, sapsom_rs.report\n"
+        "import sapsom_rs.paper.plots, sapsom_rs.paper.report\n"
         "try:\n"
-        "    sapsom_rs.plots.figures({})\n"
+        "    sapsom_rs.paper.plots.figures({})\n"
         "except ImportError as e:\n"
         "    assert 'matplotlib' in str(e), e\n"
         "else:\n"

@@ -14,8 +14,8 @@ import numpy.typing as npt
 import pytest
 from sapsom_rs import CartPole, Goal, SapSom, SapSomError
 from sapsom_rs.env import Episode
-from sapsom_rs.experiments import pendulum_prediction
 from sapsom_rs.linear_baseline import LinearDynamics
+from sapsom_rs.paper.experiments import pendulum_prediction
 
 FLOOR = 1e-3  # READOUT_FLOOR of rust/readout.rs
 RIDGE = 0.01

@@ -14,11 +14,12 @@ from typing import Any
 import gymnasium
 import numpy as np
 import pytest
-from sapsom_rs import Goal, SapSom, SapSomError, cli, solve, solve_figures, tasks
+from sapsom_rs import Goal, SapSom, SapSomError, cli, tasks
 from sapsom_rs.agent import SapSomAgent, learned_scale, scale_weights
 from sapsom_rs.env import Episode, GymnasiumEnvironment, Planning, random_episode, rollout
 from sapsom_rs.recipes import Recipe
-from sapsom_rs.tabular import QLearningSettings, learn_q
+from sapsom_rs.tasks import figures, solve
+from sapsom_rs.tasks.tabular import QLearningSettings, learn_q
 
 WALK_ID = "SapsomTestWalk-v0"
 
@@ -343,7 +344,7 @@ def test_solve_reaches_the_goal_of_a_registered_environment(tmp_path: Path) -> N
     assert results["baselines"]["random"]["success_rate"] < ev["success_rate"]
     assert results["baselines"]["q_learning"]["env_steps"] == results["training"]["env_steps"]
     written = solve.write_outputs(results, solved, tmp_path)
-    written += solve_figures.save_all(solved, tmp_path)
+    written += figures.save_all(solved, tmp_path)
     names = {p.name for p in written}
     assert {"results.json", "report.md", "model.safetensors", "episode.gif"} <= names
     assert {f"{s}.png" for s in ("learning_curves", "codebook", "traces")} <= names

@@ -54,7 +54,7 @@ finished runs and retries the failed ones. A grid file (TOML) names settings:
   name = "value planner"
   "beyond.recipe.planning.planner" = "value"
 
-Parameters are dotted fields of sapsom_rs.reproduce.ReproduceConfig.
+Parameters are dotted fields of sapsom_rs.paper.reproduce.ReproduceConfig.
 --scheduler sends the runs to a Dask cluster (pip install 'sapsom_rs[cluster]'); the run files
 are the same bits as the local pool's. The command exits 1 when a run failed (the report
 lists the failures; rerun to retry them).
@@ -73,7 +73,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    from sapsom_rs.reproduce import EXPERIMENTS
+    from sapsom_rs.paper.reproduce import EXPERIMENTS
 
     top = argparse.ArgumentParser(
         prog="sapsom", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -181,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
-    from sapsom_rs import reproduce
+    from sapsom_rs.paper import reproduce
 
     def log(message: str) -> None:
         print(message, file=sys.stderr)
@@ -236,7 +236,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str], None]) -> int:
-    from sapsom_rs import solve
+    from sapsom_rs.tasks import solve
 
     config = solve.SolveConfig(
         args.env_id, seed=args.seed, episodes=args.episodes, backend=args.backend, quick=args.quick
@@ -247,9 +247,9 @@ def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
         if importlib.util.find_spec("matplotlib") is None:
             log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
         else:
-            from sapsom_rs import solve_figures
+            from sapsom_rs.tasks import figures
 
-            written += solve_figures.save_all(solved, args.out, log=log)
+            written += figures.save_all(solved, args.out, log=log)
     for path in written:
         print(path)
     print(solve.summary(results))

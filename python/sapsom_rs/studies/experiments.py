@@ -14,11 +14,11 @@ its results. :data:`EXPERIMENTS` holds
 - ``solve``: ``sapsom solve`` of a registered task (``env_id``) on each seed
   (:func:`solve_config` reads its parameters);
 - ``beyond``: the paper's agent trained as above, then
-  :func:`sapsom_rs.beyond.run` (the improved recipe on the control
+  :func:`sapsom_rs.paper.beyond.run` (the improved recipe on the control
   experiments, beside the faithful agent, and its ablation; set
   ``beyond.ablation = false`` to leave the eight ablation trainings out).
 
-Both read a :class:`sapsom_rs.reproduce.ReproduceConfig`; a setting's
+Both read a :class:`sapsom_rs.paper.reproduce.ReproduceConfig`; a setting's
 parameters override its fields by dotted name (``rows``,
 ``balancing.episodes``, ``qlearning.episodes``, ``beyond.recipe.rows``,
 ``beyond.recipe.planning.planner``, ``beyond.recipe = "paper"``). Two names
@@ -159,7 +159,7 @@ def _override(obj: Any, path: list[str], value: Value, key: str) -> Any:
 def reproduce_config(params: Mapping[str, Value], seed: int) -> Any:
     """The :class:`ReproduceConfig` of a setting on ``seed`` (see the module
     docstring for ``quick`` and ``seed``)."""
-    from sapsom_rs.reproduce import ReproduceConfig
+    from sapsom_rs.paper.reproduce import ReproduceConfig
 
     params = dict(params)
     if "seed" in params:
@@ -197,8 +197,8 @@ def run_reproduce(
     """The paper's experiments on ``seed``: ``results.json``'s keys up to
     ``qlearning`` (its ``beyond`` section is the ``beyond`` experiment);
     without ``qlearning``, the SapSom agent's experiments only."""
-    from sapsom_rs import reproduce
     from sapsom_rs.baselines import run_qlearning
+    from sapsom_rs.paper import reproduce
 
     config = reproduce_config(params, seed)
     timings: dict[str, float] = {}
@@ -292,9 +292,9 @@ def _direction(name: str) -> Better:
 
 
 def describe_reproduce(name: str) -> MetricInfo:
-    """Direction and the paper's number (``sapsom_rs.report.ANCHORS``, from
+    """Direction and the paper's number (``sapsom_rs.paper.report.ANCHORS``, from
     SPEC.md section 3) of a reproduction metric."""
-    from sapsom_rs.report import ANCHORS as A
+    from sapsom_rs.paper.report import ANCHORS as A
 
     family, x = metric_family(name)
     better = _direction(name)
@@ -327,9 +327,9 @@ def describe_reproduce(name: str) -> MetricInfo:
 
 def run_beyond(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
     """The paper's agent trained on ``seed`` (its map quality kept), then
-    :func:`sapsom_rs.beyond.run`: ``results.json``'s ``training`` and
+    :func:`sapsom_rs.paper.beyond.run`: ``results.json``'s ``training`` and
     ``beyond`` keys."""
-    from sapsom_rs import beyond, reproduce
+    from sapsom_rs.paper import beyond, reproduce
 
     config = reproduce_config(params, seed)
     start = time.perf_counter()
@@ -475,13 +475,14 @@ register(
 
 
 def solve_config(params: Mapping[str, Value], seed: int) -> tuple[Any, Any]:
-    """The task and :class:`sapsom_rs.solve.SolveConfig` of a ``solve``
+    """The task and :class:`sapsom_rs.tasks.solve.SolveConfig` of a ``solve``
     setting: ``env_id`` (required) names the registered task, ``quick``,
     ``episodes`` and ``backend`` are the command's options, and every other
     dotted name overrides a field of the task (``recipe.rows``,
     ``recipe.planning.discount``, ``action_repeat``, ``precision``)."""
-    from sapsom_rs import solve, tasks
+    from sapsom_rs import tasks
     from sapsom_rs._core import SapSomError
+    from sapsom_rs.tasks import solve
 
     params = dict(params)
     if "seed" in params:
@@ -506,7 +507,7 @@ def run_solve(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
     """``sapsom solve`` on ``seed`` without files: its ``results.json``, with
     the wall times kept apart as the run's ``timings`` (the results depend on
     the seed only)."""
-    from sapsom_rs import solve
+    from sapsom_rs.tasks import solve
 
     task, config = solve_config(params, seed)
     results, _ = solve.run(config, task=task)

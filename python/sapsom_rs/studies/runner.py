@@ -72,7 +72,7 @@ def _base_record(task: Task) -> dict[str, Any]:
 def execute(task: Task) -> dict[str, Any]:
     """Runs one task (in a worker) and returns its record; an exception of
     the experiment becomes a ``"failed"`` record with its traceback."""
-    from sapsom_rs.reproduce import versions
+    from sapsom_rs.paper.reproduce import versions
 
     start = time.perf_counter()
     record = _base_record(task)

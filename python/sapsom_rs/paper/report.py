@@ -1,6 +1,6 @@
 """``report.md``: the reproduction's results beside the paper's and the reference code's.
 
-:func:`render_report` turns ``results`` (as :func:`sapsom_rs.reproduce.run_all`
+:func:`render_report` turns ``results`` (as :func:`sapsom_rs.paper.reproduce.run_all`
 returns it, or as loaded from ``results.json``) into Markdown: what was run,
 one table per experiment with the paper's number, the reference code's
 measured value and ours side by side, the figures, the versions and the wall
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from sapsom_rs.experiments.prediction_error import PAPER_RMSE, REFERENCE_RMSE
+from sapsom_rs.paper.experiments.prediction_error import PAPER_RMSE, REFERENCE_RMSE
 
 __all__ = [
     "ANCHORS",

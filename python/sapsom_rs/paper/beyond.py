@@ -33,10 +33,10 @@ from typing import Any
 from sapsom_rs._core import SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import Backend
-from sapsom_rs.experiments import balancing, controlled_tilt, tilted_balancing
-from sapsom_rs.experiments.balancing import BalancingConfig
-from sapsom_rs.experiments.controlled_tilt import ControlledTiltConfig
-from sapsom_rs.experiments.tilted_balancing import TiltedBalancingConfig
+from sapsom_rs.paper.experiments import balancing, controlled_tilt, tilted_balancing
+from sapsom_rs.paper.experiments.balancing import BalancingConfig
+from sapsom_rs.paper.experiments.controlled_tilt import ControlledTiltConfig
+from sapsom_rs.paper.experiments.tilted_balancing import TiltedBalancingConfig
 from sapsom_rs.recipes import MODEL_PREDICTIVE, VALUE_PLANNER, Recipe, ablations, train_agent
 
 

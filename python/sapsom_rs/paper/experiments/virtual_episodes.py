@@ -28,7 +28,7 @@ from sapsom_rs.env import (
     replay,
     seeds_for,
 )
-from sapsom_rs.experiments.common import Trace
+from sapsom_rs.paper.experiments.common import Trace
 
 LEFT, RIGHT = 0, 1
 

@@ -18,7 +18,7 @@ import numpy.typing as npt
 from sapsom_rs._core import Goal
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import seeds_for
-from sapsom_rs.experiments.common import X, array_to_json
+from sapsom_rs.paper.experiments.common import X, array_to_json
 
 BALANCE_TARGET = (0.0, 0.0, 0.0, 0.0)
 BALANCE_PRECISION = (0.0, 0.0, 1.0, 1.0)

@@ -4,7 +4,7 @@ traces, and an animated GIF of one evaluated episode, real beside imagined.
 matplotlib (the ``plots`` extra) is imported here only; the GIF also needs
 pillow (matplotlib's own dependency) and gymnasium's renderer (the
 ``render`` extra: pygame). Every figure is drawn from a
-:class:`sapsom_rs.solve.Solved`; nothing here learns.
+:class:`sapsom_rs.tasks.solve.Solved`; nothing here learns.
 """
 
 from __future__ import annotations
@@ -16,14 +16,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs.plots import DPI, PANEL_SIZE
+from sapsom_rs.paper.plots import DPI, PANEL_SIZE
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from sapsom_rs.env import ReadoutName
-    from sapsom_rs.solve import Solved
-    from sapsom_rs.tasks import Task
+    from sapsom_rs.tasks.registry import Task
+    from sapsom_rs.tasks.solve import Solved
 
 __all__ = ["STEMS", "save_all"]
 

@@ -1,6 +1,6 @@
 """The paper's figures, drawn from ``results.json`` alone.
 
-:func:`figures` turns the results of :func:`sapsom_rs.reproduce.run_all` (or
+:func:`figures` turns the results of :func:`sapsom_rs.paper.reproduce.run_all` (or
 the dict loaded back from ``results.json``, the ``sapsom plot`` path) into one
 matplotlib :class:`~matplotlib.figure.Figure` per panel group of the paper
 (Fig 2, 3, 3a, Table 1, Fig 4, 5a, 5b and the training curves; Fig 5a and 5b
@@ -31,14 +31,14 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs.experiments.balancing import BalancingResult
-from sapsom_rs.experiments.common import THETA, THETA_DOT, Trace
-from sapsom_rs.experiments.controlled_tilt import ControlledTiltConfig, ControlledTiltResult
-from sapsom_rs.experiments.intuitive_physics import IntuitivePhysicsResult
-from sapsom_rs.experiments.prediction_error import PredictionErrorResult
-from sapsom_rs.experiments.tilted_balancing import TiltedBalancingResult
-from sapsom_rs.experiments.virtual_episodes import VirtualEpisodesResult
-from sapsom_rs.report import ANCHORS
+from sapsom_rs.paper.experiments.balancing import BalancingResult
+from sapsom_rs.paper.experiments.common import THETA, THETA_DOT, Trace
+from sapsom_rs.paper.experiments.controlled_tilt import ControlledTiltConfig, ControlledTiltResult
+from sapsom_rs.paper.experiments.intuitive_physics import IntuitivePhysicsResult
+from sapsom_rs.paper.experiments.prediction_error import PredictionErrorResult
+from sapsom_rs.paper.experiments.tilted_balancing import TiltedBalancingResult
+from sapsom_rs.paper.experiments.virtual_episodes import VirtualEpisodesResult
+from sapsom_rs.paper.report import ANCHORS
 
 #: A sweep result drawn by :func:`_sweep_figure`.
 _Sweep = TypeVar("_Sweep", ControlledTiltResult, TiltedBalancingResult)
@@ -919,7 +919,7 @@ def figures(
 ) -> dict[str, Figure]:
     """One figure per paper panel group, keyed by file stem (see :data:`STEMS`).
 
-    ``results`` is what :func:`sapsom_rs.reproduce.run_all` returns or what
+    ``results`` is what :func:`sapsom_rs.paper.reproduce.run_all` returns or what
     ``results.json`` holds; ``frames`` the rendered frames of the left-push
     trace (``extras["frames"]``), without which ``fig3a_frames`` is left out.
     A figure whose experiment is not in ``results`` (``sapsom evaluate

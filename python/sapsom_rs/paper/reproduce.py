@@ -26,7 +26,7 @@ drawn from, so ``sapsom plot`` can redraw them without rerunning:
   d, 5b); the same for the raw goal;
 - ``qlearning``: ``episodes``, ``last1000_success_rate``, ``last1000_mean_steps``;
 - ``beyond``: the improved recipe beside the faithful agent, with its
-  ablation (see :mod:`sapsom_rs.beyond`).
+  ablation (see :mod:`sapsom_rs.paper.beyond`).
 """
 
 from __future__ import annotations
@@ -48,12 +48,13 @@ from typing import Any
 
 import numpy as np
 
-from sapsom_rs import __version__, beyond
+from sapsom_rs import __version__
 from sapsom_rs._core import EpisodeStats, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.baselines import QLearningConfig, run_qlearning
 from sapsom_rs.env import Backend, ReadoutName, make_environment, random_episode, seeds_for
-from sapsom_rs.experiments import (
+from sapsom_rs.paper import beyond
+from sapsom_rs.paper.experiments import (
     balancing,
     controlled_tilt,
     intuitive_physics,
@@ -444,10 +445,10 @@ def write_figures_and_report(
     if importlib.util.find_spec("matplotlib") is None:
         log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
     else:
-        from sapsom_rs.plots import save_figures
+        from sapsom_rs.paper.plots import save_figures
 
         figure_files = save_figures(results, out, frames=frames)
-    from sapsom_rs.report import write_report
+    from sapsom_rs.paper.report import write_report
 
     return [*figure_files, write_report(results, out, figure_files)]
 
@@ -478,7 +479,7 @@ def training_summary(training: dict[str, Any]) -> str:
 def summary(results: dict[str, Any]) -> str:
     """The headline numbers beside the paper's, as plain text (``report.md``
     has them all)."""
-    from sapsom_rs.report import ANCHORS
+    from sapsom_rs.paper.report import ANCHORS
 
     a = ANCHORS
 

@@ -5,11 +5,11 @@ exploration, the map and the transition matrices), compiles the task's goal
 once, and evaluates 100 episodes (by default) on the environment with its
 time limit, scoring each by the task's success test and the environment's
 own return (summed for comparison only). Beside it, on the same evaluation
-resets: a random policy, and tabular Q-learning (:mod:`sapsom_rs.tabular`)
+resets: a random policy, and tabular Q-learning (:mod:`sapsom_rs.tasks.tabular`)
 trained on the environment's reward for as many environment steps as the
 agent explored. :func:`write_outputs` writes ``results.json``, ``report.md``
 (with the reward-trained agents of rl-baselines3-zoo beside ours) and the
-model; :mod:`sapsom_rs.solve_figures` draws the figures and an animated GIF
+model; :mod:`sapsom_rs.tasks.figures` draws the figures and an animated GIF
 of one evaluated episode, real beside imagined.
 
 One seed fixes a run: the agent's training, the evaluation resets (derived
@@ -30,10 +30,10 @@ import numpy.typing as npt
 from sapsom_rs._core import EpisodeStats, Planner, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import BACKENDS, Backend, Episode, rollout, seeds_for
+from sapsom_rs.paper.reproduce import write_results
 from sapsom_rs.recipes import Recipe, train_agent
-from sapsom_rs.reproduce import write_results
-from sapsom_rs.tabular import QTable, learn_q
-from sapsom_rs.tasks import Task, get
+from sapsom_rs.tasks.registry import Task, get
+from sapsom_rs.tasks.tabular import QTable, learn_q
 
 __all__ = ["SolveConfig", "Solved", "evaluate", "run", "summary", "write_outputs"]
 
@@ -284,7 +284,7 @@ def report(results: dict[str, Any]) -> str:
 def write_outputs(results: dict[str, Any], solved: Solved | None, out: Path) -> list[Path]:
     """Writes ``results.json`` (atomically), ``report.md`` and the trained
     model (``model.safetensors``) into ``out``; returns the paths written
-    (:func:`sapsom_rs.solve_figures.save_all` draws the figures)."""
+    (:func:`sapsom_rs.tasks.figures.save_all` draws the figures)."""
     written = [write_results(results, out), out / "report.md"]
     written[1].write_text(report(results))
     if solved is not None:

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from sapsom_rs._core import Goal
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import Episode, Planning, seeds_for
-from sapsom_rs.experiments.common import THETA_DOT, array_to_json, goal_grid, mean_std
+from sapsom_rs.paper.experiments.common import THETA_DOT, array_to_json, goal_grid, mean_std
 
 PRECISION = (0.0, 0.0, 1.0, 1.0)
 

@@ -23,7 +23,7 @@ random starts and random torque sequences of ``horizon`` steps, the RMSE of
 the predicted angle (``atan2(sin, cos)``, the difference wrapped to
 (-pi, pi]) and of ``theta_dot`` at each horizon, per predictor.
 
-``python -m sapsom_rs.experiments.pendulum_prediction --seeds 0-9`` runs the
+``python -m sapsom_rs.paper.experiments.pendulum_prediction --seeds 0-9`` runs the
 study and prints the table; ``--quick`` shrinks every budget.
 """
 

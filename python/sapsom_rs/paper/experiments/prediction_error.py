@@ -30,8 +30,8 @@ import numpy.typing as npt
 
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import ReadoutName, make_environment, random_episode, replay, seeds_for
-from sapsom_rs.experiments.common import THETA
 from sapsom_rs.linear_baseline import LinearDynamics
+from sapsom_rs.paper.experiments.common import THETA
 
 #: The paper's Table 1 and the reference code's measured values (SPEC 3).
 PAPER_RMSE = (0.0280, 0.0293, 0.0315, 0.0337, 0.0396, 0.0414, 0.0423)

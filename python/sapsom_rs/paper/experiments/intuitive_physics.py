@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import ReadoutName, make_environment, random_episode, seeds_for
-from sapsom_rs.experiments.common import THETA, THETA_DOT, array_to_json
+from sapsom_rs.paper.experiments.common import THETA, THETA_DOT, array_to_json
 
 LEFT, RIGHT = 0, 1
 

@@ -1,0 +1,41 @@
+"""``sapsom solve``: SapSom on any gymnasium environment, one task at a time.
+
+- :mod:`~sapsom_rs.tasks.registry`: what a task is (environment, goal, recipe,
+  success test) and the registered ones; its names are this package's own
+  (``sapsom_rs.tasks.get``, ``sapsom_rs.tasks.register``, ...);
+- :mod:`~sapsom_rs.tasks.solve`: train for a task, evaluate, compare, write the outputs;
+- :mod:`~sapsom_rs.tasks.tabular`: tabular Q-learning on the reward, the comparison;
+- :mod:`~sapsom_rs.tasks.figures`: the figures and the GIF (matplotlib).
+"""
+
+from sapsom_rs.tasks.registry import (
+    GENERIC,
+    TASKS,
+    Reference,
+    SuccessTest,
+    Task,
+    acrobot_state,
+    get,
+    observed_state,
+    pendulum_state,
+    register,
+    survives,
+    terminates,
+    upright_at_end,
+)
+
+__all__ = [
+    "GENERIC",
+    "TASKS",
+    "Reference",
+    "SuccessTest",
+    "Task",
+    "acrobot_state",
+    "get",
+    "observed_state",
+    "pendulum_state",
+    "register",
+    "survives",
+    "terminates",
+    "upright_at_end",
+]
