@@ -7,6 +7,9 @@ decision of the Rust core is recomputed here from first principles.
 from __future__ import annotations
 
 import itertools
+import json
+import subprocess
+import sys
 from typing import Any
 
 import numpy as np
@@ -266,3 +269,17 @@ def test_the_pendulum_study_runs_and_the_local_maps_follow_the_swing() -> None:
     assert all(len(v) == 7 and all(np.isfinite(v)) for v in angle.values())
     # Even 20 training episodes on an 8 x 8 map beat the global linear model.
     assert angle["local_linear"][-1] < angle["linear_baseline"][-1]
+
+
+def test_the_pendulum_study_keeps_the_command_readme_gives(tmp_path: Any) -> None:
+    """``python -m sapsom_rs.experiments.pendulum_prediction`` (README, BENCHMARKS)
+    still runs the study, which now lives in :mod:`sapsom_rs.paper.experiments`."""
+    out = tmp_path / "seeds.json"
+    command = ["-m", "sapsom_rs.experiments.pendulum_prediction", "--quick", "--seeds", "0"]
+    done = subprocess.run(
+        [sys.executable, *command, "--json", str(out)], capture_output=True, text=True, check=True
+    )
+    assert "linear baseline / local linear at horizon 7" in done.stdout
+    (seed,) = json.loads(out.read_text())
+    quick = pendulum_prediction.run(pendulum_prediction.PendulumConfig.quick(), seed=0)
+    assert seed["rmse_angle"] == quick["rmse_angle"]
