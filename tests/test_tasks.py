@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import pickle
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -86,6 +87,7 @@ WALK = tasks.Task(
         goals_in_metric=True,
     ),
     description="walk to the right wall",
+    observation_names=("position", "velocity"),
     quick=(10, 20),
     state_of=tasks.observed_state,
     target_success=0.9,
@@ -304,6 +306,9 @@ def test_registry() -> None:
         tasks.register(WALK)
     with pytest.raises(SapSomError, match="components"):
         tasks.Task(WALK_ID, (0.0,), (1.0, 0.0), 10, tasks.terminates, WALK.recipe)
+    with pytest.raises(SapSomError, match="3 observation names for 2 components"):
+        replace(WALK, observation_names=("x", "v", "a"))
+    assert replace(WALK, observation_names=()).component_names() == ("u[0]", "u[1]")
     upright = np.array([[1.0, 0.0, 0.0]] * 8, np.float32)
     down = upright * [-1, 1, 1]
     episode = Episode(np.vstack([down[:4], upright]), np.zeros(11, np.int64), False)
@@ -349,7 +354,9 @@ def test_solve_reaches_the_goal_of_a_registered_environment(tmp_path: Path) -> N
     assert {"results.json", "report.md", "model.safetensors", "episode.gif"} <= names
     assert {f"{s}.png" for s in ("learning_curves", "codebook", "traces")} <= names
     assert json.loads((tmp_path / "results.json").read_text())["evaluation"] == ev
-    assert "| SapSom (no reward) | 30 |" in (tmp_path / "report.md").read_text()
+    report = (tmp_path / "report.md").read_text()
+    assert "| SapSom (no reward) | 30 |" in report
+    assert "Goal: position 0.9 (precision 1), velocity 0 (precision 0);" in report
     loaded = SapSom.load(tmp_path / "model.safetensors")
     assert loaded.recognition_weights is not None
 
@@ -364,10 +371,38 @@ def test_solve_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "no task is registered" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("env_id", ["CartPole-v1", "MountainCar-v0", "Acrobot-v1", "Pendulum-v1"])
+#: The observation's components as gymnasium's documentation of each environment names them.
+OBSERVATIONS = {
+    "CartPole-v1": ("x", "x_dot", "theta", "theta_dot"),
+    "MountainCar-v0": ("position", "velocity"),
+    "Acrobot-v1": (
+        "cos(theta1)",
+        "sin(theta1)",
+        "cos(theta2)",
+        "sin(theta2)",
+        "theta1_dot",
+        "theta2_dot",
+    ),
+    "Pendulum-v1": ("cos(theta)", "sin(theta)", "theta_dot"),
+}
+
+
+@pytest.mark.parametrize("env_id", sorted(OBSERVATIONS))
 def test_every_task_runs_its_quick_budget(env_id: str) -> None:
     results, solved = solve.run(solve.SolveConfig(env_id, episodes=3, quick=True))
     task = tasks.get(env_id)
+    names = OBSERVATIONS[env_id]
+    assert task.component_names() == names
+    assert results["task"]["observation"] == list(names)
+    assert len(names) == solved.agent.model.dim
+    # The figures and the report name the components as the environment does.
+    traced = figures.traces(solved)
+    assert [ax.get_ylabel() for ax in traced.axes[: len(names)]] == list(names)
+    i, j = figures.plot_dims(task)
+    (ax,) = figures.codebook(solved).axes[:1]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == (names[i], names[j])
+    goal = solve.report(results).split("Goal: ", 1)[1]
+    assert [part.split(" ")[0] for part in goal.split(";")[0].split(", ")] == list(names)
     ev = results["evaluation"]
     assert ev["episodes"] == 3
     assert 0.0 <= ev["success_rate"] <= 1.0

@@ -103,7 +103,8 @@ def codebook(solved: Solved) -> Figure:
     ax.scatter(
         [solved.task.target[i]], [solved.task.target[j]], marker="*", s=160, color="k", label="goal"
     )
-    ax.set(xlabel=f"u[{i}]", ylabel=f"u[{j}]")
+    names = solved.task.component_names()
+    ax.set(xlabel=names[i], ylabel=names[j])
     ax.set_title(f"{solved.task.env_id}: codebook and policy")
     ax.legend(fontsize=8, loc="best")
     return fig
@@ -113,6 +114,7 @@ def traces(solved: Solved) -> Figure:
     """Every observation component over time in the first evaluated episodes,
     the goal's target dashed where it has precision."""
     dim = solved.agent.model.dim
+    names = solved.task.component_names()
     cols = min(dim, 3)
     rows = -(-dim // cols)
     fig, axes = _figure(rows, cols)
@@ -126,7 +128,7 @@ def traces(solved: Solved) -> Figure:
             ax.plot(t, e.states[:, d], lw=0.8)
         if solved.task.precision[d] > 0:
             ax.axhline(solved.task.target[d], color="k", ls="--", lw=0.8)
-        ax.set(xlabel="environment step", ylabel=f"u[{d}]")
+        ax.set(xlabel="environment step", ylabel=names[d])
     fig.suptitle(f"{solved.task.env_id}: {TRACED} evaluated episodes")
     return fig
 

@@ -2,10 +2,11 @@
 
 A :class:`Task` names a gymnasium environment, the goal shown to the agent
 (a target and a precision in the environment's own units: the planner's cost
-is ``c(s) = sum_i precision_i (w_s,i - target_i)^2``), the action
-discretization of a ``Box`` action space, the action repeat, the evaluation
-step cap, the :class:`~sapsom_rs.recipes.Recipe` the agent learns by (its
-exploration budget) and a success test. The success test and the
+is ``c(s) = sum_i precision_i (w_s,i - target_i)^2``), the observation's
+components as the environment names them (for the figures and reports), the
+action discretization of a ``Box`` action space, the action repeat, the
+evaluation step cap, the :class:`~sapsom_rs.recipes.Recipe` the agent learns
+by (its exploration budget) and a success test. The success test and the
 environment's reward only *score* evaluation episodes; nothing the agent
 learns sees either.
 
@@ -108,6 +109,9 @@ class Task:
     success: SuccessTest
     recipe: Recipe
     description: str = ""
+    #: The observation's components as the environment names them (the axes of
+    #: ``sapsom solve``'s figures, the goal in its report); empty: ``u[0]``, ``u[1]``, ...
+    observation_names: tuple[str, ...] = ()
     #: The environment action of each model action (``Box`` action spaces).
     actions: tuple[float, ...] | None = None
     #: Environment steps each model action is held for.
@@ -143,6 +147,10 @@ class Task:
             render=render,
         )
 
+    def component_names(self) -> tuple[str, ...]:
+        """The name of each observation component (``u[i]`` where the task gives none)."""
+        return self.observation_names or tuple(f"u[{i}]" for i in range(len(self.target)))
+
     def quick_recipe(self) -> Recipe:
         """The recipe with the quick budgets."""
         return self.recipe.scaled(pretrain_episodes=self.quick[0], train_episodes=self.quick[1])
@@ -152,6 +160,11 @@ class Task:
             raise SapSomError(
                 f"{self.env_id}: the target has {len(self.target)} components, the precision "
                 f"{len(self.precision)}"
+            )
+        if self.observation_names and len(self.observation_names) != len(self.target):
+            raise SapSomError(
+                f"{self.env_id}: {len(self.observation_names)} observation names for "
+                f"{len(self.target)} components"
             )
         if self.max_steps < 1 or self.action_repeat < 1:
             raise SapSomError(f"{self.env_id}: max_steps and action_repeat must be >= 1")
@@ -213,6 +226,7 @@ register(
         success=survives,
         recipe=MODEL_PREDICTIVE,
         description="balance the pole for 500 steps, the cart centred (model-predictive recipe)",
+        observation_names=("x", "x_dot", "theta", "theta_dot"),
         state_of=observed_state,
         references=(Reference("every zoo algorithm", 500.0, 0.0, 50_000),),
         target_return=475.0,
@@ -237,6 +251,7 @@ register(
         action_repeat=4,
         at_end="stop",
         description="reach the flag (position 0.5) within 200 steps",
+        observation_names=("position", "velocity"),
         state_of=observed_state,
         quick=(4, 8),
         references=(
@@ -268,6 +283,14 @@ register(
         action_repeat=2,
         at_end="stop",
         description="swing the tip above the line within 500 steps",
+        observation_names=(
+            "cos(theta1)",
+            "sin(theta1)",
+            "cos(theta2)",
+            "sin(theta2)",
+            "theta1_dot",
+            "theta2_dot",
+        ),
         state_of=acrobot_state,
         quick=(4, 8),
         references=(
@@ -297,6 +320,7 @@ register(
         ),
         action_repeat=2,
         description="swing up and hold upright, torques -2, 0, 2",
+        observation_names=("cos(theta)", "sin(theta)", "theta_dot"),
         state_of=pendulum_state,
         actions=(-2.0, 0.0, 2.0),
         quick=(4, 8),

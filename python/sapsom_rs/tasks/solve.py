@@ -176,6 +176,7 @@ def run(
         "backend": config.backend,
         "task": {
             "description": task.description,
+            "observation": list(task.component_names()),
             "target": list(task.target),
             "precision": list(task.precision),
             "at_end": task.at_end,
@@ -234,11 +235,17 @@ def report(results: dict[str, Any]) -> str:
         ("random policy", results["baselines"]["random"], 0),
         ("tabular Q-learning (reward)", results["baselines"]["q_learning"], training["env_steps"]),
     ]
+    goal = ", ".join(
+        f"{name} {target:g} (precision {precision:g})"
+        for name, target, precision in zip(
+            task["observation"], task["target"], task["precision"], strict=True
+        )
+    )
     out = [
         f"# sapsom solve {results['env_id']} (seed {results['seed']})",
         "",
-        f"Task: {task['description']}. Goal target {task['target']}, precision "
-        f"{task['precision']}; evaluation capped at {task['max_steps']} environment steps"
+        f"Task: {task['description']}. Goal: {goal}; evaluation capped at "
+        f"{task['max_steps']} environment steps"
         + (f"; actions {task['actions']}" if task["actions"] else "")
         + (f"; each action held {task['action_repeat']} steps" if task["action_repeat"] > 1 else "")
         + ".",
