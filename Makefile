@@ -5,6 +5,10 @@ BIN    := $(VENV)/bin
 OUT    ?= results
 DIST   ?= dist
 TARGET := $(or $(CARGO_TARGET_DIR),target)
+# The extras each job installs beside the runtime: `make reproduce` the figures and the
+# rendered frames only; `make install` (so test, lint and bench) the dev tools.
+REPRODUCE_EXTRAS := plots,render
+DEV_EXTRAS       := dev
 
 .PHONY: install test lint rust-test py-test bench reproduce clean wheel sdist c-example
 
@@ -12,10 +16,13 @@ $(BIN)/maturin:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip "maturin>=1.9,<2"
 
-# Builds the extension (release) into this project's virtualenv with the dev tools
+# Builds the extension (release) into this project's virtualenv with the extras $(1)
 # (VIRTUAL_ENV pins the target even when another environment is active).
+develop = VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --extras $(1)
+
+# For developers: the extension with the test and lint tools.
 install: $(BIN)/maturin
-	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --extras dev
+	$(call develop,$(DEV_EXTRAS))
 
 lint: install
 	cargo fmt --all --check
@@ -60,7 +67,8 @@ bench: install
 	cargo bench
 	$(BIN)/python benches/compare.py
 
-reproduce: install
+reproduce: $(BIN)/maturin
+	$(call develop,$(REPRODUCE_EXTRAS))
 	$(BIN)/sapsom reproduce --out $(OUT)
 
 clean:
