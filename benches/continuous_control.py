@@ -26,9 +26,9 @@ import numpy as np
 from sapsom_rs import Goal
 from sapsom_rs.env import Planning, seeds_for
 from sapsom_rs.recipes import MODEL_PREDICTIVE, train_agent
-from sapsom_rs.solve import evaluate
 from sapsom_rs.studies.grid import parse_seeds
 from sapsom_rs.tasks import get
+from sapsom_rs.tasks.solve import evaluate
 
 CARTPOLE_PLANNINGS = {
     "discrete LQR (the recipe's)": Planning("lqr"),
@@ -55,7 +55,8 @@ def cartpole(seed: int, steps: int) -> dict[str, tuple[float, float, float]]:
     agent = train_agent(
         MODEL_PREDICTIVE, seed=seed, backend="native", progress=False, action_values=[-10, 10]
     )
-    goal = agent.planned(Goal((0, 0, 0, 0), MODEL_PREDICTIVE.balance_precision, imprint=False))
+    # The agent reads the precision in its recognition metric, as the balancing experiment's.
+    goal = Goal((0, 0, 0, 0), MODEL_PREDICTIVE.balance_precision, imprint=False)
     starts = seeds_for(seed, "continuous-balance", 5)
     out = {}
     for name, planning in CARTPOLE_PLANNINGS.items():

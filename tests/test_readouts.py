@@ -271,11 +271,11 @@ def test_the_pendulum_study_runs_and_the_local_maps_follow_the_swing() -> None:
     assert angle["local_linear"][-1] < angle["linear_baseline"][-1]
 
 
-def test_the_pendulum_study_keeps_the_command_readme_gives(tmp_path: Any) -> None:
-    """``python -m sapsom_rs.experiments.pendulum_prediction`` (README, BENCHMARKS)
-    still runs the study, which now lives in :mod:`sapsom_rs.paper.experiments`."""
+def test_the_pendulum_study_runs_by_the_command_benchmarks_gives(tmp_path: Any) -> None:
+    """``python -m sapsom_rs.paper.experiments.pendulum_prediction`` (BENCHMARKS.md)
+    runs the study and writes what :func:`pendulum_prediction.run` computes."""
     out = tmp_path / "seeds.json"
-    command = ["-m", "sapsom_rs.experiments.pendulum_prediction", "--quick", "--seeds", "0"]
+    command = ["-m", "sapsom_rs.paper.experiments.pendulum_prediction", "--quick", "--seeds", "0"]
     done = subprocess.run(
         [sys.executable, *command, "--json", str(out)], capture_output=True, text=True, check=True
     )
