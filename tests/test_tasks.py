@@ -298,7 +298,13 @@ def test_environment_steps_are_counted_exactly_with_repeats() -> None:
 
 
 def test_registry() -> None:
-    assert {"CartPole-v1", "MountainCar-v0", "Acrobot-v1", "Pendulum-v1"} <= set(tasks.TASKS)
+    assert {
+        "CartPole-v1",
+        "MountainCar-v0",
+        "Acrobot-v1",
+        "Pendulum-v1",
+        "InvertedPendulum-v5",
+    } <= set(tasks.TASKS)
     assert tasks.get(WALK_ID) is WALK
     with pytest.raises(SapSomError, match="no task is registered"):
         tasks.get("Nothing-v0")
@@ -384,11 +390,14 @@ OBSERVATIONS = {
         "theta2_dot",
     ),
     "Pendulum-v1": ("cos(theta)", "sin(theta)", "theta_dot"),
+    "InvertedPendulum-v5": ("x", "theta", "x_dot", "theta_dot"),
 }
 
 
 @pytest.mark.parametrize("env_id", sorted(OBSERVATIONS))
 def test_every_task_runs_its_quick_budget(env_id: str) -> None:
+    if env_id.startswith("Inverted"):
+        pytest.importorskip("mujoco", reason="the MuJoCo tasks need the tasks extra")
     results, solved = solve.run(solve.SolveConfig(env_id, episodes=3, quick=True))
     task = tasks.get(env_id)
     names = OBSERVATIONS[env_id]

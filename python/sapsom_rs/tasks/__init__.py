@@ -9,6 +9,7 @@
 """
 
 from sapsom_rs.tasks.registry import (
+    BALANCING,
     GENERIC,
     TASKS,
     Reference,
@@ -25,6 +26,7 @@ from sapsom_rs.tasks.registry import (
 )
 
 __all__ = [
+    "BALANCING",
     "GENERIC",
     "TASKS",
     "Reference",

@@ -92,11 +92,14 @@ def codebook(solved: Solved) -> Figure:
         ax.plot(w[r, :, i], w[r, :, j], color="0.5", lw=0.5)
     for c in range(model.cols):
         ax.plot(w[:, c, i], w[:, c, j], color="0.5", lw=0.5)
-    planner = model.planner(
-        solved.agent.planned(solved.task.goal()), **solved.agent.planning.as_dict()
-    )
-    policy = planner.policy
+    goal, planning = solved.agent.planned(solved.task.goal()), solved.agent.planning
     flat = model.codebook
+    if planning.is_continuous:
+        # The model action nearest the planned continuous action at each codebook vector.
+        continuous = model.continuous_planner(goal, **planning.continuous_settings())
+        policy = np.array([continuous.act_discrete(w) for w in flat])
+    else:
+        policy = model.planner(goal, **planning.as_dict()).policy
     for a in range(model.n_actions):
         mine = policy == a
         ax.scatter(flat[mine, i], flat[mine, j], s=14, label=f"action {a}", zorder=3)

@@ -12,7 +12,7 @@ learns sees either.
 
 >>> from sapsom_rs import tasks
 >>> sorted(tasks.TASKS)
-['Acrobot-v1', 'CartPole-v1', 'MountainCar-v0', 'Pendulum-v1']
+['Acrobot-v1', 'CartPole-v1', 'InvertedPendulum-v5', 'MountainCar-v0', 'Pendulum-v1']
 >>> tasks.get("MountainCar-v0").max_steps
 200
 
@@ -34,6 +34,7 @@ from sapsom_rs.env import Episode, GymnasiumEnvironment, Planning
 from sapsom_rs.recipes import IMPROVED, MODEL_PREDICTIVE, Recipe
 
 __all__ = [
+    "BALANCING",
     "GENERIC",
     "TASKS",
     "Reference",
@@ -299,6 +300,38 @@ register(
         ),
         target_return=-100.0,
         target_success=0.9,
+    )
+)
+#: The recipe of the MuJoCo balancing tasks: :data:`GENERIC`'s map and
+#: exploration on a 10 x 10 map, controlled by LQR on the readout that takes the
+#: action as an input (the planned force itself, clipped to the action space).
+BALANCING = replace(
+    GENERIC,
+    name="balancing",
+    rows=10,
+    cols=10,
+    pretrain_episodes=20,
+    train_episodes=60,
+    exploration_steps=1000,
+    replays=1,
+    planning=Planning("lqr", continuous=True),
+)
+
+register(
+    Task(
+        env_id="InvertedPendulum-v5",
+        target=(0.0, 0.0, 0.0, 0.0),
+        precision=(0.1, 1.0, 0.01, 0.01),
+        max_steps=1000,
+        success=survives,
+        recipe=BALANCING,
+        description="balance the pole for 1000 steps, forces -3, 0, 3 as action values "
+        "(MuJoCo; the tasks extra)",
+        observation_names=("x", "theta", "x_dot", "theta_dot"),
+        actions=(-3.0, 0.0, 3.0),
+        quick=(4, 8),
+        target_return=950.0,
+        target_success=0.95,
     )
 )
 register(
