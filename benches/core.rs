@@ -10,6 +10,7 @@ use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use sapsom_rs::planner::PlannerOptions;
+use sapsom_rs::planner::continuous::ContinuousKind;
 use sapsom_rs::som::{Recognition, Width};
 use sapsom_rs::{CartPole, Goal, Params, PlannerKind, Readout, SapSom, Schedule};
 
@@ -42,9 +43,16 @@ fn episode(pole: &mut CartPole, coin: &mut Coin, seed: u64) -> (Vec<f32>, Vec<us
 
 /// The paper's schedule: 1000 pretraining and 3000 training episodes.
 fn trained(rows: usize, cols: usize) -> SapSom {
+    trained_with(rows, cols, None)
+}
+
+/// [`trained`] for a model with `action_values` (the readout on `(u, v)`
+/// learns beside the rest).
+fn trained_with(rows: usize, cols: usize, action_values: Option<Vec<f64>>) -> SapSom {
     let params = Params {
         rows,
         cols,
+        action_values,
         ..Default::default()
     }
     .check()
@@ -264,6 +272,28 @@ fn benches(c: &mut Criterion) {
         .expect("ok");
     c.bench_function("act_mpc", |b| {
         b.iter(|| compiled.act(black_box(&u)).expect("ok"))
+    });
+
+    // Continuous actions: the pushes as forces of -10 and +10 N.
+    let forces = trained_with(16, 16, Some(vec![-10.0, 10.0]));
+    let continuous = |kind| {
+        forces
+            .continuous_planner(&upright, kind, 0.99, 0.1, Readout::LocalLinear)
+            .expect("ok")
+    };
+    c.bench_function("compile_continuous_lqr", |b| {
+        b.iter(|| continuous(black_box(ContinuousKind::Lqr)))
+    });
+    let planner = continuous(ContinuousKind::Lqr);
+    c.bench_function("act_continuous_lqr", |b| {
+        b.iter(|| planner.decide(black_box(&u)).expect("ok"))
+    });
+    let planner = continuous(ContinuousKind::Ilqr {
+        horizon: 10,
+        iterations: 10,
+    });
+    c.bench_function("act_ilqr", |b| {
+        b.iter(|| planner.decide(black_box(&u)).expect("ok"))
     });
 
     let mut native = CartPole::new(3);

@@ -305,13 +305,15 @@ register(
 #: The recipe of the MuJoCo balancing tasks: :data:`GENERIC`'s map and
 #: exploration on a 10 x 10 map, controlled by LQR on the readout that takes the
 #: action as an input (the planned force itself, clipped to the action space).
+#: Tuned on seeds 0..9 and 100..109 only (BENCHMARKS.md section 12): 60 training
+#: episodes left the goal's unit too few samples on 2 of 20 seeds, 120 none.
 BALANCING = replace(
     GENERIC,
     name="balancing",
     rows=10,
     cols=10,
     pretrain_episodes=20,
-    train_episodes=60,
+    train_episodes=120,
     exploration_steps=1000,
     replays=1,
     planning=Planning("lqr", continuous=True),
