@@ -311,7 +311,7 @@ def test_report_has_every_section(report_text: str) -> None:
 def test_report_shows_the_anchors(report_text: str) -> None:
     for anchor in ANCHOR_STRINGS:
         assert anchor in report_text, anchor
-    assert "SPEC.md section 3" in report_text
+    assert "the authors' reference code, as measured by this project" in report_text
     row = table_row(section(report_text, "## Prediction error"), "1")
     assert row[1:3] == ["0.0280", "0.0284"]
 

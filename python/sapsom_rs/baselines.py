@@ -9,8 +9,7 @@ learning rate is ``alpha = 0.1`` and the policy is epsilon-greedy with
 limit, 186 steps on average** (SapSom: 61 % and 188 steps in its balancing test).
 
 The paper does not give the bin edges, the discount or how the time-limit cut-off is
-treated. This module fills those gaps as the project's specification (SPEC.md, section 3)
-does:
+treated. This module fills those gaps as follows:
 
 * Bins are an even grid over a clipped range per component: ``x`` in ``+-2.4``, ``x_dot``
   in ``+-0.5``, ``theta`` in ``+-12`` degrees and ``theta_dot`` in ``+-50`` degrees per
@@ -28,7 +27,7 @@ does:
   (``bootstrap_truncation=True``); with ``False`` it is treated as terminal too.
 * Greedy ties go to the lowest action index (as ``np.argmax``); Q starts at zero.
 
-SPEC's measurement of such a re-implementation (10 seeds): median 81 % of the last 1000
+A measurement of such a re-implementation (10 seeds): median 81 % of the last 1000
 episodes reach 200 steps, mean 184 steps, but seeds split into learners (success rate
 0.8-0.93) and non-learners (0.002-0.5); treating the cut-off as terminal drops the result to
 about 27 % / 140 steps.
@@ -76,7 +75,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class QLearningConfig:
-    """Settings of the tabular Q-learning baseline (defaults: the paper's, SPEC's gaps filled).
+    """Settings of the tabular Q-learning baseline (defaults: the paper's, gaps filled as above).
 
     ``x_limit`` .. ``theta_dot_limit`` are the half-widths of the binned ranges (angles in
     radians); ``bins`` are the bin counts of ``(x, x_dot, theta, theta_dot)``.

@@ -6,7 +6,8 @@ one table per experiment with the paper's number, the reference code's
 measured value and ours side by side, the figures, the versions and the wall
 time per phase. Every "ours" number is read from ``results``; the paper's
 numbers and the reference code's measurements are the constants of
-:data:`ANCHORS`, taken from SPEC.md section 3 (the project's specification).
+:data:`ANCHORS`: the paper's tables and figures, and the authors' reference code as
+measured by this project (10 seeds where a spread is given).
 """
 
 from __future__ import annotations
@@ -36,10 +37,10 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Anchors:
-    """The paper's numbers and the reference code's measured values (SPEC.md section 3;
-    the training steps of the reference schedule from section 4)."""
+    """The paper's numbers and the reference code's measured values (the training steps
+    of the reference schedule included)."""
 
-    source: str = "SPEC.md section 3"
+    source: str = "the paper and the authors' reference code, as measured by this project"
     # Training schedule.
     map_size: str = "16 x 16"
     pretrain_episodes: int = 1000
@@ -283,7 +284,7 @@ def _what_was_run(results: dict[str, Any]) -> list[str]:
             ("joint training episodes", fmt(a.train_episodes), fmt(t["episodes_train"])),
             (
                 "states presented in training",
-                f"about {fmt(a.reference_training_steps)} (reference, SPEC 4)",
+                f"about {fmt(a.reference_training_steps)} (reference schedule)",
                 fmt(t["steps"]),
             ),
             ("transitions learned", "", fmt(t["transitions"])),
@@ -342,7 +343,8 @@ def _training(results: dict[str, Any], figs: _Figures) -> list[str]:
     ]
     lines = [
         f"Map quality on {fmt(t['quality_states'])} states of fresh random episodes. "
-        "Neither the paper nor SPEC reports these measures; they are given to judge the map.",
+        "Neither the paper nor the reference code reports these measures; they are given to "
+        "judge the map.",
         "",
     ]
     lines += _table(
@@ -520,7 +522,7 @@ def _rmse(results: dict[str, Any], figs: _Figures) -> list[str]:
         rows,
     )
     lines += [
-        "Reference code (SPEC 3): persistence has an RMSE of "
+        "Reference code: persistence has an RMSE of "
         f"{fmt_value(a.reference_persistence_h1)} rad at horizon 1 and beats the SOM "
         f"{a.reference_persistence_wins}; the quantization of theta costs about "
         f"{fmt_value(a.reference_quantization_theta)} rad. "
@@ -631,7 +633,7 @@ def _controlled_tilt(results: dict[str, Any], figs: _Figures) -> list[str]:
         f"The paper: {a.tilt_paper_statement}. The reference code (3-seed means, imprinted): "
         f"a plateau at {fmt_value(a.tilt_reference_plateau[0])}-"
         f"{fmt_value(a.tilt_reference_plateau[1])} for every goal above "
-        f"{fmt_value(a.tilt_reference_plateau_from)}. SPEC 3 explains why: {a.imprint_note}.",
+        f"{fmt_value(a.tilt_reference_plateau_from)}. Why: {a.imprint_note}.",
         "",
     ]
     lines += _table(

@@ -292,8 +292,8 @@ def _direction(name: str) -> Better:
 
 
 def describe_reproduce(name: str) -> MetricInfo:
-    """Direction and the paper's number (``sapsom_rs.paper.report.ANCHORS``, from
-    SPEC.md section 3) of a reproduction metric."""
+    """Direction and the paper's number (``sapsom_rs.paper.report.ANCHORS``) of a
+    reproduction metric."""
     from sapsom_rs.paper.report import ANCHORS as A
 
     family, x = metric_family(name)

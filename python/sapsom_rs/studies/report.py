@@ -104,7 +104,7 @@ def render_report(
         f"Statistics over seeds: mean, median, interquartile mean (IQM: {st['iqm']}), std "
         f"({st['std']}), and {st['confidence']:.0%} intervals of the IQM and of the mean "
         f"(bootstrap: {st['bootstrap']}, {st['bootstrap_reps']} replicates). The paper's "
-        "numbers are single runs (SPEC.md section 3).",
+        "numbers are single runs.",
         "",
         "## Runs",
         "",

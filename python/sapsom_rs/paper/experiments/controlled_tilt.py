@@ -8,7 +8,7 @@ The paper's agent tracked the goal closely for 0.25 .. 1.5; the goal
 ``(-0.2, -5)`` drove it to about -2.5 with all pushes one way.
 
 With ``imprint=True`` (the paper's) the target is the codebook vector of the
-goal's winning unit, which the map's edge caps near theta_dot 2 (SPEC 3);
+goal's winning unit, which the map's edge caps near theta_dot 2 (measured on the reference code);
 ``imprint=False`` plans for the raw goal.
 """
 

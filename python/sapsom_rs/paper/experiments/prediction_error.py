@@ -33,7 +33,7 @@ from sapsom_rs.env import ReadoutName, make_environment, random_episode, replay,
 from sapsom_rs.linear_baseline import LinearDynamics
 from sapsom_rs.paper.experiments.common import THETA
 
-#: The paper's Table 1 and the reference code's measured values (SPEC 3).
+#: The paper's Table 1 and the reference code's measured values (as this project measured it).
 PAPER_RMSE = (0.0280, 0.0293, 0.0315, 0.0337, 0.0396, 0.0414, 0.0423)
 REFERENCE_RMSE = (0.0284, 0.0338, 0.0368, 0.0407, 0.0444, 0.0468, 0.0463)
 
