@@ -297,6 +297,11 @@ def test_an_agent_on_a_box_space_learns_its_action_values_and_controls_continuou
                                               horizon=None, iterations=None),
                   max_steps=5, learn=True)  # fmt: skip
     assert agent.model.transitions_trained == before + 5
+    torque = agent.predict(episode.states[0], goal, planning=planning)
+    assert isinstance(torque, np.ndarray)
+    assert torque.shape == (1,)
+    with pytest.raises(SapSomError, match="babbling"):
+        agent.babble(10, lambda _: goal, planning=planning)
     with pytest.raises(SapSomError, match="continuous"):
         Planning("ilqr").as_dict()
     with pytest.raises(SapSomError, match="'lqr' or 'ilqr'"):

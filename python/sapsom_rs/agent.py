@@ -392,6 +392,8 @@ class SapSomAgent:
                 f"env_steps={env_steps}, max_steps={max_steps}, epsilon={epsilon}"
             )
         max_steps = min(max_steps, MAX_EXPLORATION_STEPS)
+        if (planning or self.planning).is_continuous:
+            raise SapSomError("goal babbling plans with the table or model-based planners only")
         settings = (planning or self.planning).as_dict()
         spent, k = 0, 0
         while spent < env_steps:
@@ -438,10 +440,20 @@ class SapSomAgent:
                 k += 1
         return self
 
-    def predict(self, obs: npt.ArrayLike, goal: Goal, *, planning: Planning | None = None) -> int:
+    def predict(
+        self, obs: npt.ArrayLike, goal: Goal, *, planning: Planning | None = None
+    ) -> int | npt.NDArray[np.float64]:
         """The action to take now (the gymnasium convention): the first of the
-        plan towards ``goal`` (by ``planning``, default the agent's)."""
-        return self.model.act(obs, self.planned(goal), **(planning or self.planning).as_dict())
+        plan towards ``goal`` (by ``planning``, default the agent's); for a
+        planning of continuous actions, the continuous action itself (compiled
+        for this call: hold a :meth:`SapSom.continuous_planner` to decide often)."""
+        planning = planning or self.planning
+        if planning.is_continuous:
+            planner = self.model.continuous_planner(
+                self.planned(goal), **planning.continuous_settings()
+            )
+            return planner.act(obs)
+        return self.model.act(obs, self.planned(goal), **planning.as_dict())
 
     def imagine(
         self,
