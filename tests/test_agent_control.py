@@ -18,6 +18,7 @@ from sapsom_rs.env import (
     Planning,
     Symmetry,
     _learning_rollout,
+    _table_decision,
     control_episodes,
 )
 from sapsom_rs.recipes import IMPROVED, PAPER, Babbling, ablations, train_agent
@@ -98,7 +99,13 @@ def test_control_with_learning_in_python_is_the_native_loop(trained: SapSomAgent
     env = NativeEnvironment()
     seeds = [11, 12]
     episodes = [
-        _learning_rollout(python_model, env, env.reset(s), BALANCE, VALUE.as_dict(), 80)
+        _learning_rollout(
+            python_model,
+            env,
+            env.reset(s),
+            _table_decision(python_model, BALANCE, VALUE.as_dict()),
+            80,
+        )
         for s in seeds
     ]
     run = native_model.control_cartpole_online(BALANCE, seeds, max_steps=80, **VALUE.as_dict())

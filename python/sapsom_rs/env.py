@@ -526,7 +526,8 @@ def control_episodes(
     for seed in seeds:
         first = env.reset(int(seed))
         if learn:
-            episodes.append(_learning_rollout(model, env, first, goal, settings, max_steps))
+            decide = _table_decision(model, goal, settings)
+            episodes.append(_learning_rollout(model, env, first, decide, max_steps))
         else:
             planner = model.planner(goal, **settings)
             episodes.append(rollout(env, first, planner.act, max_steps))
@@ -558,9 +559,8 @@ def _continuous_episodes(
     for seed in seeds:
         first = env.reset(int(seed))
         if learn:
-            episodes.append(
-                _continuous_learning_rollout(model, env, first, goal, settings, max_steps)
-            )
+            decide = _continuous_decision(model, env, goal, settings)
+            episodes.append(_learning_rollout(model, env, first, decide, max_steps))
         else:
             planner = model.continuous_planner(goal, **settings)
             act = planner.act if box else planner.act_discrete
@@ -568,18 +568,53 @@ def _continuous_episodes(
     return episodes
 
 
-def _continuous_learning_rollout(
+#: What a decision during a learning episode gives: the model action, the
+#: continuous action it stands for where one was planned (else None), and what
+#: the environment receives (the model action, or the continuous action).
+Decision = tuple[int, npt.NDArray[np.float64] | None, int | npt.NDArray[np.float64]]
+
+
+def _table_decision(
+    model: SapSom, goal: Goal, settings: dict[str, Any]
+) -> Callable[[npt.NDArray[np.float32]], Decision]:
+    """Decisions by ``model.act``: the planner refreshed on the model as it is."""
+
+    def decide(obs: npt.NDArray[np.float32]) -> Decision:
+        action = model.act(obs, goal, **settings)
+        return action, None, action
+
+    return decide
+
+
+def _continuous_decision(
+    model: SapSom, env: Environment, goal: Goal, settings: dict[str, Any]
+) -> Callable[[npt.NDArray[np.float32]], Decision]:
+    """Decisions by the continuous planner compiled anew on the model as it is:
+    the action itself for a ``Box`` space, the nearest model action otherwise."""
+    box = env if isinstance(env, GymnasiumEnvironment) and env.action_values is not None else None
+
+    def decide(obs: npt.NDArray[np.float32]) -> Decision:
+        planner = model.continuous_planner(goal, **settings)
+        if box is None:
+            action = planner.act_discrete(obs)
+            return action, None, action
+        value = planner.act(obs)
+        return box.nearest_action(value), value, value
+
+    return decide
+
+
+def _learning_rollout(
     model: SapSom,
     env: Environment,
     first: npt.NDArray[np.float32],
-    goal: Goal,
-    settings: dict[str, Any],
+    decide: Callable[[npt.NDArray[np.float32]], Decision],
     max_steps: int,
 ) -> Episode:
-    """One control episode of continuous actions streamed into ``model`` as
-    it happens (each input into the readout on ``(u, v)``), the planner
-    compiled anew on the model as it is for each decision."""
-    box = env if isinstance(env, GymnasiumEnvironment) and env.action_values is not None else None
+    """One control episode streamed into ``model`` as it happens (what
+    ``SapSom.control_cartpole_online`` does natively), each decision by
+    ``decide`` on the model as it is then; a continuous action taken is
+    learned by the readout on ``(u, v)``."""
     model.begin_episode(first)
     last: list[tuple[int, npt.NDArray[np.float64] | None]] = []
 
@@ -590,41 +625,12 @@ def _continuous_learning_rollout(
     def choose(obs: npt.NDArray[np.float32]) -> int | npt.NDArray[np.float64]:
         if last:
             observe(obs)
-        planner = model.continuous_planner(goal, **settings)
-        if box is None:
-            last.append((planner.act_discrete(obs), None))
-            return last[-1][0]
-        value = planner.act(obs)
-        last.append((box.nearest_action(value), value))
-        return value
+        action, value, sent = decide(obs)
+        last.append((action, value))
+        return sent
 
     episode = rollout(env, first, choose, max_steps)
     observe(episode.states[-1])
-    model.end_episode(terminated=episode.terminated)
-    return episode
-
-
-def _learning_rollout(
-    model: SapSom,
-    env: Environment,
-    first: npt.NDArray[np.float32],
-    goal: Goal,
-    settings: dict[str, Any],
-    max_steps: int,
-) -> Episode:
-    """One control episode streamed into ``model`` as it happens (what
-    ``SapSom.control_cartpole_online`` does natively)."""
-    model.begin_episode(first)
-    last: list[int] = []
-
-    def choose(obs: npt.NDArray[np.float32]) -> int:
-        if last:
-            model.observe(last[-1], obs)
-        last.append(model.act(obs, goal, **settings))
-        return last[-1]
-
-    episode = rollout(env, first, choose, max_steps)
-    model.observe(last[-1], episode.states[-1])
     model.end_episode(terminated=episode.terminated)
     return episode
 
