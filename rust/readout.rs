@@ -622,12 +622,7 @@ impl Predictor<'_> {
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
-        let mut x = std::mem::take(&mut scratch.input);
-        x.clear();
-        x.extend_from_slice(u);
-        let known = self.step_on(u, &x, a, scratch, out);
-        scratch.input = x;
-        known
+        self.step_at(u, &[], a, scratch, out)
     }
 
     /// One step of the readout that takes the action as an input (its maps
@@ -640,11 +635,24 @@ impl Predictor<'_> {
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
+        self.step_at(u, v, 0, scratch, out)
+    }
+
+    /// The step on the inputs `x = (u, v)` (`v` empty for the readouts of the
+    /// state alone), `x` built in the scratch's buffer.
+    fn step_at(
+        &self,
+        u: &[f32],
+        v: &[f64],
+        a: usize,
+        scratch: &mut PredictorScratch,
+        out: &mut [f32],
+    ) -> bool {
         let mut x = std::mem::take(&mut scratch.input);
         x.clear();
         x.extend_from_slice(u);
         x.extend(v.iter().map(|&c| c as f32));
-        let known = self.step_on(u, &x, 0, scratch, out);
+        let known = self.step_on(u, &x, a, scratch, out);
         scratch.input = x;
         known
     }
