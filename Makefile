@@ -33,10 +33,11 @@ lint: install
 	$(BIN)/mypy python/sapsom_rs
 	$(BIN)/python -m mypy.stubtest sapsom_rs._core
 
+# The benches are compiled (type-checked) by lint's clippy --all-targets; building them in
+# the bench profile would recompile every dependency, so `make bench` does that.
 rust-test:
 	cargo test --workspace
 	cargo build -p sapsom_infer
-	cargo bench --no-run --workspace
 	cargo publish --dry-run --no-verify --allow-dirty -p sapsom_infer -p sapsom_rs
 
 py-test: install wheel sdist c-example
