@@ -1751,11 +1751,19 @@ BROKEN_FILES = {
         r"safetensors",
     ),
     "format is another": (meta(format="gguf"), r'metadata "format" is not "sapsom_rs"'),
-    "format_version 5": (
-        meta(format_version="5"),
-        r"format version 5, but this library reads versions 1 to 4",
+    "format_version 6": (
+        meta(format_version="6"),
+        r"format version 6, but this library reads versions 1 to 5",
     ),
     "format_version 0": (meta(format_version="0"), r"format version 0"),
+    "action_inputs in a version-3 file": (
+        meta(action_inputs="1"),
+        r'a version-3 file cannot hold "action_inputs"',
+    ),
+    "action_inputs past the limit": (
+        meta(format_version="5", action_inputs="5000"),
+        r'"action_inputs" = 5000 is more than 4096',
+    ),
     "format_version 1.0": (
         meta(format_version="1.0"),
         r'metadata "format_version" = "1\.0" is not valid',
