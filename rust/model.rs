@@ -225,7 +225,7 @@ impl SapSom {
 
     /// The empty statistics of the readout on `(u, v)`, for a model with
     /// action values.
-    pub(crate) fn new_action_readout(params: &CheckedParams) -> Option<ReadoutStats> {
+    fn new_action_readout(params: &CheckedParams) -> Option<ReadoutStats> {
         let (n, d, m) = (params.n_units(), params.dim(), params.action_inputs());
         (m > 0).then(|| ReadoutStats::with_inputs(1, n, d, d + m))
     }
