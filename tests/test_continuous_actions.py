@@ -318,3 +318,24 @@ def test_continuous_planning_on_a_discrete_space_takes_the_nearest_action() -> N
     assert episode.inputs is None
     assert set(episode.actions.tolist()) <= {0, 1}
     assert episode.steps >= 1
+
+
+def test_action_values_add_a_readout_and_change_nothing_else() -> None:
+    """The same episodes learned with and without action values: the map, the
+    transitions and the per-action readouts are bit for bit the same."""
+    rng = np.random.default_rng(4)
+    plain = SapSom(rows=4, cols=4, dim=2, n_actions=3, seed=2)
+    valued = SapSom(rows=4, cols=4, dim=2, n_actions=3, seed=2, action_values=[-1.0, 0.0, 1.0])
+    for _ in range(20):
+        actions = rng.integers(3, size=10)
+        states = [rng.uniform(-1, 1, size=2)]
+        for a in actions:
+            states.append(pendulum_step(states[-1], float(a) - 1.0))
+        episode = np.asarray(states, np.float32)
+        plain.train_episode(episode, actions)
+        valued.train_episode(episode, actions)
+    np.testing.assert_array_equal(plain.codebook, valued.codebook)
+    np.testing.assert_array_equal(plain.transitions, valued.transitions)
+    for name, values in plain.readout_stats.items():
+        np.testing.assert_array_equal(values, valued.readout_stats[name])
+    assert valued.linearise_input([0.0, 0.0])["known"]
