@@ -115,15 +115,17 @@ def test_one_worker_and_two_give_the_same_results(quick_run: Path, tmp_path: Pat
     part in one process, in order: the results and the model are the same bits."""
     args = ("reproduce", "--quick", "--seed", "2", "--no-progress")
     one, two = tmp_path / "one", tmp_path / "two"
+    stderr = {}
     for out, workers in ((one, "1"), (two, "2")):
         done = run(*args, "--out", str(out), "--workers", workers)
         assert done.returncode == 0, done.stderr
+        stderr[workers] = done.stderr
     results = [load(out / "results.json") for out in (one, two, quick_run)]
     for r in results:
         r.pop("timings")
     assert results[0] == results[1] == results[2]
     assert (one / "model.safetensors").read_bytes() == (two / "model.safetensors").read_bytes()
-    assert "in 2 worker processes" in run(*args, "--out", str(two), "--workers", "2").stderr
+    assert "in 2 worker processes" in stderr["2"]
 
 
 def test_the_native_backend_runs_too(tmp_path: Path) -> None:
