@@ -249,17 +249,18 @@ impl ReadoutStats {
             .zip(u)
             .map(|(&n, &v)| f64::from(n - v))
             .collect();
+        let mut centred = vec![0.0; x.len()];
         for &s in rec.support() {
             let h = rec.activation()[s];
             if h >= READOUT_FLOOR {
-                self.add(a * self.n_units + s, f64::from(h), &x, &d);
+                self.add(a * self.n_units + s, f64::from(h), &x, &d, &mut centred);
             }
         }
     }
 
     /// West's update of cell `a * N + s` with the sample `(x, d)` of weight
-    /// `h`.
-    fn add(&mut self, cell: usize, h: f64, x: &[f64], disp: &[f64]) {
+    /// `h`; `centred` (P entries) is a buffer for `x - mu_x`.
+    fn add(&mut self, cell: usize, h: f64, x: &[f64], disp: &[f64], centred: &mut [f64]) {
         let (d, p) = (self.dim, self.inputs);
         let total = self.weight[cell] + h;
         let f = h * self.weight[cell] / total;
@@ -269,15 +270,20 @@ impl ReadoutStats {
         let mean_d = &mut self.mean_displacement[cell * d..(cell + 1) * d];
         let s_xx = &mut self.state_scatter[cell * p * p..(cell + 1) * p * p];
         let s_dx = &mut self.cross_scatter[cell * d * p..(cell + 1) * d * p];
-        for i in 0..p {
-            for k in 0..p {
-                s_xx[i * p + k] += f * (x[i] - mean_x[i]) * (x[k] - mean_x[k]);
+        for ((c, &xk), &mk) in centred.iter_mut().zip(x).zip(mean_x.iter()) {
+            *c = xk - mk;
+        }
+        // (f (x_i - mu_i)) (x_k - mu_k), in that order, row by row.
+        for (row, &ci) in s_xx.chunks_exact_mut(p).zip(centred.iter()) {
+            let fi = f * ci;
+            for (s, &ck) in row.iter_mut().zip(centred.iter()) {
+                *s += fi * ck;
             }
         }
-        for i in 0..d {
-            let di = disp[i] - mean_d[i];
-            for k in 0..p {
-                s_dx[i * p + k] += f * di * (x[k] - mean_x[k]);
+        for (i, row) in s_dx.chunks_exact_mut(p).enumerate() {
+            let fdi = f * (disp[i] - mean_d[i]);
+            for (s, &ck) in row.iter_mut().zip(centred.iter()) {
+                *s += fdi * ck;
             }
         }
         for i in 0..p {
@@ -754,7 +760,7 @@ mod tests {
                     (u1 + u1 * u1) as f32,
                 ];
                 let disp = [next[0] - u[0], next[1] - u[1]];
-                stats.add(0, h, &u.map(f64::from), &disp.map(f64::from));
+                stats.add(0, h, &u.map(f64::from), &disp.map(f64::from), &mut [0.0; 2]);
                 (h, u, disp)
             })
             .collect();
@@ -795,7 +801,13 @@ mod tests {
             let dd = [0, 1]
                 .map(|i| (c[i] + a[i][0] * f64::from(u[0]) + a[i][1] * f64::from(u[1])) as f32);
             let disp = [u[0] + dd[0] - u[0], u[1] + dd[1] - u[1]];
-            stats.add(0, 1.0, &u.map(f64::from), &disp.map(f64::from));
+            stats.add(
+                0,
+                1.0,
+                &u.map(f64::from),
+                &disp.map(f64::from),
+                &mut [0.0; 2],
+            );
         }
         let maps = stats.compile(0.0);
         let jac = maps.jacobian(0, 0);
