@@ -104,6 +104,14 @@ pub struct ContinuousPlanner {
     at_goal: Linearisation,
 }
 
+/// An action sequence simulated on the readout: its actions, the states
+/// they lead through (the start first) and its cost `J`.
+struct Sequence {
+    actions: Vec<DVector<f64>>,
+    states: Vec<DVector<f64>>,
+    cost: f64,
+}
+
 /// What the planner needs from the model: its map, the compiled readout on
 /// `(u, v)` and how it is read, and the action values.
 pub struct ContinuousModel<'a> {
@@ -165,22 +173,9 @@ impl ContinuousPlanner {
         let b = DMatrix::from_row_slice(d, m, at_goal.b(0));
         let c = DVector::from_column_slice(at_goal.c(0));
         let drift = &a * &g + &b * &centre + c - &g;
-        let n = d + 1;
-        let mut a_z = DMatrix::<f64>::zeros(n, n);
-        a_z.view_mut((0, 0), (d, d)).copy_from(&a);
-        a_z.view_mut((0, d), (d, 1)).copy_from(&drift);
-        a_z[(d, d)] = 1.0;
-        let mut b_z = DMatrix::<f64>::zeros(n, m);
-        b_z.view_mut((0, 0), (d, m)).copy_from(&b);
+        let (cost_to_go, gain) =
+            riccati::affine_lqr(&a, &drift, &b, precision, discount, action_cost)?;
         let precision = DVector::from_iterator(d, precision.iter().map(|&v| f64::from(v)));
-        let mut q = DMatrix::<f64>::zeros(n, n);
-        q.view_mut((0, 0), (d, d))
-            .copy_from(&DMatrix::from_diagonal(&precision));
-        let r = DMatrix::<f64>::identity(m, m) * action_cost;
-        let root = discount.sqrt();
-        let (a_z, b_z) = (a_z * root, b_z * root);
-        let cost_to_go = riccati::solve_discrete_are(&a_z, &b_z, &q, &r)?;
-        let gain = riccati::gain(&a_z, &b_z, &r, &cost_to_go)?;
         Ok(Self {
             kind,
             som: predictor.som.clone(),
@@ -250,23 +245,25 @@ impl ContinuousPlanner {
         }
     }
 
-    /// LQR's action at `u`: `clip(v_bar - K z)`.
-    fn lqr_action(&self, u: &DVector<f64>) -> DVector<f64> {
+    /// `z = (u - g, 1)`.
+    fn affine(&self, u: &DVector<f64>) -> DVector<f64> {
         let d = u.len();
         let mut z = DVector::<f64>::zeros(d + 1);
         z.rows_mut(0, d).copy_from(&(u - &self.target));
         z[d] = 1.0;
-        let mut v = &self.centre - &self.gain * z;
+        z
+    }
+
+    /// LQR's action at `u`: `clip(v_bar - K z)`.
+    fn lqr_action(&self, u: &DVector<f64>) -> DVector<f64> {
+        let mut v = &self.centre - &self.gain * self.affine(u);
         self.clamp(&mut v);
         v
     }
 
     /// `V(u) = z^T P z`.
     fn terminal_cost(&self, u: &DVector<f64>) -> f64 {
-        let d = u.len();
-        let mut z = DVector::<f64>::zeros(d + 1);
-        z.rows_mut(0, d).copy_from(&(u - &self.target));
-        z[d] = 1.0;
+        let z = self.affine(u);
         z.dot(&(&self.cost_to_go * &z))
     }
 
@@ -286,7 +283,7 @@ impl ContinuousPlanner {
             ContinuousKind::Ilqr {
                 horizon,
                 iterations,
-            } => self.ilqr(&x, horizon, iterations).swap_remove(0),
+            } => self.ilqr(&x, horizon, iterations).0.swap_remove(0),
         };
         Ok(v.as_slice().to_vec())
     }
@@ -309,23 +306,29 @@ impl ContinuousPlanner {
             .unwrap_or(0))
     }
 
-    /// The states after each action of `actions` from `u` on the readout,
-    /// and the cost `J` of the sequence.
-    fn rollout(
+    /// `horizon` steps of the readout from `u`, each action `policy(t, u_t)`
+    /// clamped to the box: the actions, the states (`horizon + 1`, `u` first)
+    /// and the cost `J` of the sequence (infinite where it is not finite).
+    fn simulate(
         &self,
         u: &DVector<f64>,
-        actions: &[DVector<f64>],
+        horizon: usize,
         scratch: &mut PredictorScratch,
-    ) -> (Vec<DVector<f64>>, f64) {
+        mut policy: impl FnMut(usize, &DVector<f64>) -> DVector<f64>,
+    ) -> Sequence {
         let predictor = self.predictor();
         let d = u.len();
-        let mut states = Vec::with_capacity(actions.len() + 1);
+        let mut actions = Vec::with_capacity(horizon);
+        let mut states = Vec::with_capacity(horizon + 1);
         states.push(u.clone());
         let (mut cost, mut weight) = (0.0, 1.0);
         let mut here: Vec<f32> = u.iter().map(|&x| x as f32).collect();
         let mut next = vec![0.0f32; d];
-        for v in actions {
-            cost += weight * self.stage_cost(states.last().expect("one state"), v);
+        for t in 0..horizon {
+            let state = states.last().expect("one state");
+            let mut v = policy(t, state);
+            self.clamp(&mut v);
+            cost += weight * self.stage_cost(state, &v);
             weight *= self.discount;
             predictor.step_input(&here, v.as_slice(), scratch, &mut next);
             here.copy_from_slice(&next);
@@ -333,34 +336,33 @@ impl ContinuousPlanner {
                 d,
                 next.iter().map(|&x| f64::from(x)),
             ));
+            actions.push(v);
         }
-        let last = states.last().expect("one state");
-        cost += weight * self.terminal_cost(last);
-        let cost = if cost.is_finite() {
-            cost
-        } else {
-            f64::INFINITY
-        };
-        (states, cost)
+        cost += weight * self.terminal_cost(states.last().expect("one state"));
+        Sequence {
+            actions,
+            states,
+            cost: if cost.is_finite() {
+                cost
+            } else {
+                f64::INFINITY
+            },
+        }
     }
 
-    /// The iLQR action sequence from `u` (see the module documentation).
-    fn ilqr(&self, u: &DVector<f64>, horizon: usize, iterations: usize) -> Vec<DVector<f64>> {
+    /// The iLQR action sequence from `u` and its cost `J` (see the module
+    /// documentation); with no iterations, LQR's own rollout.
+    fn ilqr(
+        &self,
+        u: &DVector<f64>,
+        horizon: usize,
+        iterations: usize,
+    ) -> (Vec<DVector<f64>>, f64) {
         let predictor = self.predictor();
         let mut scratch = PredictorScratch::new(&self.som);
         let (d, m) = (u.len(), self.centre.len());
         // LQR's rollout as the first sequence.
-        let mut actions = Vec::with_capacity(horizon);
-        let mut state = u.clone();
-        let mut next = vec![0.0f32; d];
-        for _ in 0..horizon {
-            let v = self.lqr_action(&state);
-            let here: Vec<f32> = state.iter().map(|&x| x as f32).collect();
-            predictor.step_input(&here, v.as_slice(), &mut scratch, &mut next);
-            state = DVector::from_iterator(d, next.iter().map(|&x| f64::from(x)));
-            actions.push(v);
-        }
-        let (mut states, mut cost) = self.rollout(u, &actions, &mut scratch);
+        let mut current = self.simulate(u, horizon, &mut scratch, |_, x| self.lqr_action(x));
         let two_q = DMatrix::from_diagonal(&(&self.precision * 2.0));
         let two_r = DMatrix::<f64>::identity(m, m) * (2.0 * self.action_cost);
         let p_ee = self.cost_to_go.view((0, 0), (d, d)).into_owned();
@@ -374,14 +376,22 @@ impl ContinuousPlanner {
             weights.push(w);
             w *= self.discount;
         }
+        let mut here = vec![0.0f32; d];
         for _ in 0..iterations {
+            let Sequence {
+                actions,
+                states,
+                cost,
+            } = &current;
             // Backward pass on the linearisation along the rollout.
             let e_h = &states[horizon] - &self.target;
             let mut v_x = (&p_ee * &e_h + &p_e1) * (2.0 * weights[horizon]);
             let mut v_xx = &p_ee * (2.0 * weights[horizon]);
             let mut solvable = true;
             for t in (0..horizon).rev() {
-                let here: Vec<f32> = states[t].iter().map(|&x| x as f32).collect();
+                for (h, &x) in here.iter_mut().zip(states[t].iter()) {
+                    *h = x as f32;
+                }
                 predictor.linearise_into(&here, &mut scratch, &mut local);
                 let a = DMatrix::from_row_slice(d, d, local.a(0));
                 let b = DMatrix::from_row_slice(d, m, local.b(0));
@@ -418,36 +428,25 @@ impl ContinuousPlanner {
             let mut improved = None;
             let mut alpha = 1.0;
             for _ in 0..LINE_SEARCH_STEPS {
-                let mut trial = Vec::with_capacity(horizon);
-                let mut x = u.clone();
-                for t in 0..horizon {
-                    let mut v =
-                        &actions[t] + &feedforward[t] * alpha + &feedback[t] * (&x - &states[t]);
-                    self.clamp(&mut v);
-                    let here: Vec<f32> = x.iter().map(|&c| c as f32).collect();
-                    predictor.step_input(&here, v.as_slice(), &mut scratch, &mut next);
-                    x = DVector::from_iterator(d, next.iter().map(|&c| f64::from(c)));
-                    trial.push(v);
-                }
-                let (trial_states, trial_cost) = self.rollout(u, &trial, &mut scratch);
-                if trial_cost < cost {
-                    improved = Some((trial, trial_states, trial_cost));
+                let trial = self.simulate(u, horizon, &mut scratch, |t, x| {
+                    &actions[t] + &feedforward[t] * alpha + &feedback[t] * (x - &states[t])
+                });
+                if trial.cost < *cost {
+                    improved = Some(trial);
                     break;
                 }
                 alpha *= 0.5;
             }
-            let Some((trial, trial_states, trial_cost)) = improved else {
+            let Some(trial) = improved else {
                 break;
             };
-            let gain = cost - trial_cost;
-            actions = trial;
-            states = trial_states;
-            cost = trial_cost;
-            if gain <= ILQR_TOLERANCE * cost.abs().max(f64::MIN_POSITIVE) {
+            let gain = cost - trial.cost;
+            current = trial;
+            if gain <= ILQR_TOLERANCE * current.cost.abs().max(f64::MIN_POSITIVE) {
                 break;
             }
         }
-        actions
+        (current.actions, current.cost)
     }
 
     /// The iLQR (or, for [`ContinuousKind::Lqr`], LQR-policy) action
@@ -462,12 +461,10 @@ impl ContinuousPlanner {
             ));
         }
         let x = DVector::from_iterator(u.len(), u.iter().map(|&v| f64::from(v)));
-        let mut scratch = PredictorScratch::new(&self.som);
-        let actions = match self.kind {
+        let (actions, cost) = match self.kind {
             ContinuousKind::Ilqr { iterations, .. } => self.ilqr(&x, steps, iterations),
             ContinuousKind::Lqr => self.ilqr(&x, steps, 0),
         };
-        let (_, cost) = self.rollout(&x, &actions, &mut scratch);
         Ok((
             actions.iter().flat_map(|v| v.iter().copied()).collect(),
             cost,

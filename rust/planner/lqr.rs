@@ -92,23 +92,9 @@ impl Lqr {
                  transitions with it first"
             ));
         }
-        let d = target.len();
         let g: Vec<f64> = target.iter().map(|&v| f64::from(v)).collect();
         let (a, r, b) = relaxation(&at_goal, &g);
-        let n = d + 1;
-        let root = discount.sqrt();
-        let mut a_z = DMatrix::<f64>::zeros(n, n);
-        a_z.view_mut((0, 0), (d, d)).copy_from(&a);
-        a_z.view_mut((0, d), (d, 1)).copy_from(&r);
-        a_z[(d, d)] = 1.0;
-        let mut b_z = DMatrix::<f64>::zeros(n, n_actions);
-        b_z.view_mut((0, 0), (d, n_actions)).copy_from(&b);
-        let mut q = DMatrix::<f64>::zeros(n, n);
-        for (i, &pi) in precision.iter().enumerate() {
-            q[(i, i)] = f64::from(pi);
-        }
-        let rho = DMatrix::<f64>::identity(n_actions, n_actions) * action_cost;
-        let p = riccati::solve_discrete_are(&(a_z * root), &(b_z * root), &q, &rho)?;
+        let (p, _) = riccati::affine_lqr(&a, &r, &b, precision, discount, action_cost)?;
         Ok(Self {
             target: g,
             cost_to_go: p.transpose().as_slice().to_vec(),

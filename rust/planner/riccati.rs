@@ -18,7 +18,7 @@
 //! A discount `beta` is the undiscounted equation on `sqrt(beta) A` and
 //! `sqrt(beta) B`.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Result, value_error};
 
@@ -120,6 +120,40 @@ pub fn gain(
         .cholesky()
         .map(|c| c.solve(&(bp * a)))
         .ok_or_else(|| value_error!("R + B^T P B is not positive definite"))
+}
+
+/// The discounted LQR of a goal on the affine state `z = (e, 1)`: for
+/// `e' = A e + r + B w` (`r` the goal's drift), the state cost
+/// `e^T diag(pi) e` and the action cost `rho |w|^2`, the Riccati equation on
+/// `sqrt(beta) [[A, r], [0, 1]]`, `sqrt(beta) [[B], [0]]`,
+/// `Q_z = diag(pi, 0)` and `R = rho I`: its `P` and the gain `K` of
+/// `w = -K z`.
+pub fn affine_lqr(
+    a: &DMatrix<f64>,
+    drift: &DVector<f64>,
+    b: &DMatrix<f64>,
+    precision: &[f32],
+    discount: f64,
+    action_cost: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let (d, m) = (a.nrows(), b.ncols());
+    let n = d + 1;
+    let root = discount.sqrt();
+    let mut a_z = DMatrix::<f64>::zeros(n, n);
+    a_z.view_mut((0, 0), (d, d)).copy_from(a);
+    a_z.view_mut((0, d), (d, 1)).copy_from(drift);
+    a_z[(d, d)] = 1.0;
+    let mut b_z = DMatrix::<f64>::zeros(n, m);
+    b_z.view_mut((0, 0), (d, m)).copy_from(b);
+    let (a_z, b_z) = (a_z * root, b_z * root);
+    let mut q = DMatrix::<f64>::zeros(n, n);
+    for (i, &pi) in precision.iter().enumerate() {
+        q[(i, i)] = f64::from(pi);
+    }
+    let r = DMatrix::<f64>::identity(m, m) * action_cost;
+    let p = solve_discrete_are(&a_z, &b_z, &q, &r)?;
+    let k = gain(&a_z, &b_z, &r, &p)?;
+    Ok((p, k))
 }
 
 #[cfg(test)]
