@@ -124,6 +124,8 @@ struct Workspace {
     /// `u_t`, the state `prev` recognised.
     prev_state: Vec<f32>,
     error: Vec<f32>,
+    /// The readouts' sample `(x, d)` and `x - mu_x` ([`ReadoutStats::learn`]).
+    sample: Vec<f64>,
 }
 
 impl Workspace {
@@ -133,6 +135,7 @@ impl Workspace {
             next: Recognition::new(grid),
             prev_state: vec![0.0; dim],
             error: vec![0.0; grid.len()],
+            sample: Vec::new(),
         }
     }
 }
@@ -593,6 +596,7 @@ impl SapSom {
             next,
             prev_state,
             error,
+            sample,
         } = &mut self.work;
         let predicted = self.transitions.next_unit(action, prev.winner);
         episode.tally.hits += usize::from(predicted == Some(next.winner));
@@ -603,12 +607,12 @@ impl SapSom {
                 self.transitions.learn(action, prev, next, gamma, error);
             self.counters.transitions_trained += 1;
             if let Some(readout) = &mut self.readout {
-                readout.learn(action, prev_state, &[], u_next, prev);
+                readout.learn(action, prev_state, &[], u_next, prev, sample);
                 self.local_maps.take();
             }
             if let Some(readout) = &mut self.action_readout {
                 let v = input.unwrap_or_else(|| self.params.action_value(action));
-                readout.learn(0, prev_state, v, u_next, prev);
+                readout.learn(0, prev_state, v, u_next, prev, sample);
                 self.action_maps.take();
             }
             // Only the columns of prev's support changed: what was compiled

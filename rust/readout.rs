@@ -228,7 +228,9 @@ impl ReadoutStats {
     /// Learns the transition `u -> u_next` under action `a`, weighted by
     /// the activation of `rec`, the recognition of `u`. The inputs are `u`,
     /// followed by `input` (the action's `M` components) when the statistics
-    /// take the action as an input.
+    /// take the action as an input. `sample` is a buffer (any contents) for
+    /// the sample and its centred inputs, kept by the caller so that a step
+    /// allocates nothing.
     pub(crate) fn learn(
         &mut self,
         a: usize,
@@ -236,24 +238,22 @@ impl ReadoutStats {
         input: &[f64],
         u_next: &[f32],
         rec: &Recognition,
+        sample: &mut Vec<f64>,
     ) {
-        let x: Vec<f64> = u
-            .iter()
-            .map(|&v| f64::from(v))
-            .chain(input.iter().copied())
-            .collect();
-        debug_assert_eq!(x.len(), self.inputs);
+        let (d, p) = (self.dim, self.inputs);
+        debug_assert_eq!(u.len() + input.len(), p);
+        sample.clear();
+        sample.extend(u.iter().map(|&v| f64::from(v)));
+        sample.extend_from_slice(input);
         // The displacement is taken in f32, as the states are.
-        let d: Vec<f64> = u_next
-            .iter()
-            .zip(u)
-            .map(|(&n, &v)| f64::from(n - v))
-            .collect();
-        let mut centred = vec![0.0; x.len()];
+        sample.extend(u_next.iter().zip(u).map(|(&n, &v)| f64::from(n - v)));
+        sample.resize(2 * p + d, 0.0);
+        let (x, rest) = sample.split_at_mut(p);
+        let (disp, centred) = rest.split_at_mut(d);
         for &s in rec.support() {
             let h = rec.activation()[s];
             if h >= READOUT_FLOOR {
-                self.add(a * self.n_units + s, f64::from(h), &x, &d, &mut centred);
+                self.add(a * self.n_units + s, f64::from(h), x, disp, centred);
             }
         }
     }
