@@ -1,4 +1,5 @@
 # The few commands everyone runs. `make test` is the one test command (CI runs it).
+SHELL  := /bin/bash
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -10,7 +11,8 @@ TARGET := $(or $(CARGO_TARGET_DIR),target)
 REPRODUCE_EXTRAS := plots,render
 DEV_EXTRAS       := dev,docs
 
-.PHONY: install test lint rust-test py-test docs bench reproduce clean wheel sdist c-example
+.PHONY: install test lint lint-rust lint-python rust-checks python-checks rust-test py-test \
+	docs bench reproduce clean wheel sdist c-example
 
 $(BIN)/maturin:
 	$(PYTHON) -m venv $(VENV)
@@ -24,10 +26,14 @@ develop = VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --extr
 install: $(BIN)/maturin
 	$(call develop,$(DEV_EXTRAS))
 
-lint: install
+lint: lint-rust lint-python
+
+lint-rust:
 	cargo fmt --all --check
 	cargo clippy --all-targets --all-features --workspace -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p sapsom_rs -p sapsom_infer -p sapsom_capi
+
+lint-python: install
 	$(BIN)/ruff format --check .
 	$(BIN)/ruff check .
 	$(BIN)/mypy python/sapsom_rs
@@ -67,7 +73,19 @@ c-example:
 docs: install
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
-test: lint rust-test py-test docs
+# The Rust chain builds in cargo's dev profile, the Python chain in its release profile
+# (the extension, the wheel, the C example), so the two run at once without waiting for
+# each other's build lock; each line of output is prefixed by its chain's name.
+rust-checks: lint-rust rust-test
+python-checks: lint-python py-test docs
+
+test:
+	@set -o pipefail; \
+	{ $(MAKE) --no-print-directory rust-checks 2>&1 | sed -u 's/^/rust   | /'; } & rust=$$!; \
+	{ $(MAKE) --no-print-directory python-checks 2>&1 | sed -u 's/^/python | /'; } & python=$$!; \
+	wait $$rust; rust_status=$$?; wait $$python; python_status=$$?; \
+	echo "make test: rust checks exit $$rust_status, python checks exit $$python_status"; \
+	test $$rust_status -eq 0 && test $$python_status -eq 0
 
 bench: install
 	cargo bench

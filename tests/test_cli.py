@@ -50,11 +50,16 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+#: The quick reproduction the module reads: seed 2 in two worker processes.
+QUICK = ("reproduce", "--quick", "--seed", "2", "--no-progress")
+
+
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce")
-    done = run("reproduce", "--quick", "--out", str(out), "--seed", "2", "--no-progress")
+    done = run(*QUICK, "--out", str(out), "--workers", "2")
     assert done.returncode == 0, done.stderr
+    assert "in 2 worker processes" in done.stderr
     return out
 
 
@@ -99,33 +104,18 @@ def test_every_figure_is_a_valid_png_and_the_report_links_them(quick_run: Path) 
     assert (quick_run / "model.safetensors").stat().st_size > 0
 
 
-def test_the_same_seed_gives_the_same_results(quick_run: Path, tmp_path: Path) -> None:
-    done = run("reproduce", "--quick", "--out", str(tmp_path), "--seed", "2", "--no-progress")
+def test_one_worker_and_two_give_the_same_results(quick_run: Path, tmp_path: Path) -> None:
+    """The same seed run again in one process (every part in order) gives the results
+    and the model of the two-worker run, bit for bit."""
+    done = run(*QUICK, "--out", str(tmp_path), "--workers", "1")
     assert done.returncode == 0, done.stderr
-    first, second = load(quick_run / "results.json"), load(tmp_path / "results.json")
-    first.pop("timings")
-    second.pop("timings")
-    assert first == second
+    assert "worker processes" not in done.stderr
+    two, one = load(quick_run / "results.json"), load(tmp_path / "results.json")
+    two.pop("timings")
+    one.pop("timings")
+    assert one == two
     model = (quick_run / "model.safetensors").read_bytes()
     assert (tmp_path / "model.safetensors").read_bytes() == model
-
-
-def test_one_worker_and_two_give_the_same_results(quick_run: Path, tmp_path: Path) -> None:
-    """The quick run above used the default (one worker per CPU); one worker runs every
-    part in one process, in order: the results and the model are the same bits."""
-    args = ("reproduce", "--quick", "--seed", "2", "--no-progress")
-    one, two = tmp_path / "one", tmp_path / "two"
-    stderr = {}
-    for out, workers in ((one, "1"), (two, "2")):
-        done = run(*args, "--out", str(out), "--workers", workers)
-        assert done.returncode == 0, done.stderr
-        stderr[workers] = done.stderr
-    results = [load(out / "results.json") for out in (one, two, quick_run)]
-    for r in results:
-        r.pop("timings")
-    assert results[0] == results[1] == results[2]
-    assert (one / "model.safetensors").read_bytes() == (two / "model.safetensors").read_bytes()
-    assert "in 2 worker processes" in stderr["2"]
 
 
 def test_the_native_backend_runs_too(tmp_path: Path) -> None:

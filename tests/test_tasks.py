@@ -143,6 +143,33 @@ def test_the_discretization_and_the_repeat_drive_the_environment() -> None:
     assert obs[2] > 0  # the torque turned it
 
 
+def test_an_observation_map_gives_the_models_state() -> None:
+    def angle(obs: np.ndarray) -> np.ndarray:
+        return np.array([np.arctan2(obs[1], obs[0]), obs[2]])
+
+    env = GymnasiumEnvironment("Pendulum-v1", actions=[-2, 0, 2], observation=angle)
+    assert env.dim == 2
+    first = env.reset(3)
+    np.testing.assert_allclose(first, angle(env.observation_given), rtol=1e-6)
+    obs, _ = env.step(2)
+    assert obs.dtype == np.float32
+    np.testing.assert_allclose(obs, angle(env.observation_given), rtol=1e-6)
+    agent = SapSomAgent(
+        env_id="Pendulum-v1",
+        actions=[-2, 0, 2],
+        observation=angle,
+        rows=3,
+        cols=3,
+        exploration_steps=5,
+    )
+    assert agent.model.dim == 2
+    assert agent._explore().states.shape[1] == 2
+    with pytest.raises(SapSomError, match="flat, non-empty state"):
+        GymnasiumEnvironment("Pendulum-v1", actions=[-2, 2], observation=lambda o: o[:0])
+    with pytest.raises(SapSomError, match="native backend"):
+        SapSomAgent(backend="native", observation=angle)
+
+
 def test_limited_environment_truncates_and_records_rewards() -> None:
     env = GymnasiumEnvironment("Pendulum-v1", actions=[-2, 0, 2], action_repeat=4, max_steps=10)
     first = env.reset(1)

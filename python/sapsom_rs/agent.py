@@ -48,6 +48,7 @@ from sapsom_rs.env import (
     Environment,
     Episode,
     GymnasiumEnvironment,
+    Observation,
     Planning,
     ReadoutName,
     Symmetry,
@@ -122,8 +123,9 @@ class SapSomAgent:
 
     Beyond CartPole: ``env`` is an environment object to use instead of
     ``gymnasium.make(env_id)``; ``actions`` the discretization of a ``Box``
-    action space and ``action_repeat`` the environment steps each action is
-    held for (:class:`sapsom_rs.env.GymnasiumEnvironment`); the map's ``dim``
+    action space, ``action_repeat`` the environment steps each action is
+    held for and ``observation`` the model's state for an environment
+    observation (:class:`sapsom_rs.env.GymnasiumEnvironment`); the map's ``dim``
     and ``n_actions`` follow from the spaces. ``scale`` scales the
     observations *inside the model*: with scales ``s_i`` (given, or ``"auto"``:
     each component's standard deviation over the pretraining episodes) the map
@@ -155,6 +157,7 @@ class SapSomAgent:
         env: gymnasium.Env[Any, Any] | None = None,
         actions: Sequence[float] | Sequence[Sequence[float]] | None = None,
         action_repeat: int = 1,
+        observation: Observation | None = None,
         scale: Scale = None,
         exploration_steps: int | None = None,
         hold: float = 1.0,
@@ -178,6 +181,7 @@ class SapSomAgent:
         self._gymnasium_options: dict[str, Any] = {
             "actions": actions,
             "action_repeat": action_repeat,
+            "observation": observation,
         }
         if env is not None:
             self.env: Environment = GymnasiumEnvironment(env_id, env=env, **self._gymnasium_options)

@@ -34,6 +34,9 @@ BACKENDS: tuple[Backend, ...] = ("gymnasium", "native")
 MAX_EXPLORATION_STEPS = 100_000
 
 
+#: Maps an environment's observation to the model's state (a feature map).
+Observation = Callable[[npt.NDArray[np.float32]], npt.ArrayLike]
+
 PlannerName = Literal["search", "path", "value", "lqr", "mpc", "ilqr"]
 #: Every readout :meth:`sapsom_rs.SapSom.predict` knows.
 ReadoutName = Literal[
@@ -201,6 +204,10 @@ class GymnasiumEnvironment:
     environment serves exploration and evaluation alike); with it they drive
     gymnasium's ``TimeLimit`` of that many environment steps, whose
     truncation ends an evaluation episode as gymnasium's own loop does.
+    ``observation`` maps each observation the environment gives to the state
+    the model sees (a feature map: for example Reacher's fingertip from its
+    offset to the target); the environment's own is kept in
+    :attr:`observation_given`. Default: the observation as it is.
     """
 
     def __init__(
@@ -212,6 +219,7 @@ class GymnasiumEnvironment:
         action_repeat: int = 1,
         max_steps: int | None = None,
         render: bool = False,
+        observation: Observation | None = None,
     ) -> None:
         if action_repeat < 1:
             raise SapSomError(f"action_repeat must be >= 1, got {action_repeat}")
@@ -228,6 +236,12 @@ class GymnasiumEnvironment:
         self._env: Any = env.unwrapped
         self._driven: Any = env if max_steps is not None else env.unwrapped
         self.dim = observation_dim(env.observation_space)
+        self._observation = observation
+        #: The environment's own observation at the last reset or step
+        #: (before ``observation`` maps it to the model's state).
+        self.observation_given = np.zeros(self.dim, dtype=np.float32)
+        if observation is not None:
+            self.dim = _mapped_dim(observation, env.observation_space)
         self._actions = discretization(env.action_space, actions)
         self.n_actions = len(self._actions)
         #: The continuous action of each model action, (n_actions, M), for a
@@ -247,7 +261,14 @@ class GymnasiumEnvironment:
     def reset(self, seed: int | None = None) -> npt.NDArray[np.float32]:
         obs, _ = self._driven.reset(seed=seed)
         self.reward, self.truncated, self.steps = 0.0, False, 0
-        return np.asarray(obs, dtype=np.float32)
+        return self._observe(obs)
+
+    def _observe(self, obs: Any) -> npt.NDArray[np.float32]:
+        """The model's state for the environment's observation ``obs``."""
+        self.observation_given = np.asarray(obs, dtype=np.float32)
+        if self._observation is None:
+            return self.observation_given
+        return np.asarray(self._observation(self.observation_given), dtype=np.float32)
 
     def step(self, action: int) -> tuple[npt.NDArray[np.float32], bool]:
         """Model action ``action`` held for ``action_repeat`` environment
@@ -284,7 +305,7 @@ class GymnasiumEnvironment:
             self.steps += 1
             if terminated or truncated:
                 break
-        return np.asarray(obs, dtype=np.float32), bool(terminated)
+        return self._observe(obs), bool(terminated)
 
     @property
     def state(self) -> npt.NDArray[np.float64]:
@@ -310,6 +331,17 @@ def observation_dim(space: gymnasium.Space[Any]) -> int:
     if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
         raise SapSomError(f"SapSom needs a flat Box observation space, got {space}")
     return int(space.shape[0])
+
+
+def _mapped_dim(observation: Observation, space: gymnasium.Space[Any]) -> int:
+    """D of the states ``observation`` maps ``space``'s observations to (one
+    flat array of finite numbers per observation, checked on a sample)."""
+    state = np.asarray(observation(np.asarray(space.sample(), dtype=np.float32)))
+    if state.ndim != 1 or state.size == 0:
+        raise SapSomError(
+            f"an observation map must give a flat, non-empty state, got shape {state.shape}"
+        )
+    return int(state.size)
 
 
 def discretization(

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sapsom_rs._core import Goal, SapSomError
-from sapsom_rs.env import Episode, GymnasiumEnvironment, Planning
+from sapsom_rs.env import Episode, GymnasiumEnvironment, Observation, Planning
 from sapsom_rs.recipes import IMPROVED, MODEL_PREDICTIVE, Recipe
 
 __all__ = [
@@ -117,6 +117,10 @@ class Task:
     actions: tuple[float, ...] | None = None
     #: Environment steps each model action is held for.
     action_repeat: int = 1
+    #: The model's state for an environment observation (a feature map; the
+    #: target, precision and observation names are in its components); None:
+    #: the observation as it is.
+    observation: Observation | None = None
     #: What an episode's end costs the goal (:class:`sapsom_rs.Goal`'s
     #: ``at_end``): ``"stop"`` for goals that ending reaches.
     at_end: Literal["stay", "stop"] = "stay"
@@ -146,6 +150,7 @@ class Task:
             action_repeat=self.action_repeat,
             max_steps=max_steps,
             render=render,
+            observation=self.observation,
         )
 
     def component_names(self) -> tuple[str, ...]:

@@ -135,6 +135,7 @@ def _train(
         env_id=task.env_id,
         actions=None if task.actions is None else list(task.actions),
         action_repeat=task.action_repeat,
+        observation=task.observation,
     )
     return agent, curve
 
