@@ -86,7 +86,9 @@ def pendulum(seed: int) -> dict[str, tuple[float, float]]:
         policies[name] = continuous.act
     out = {}
     for name, policy in policies.items():
-        evaluated, per_step = timed(lambda policy=policy: evaluate(task, policy, seeds).episodes)
+        evaluated, per_step = timed(
+            lambda policy=policy: evaluate(task, lambda _: policy, seeds).episodes
+        )
         returns = [float(e.rewards.sum()) for e in evaluated]
         out[name] = (float(np.mean(returns)), per_step * 1e6)
     return out

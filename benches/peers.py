@@ -186,6 +186,48 @@ ZOO: dict[str, ZooSettings] = {
             "vf_coef": 0.19816,
         },
     ),
+    # ppo.yml, key "InvertedDoublePendulum-v2" (the zoo has no v4 or v5 entry)
+    "InvertedDoublePendulum-v5": ZooSettings(
+        "ppo",
+        "InvertedDoublePendulum-v2",
+        {
+            "normalize": True,
+            "n_envs": 1,
+            "policy": "MlpPolicy",
+            "n_timesteps": 1_000_000,
+            "batch_size": 512,
+            "n_steps": 128,
+            "gamma": 0.98,
+            "learning_rate": 0.000155454,
+            "ent_coef": 1.05057e-06,
+            "clip_range": 0.4,
+            "n_epochs": 10,
+            "gae_lambda": 0.8,
+            "max_grad_norm": 0.5,
+            "vf_coef": 0.695929,
+        },
+    ),
+    # ppo.yml, key "Reacher-v2" (the zoo has no v4 or v5 entry)
+    "Reacher-v5": ZooSettings(
+        "ppo",
+        "Reacher-v2",
+        {
+            "normalize": True,
+            "n_envs": 1,
+            "policy": "MlpPolicy",
+            "n_timesteps": 1_000_000,
+            "batch_size": 32,
+            "n_steps": 512,
+            "gamma": 0.9,
+            "learning_rate": 0.000104019,
+            "ent_coef": 7.52585e-08,
+            "clip_range": 0.3,
+            "n_epochs": 5,
+            "gae_lambda": 1.0,
+            "max_grad_norm": 0.9,
+            "vf_coef": 0.950368,
+        },
+    ),
     # sac.yml, key "Pendulum-v1" (td3.yml has one too; SAC is the task's reference figure)
     "Pendulum-v1": ZooSettings(
         "sac",

@@ -10,7 +10,7 @@ import pytest
 import scipy.linalg
 from sapsom_rs import ContinuousPlanner, Goal, SapSom, SapSomError
 from sapsom_rs.agent import SapSomAgent
-from sapsom_rs.env import Planning
+from sapsom_rs.env import GymnasiumEnvironment, Planning
 
 #: ``x' = A x + B v``, exactly linear (a damped oscillator pushed by ``v``).
 A = np.array([[1.0, 0.1], [-0.05, 0.98]])
@@ -109,6 +109,53 @@ def test_lqr_solves_the_riccati_equation_scipy_solves_and_clips(pendulum: SapSom
     assert -k @ np.append(far, 1.0) < -1.0
     assert planner.act(far)[0] == -1.0
     assert planner.act_discrete(far) == 0
+
+
+def test_bounds_clamp_actions_to_a_box_other_than_the_action_values(
+    pendulum: SapSom,
+) -> None:
+    """With ``bounds`` LQR pushes what its gain asks for up to the given box
+    (the same gain), and iLQR's plan stays inside it."""
+    goal = Goal(np.zeros(2), [1.0, 0.1], imprint=False)
+    narrow = pendulum.continuous_planner(goal, discount=0.95, action_cost=0.5)
+    wide = pendulum.continuous_planner(goal, discount=0.95, action_cost=0.5, bounds=([-4], [4]))
+    np.testing.assert_array_equal(wide.gain, narrow.gain)
+    np.testing.assert_array_equal(wide.bounds[0], [-4.0])
+    np.testing.assert_array_equal(wide.bounds[1], [4.0])
+    far = [3.0, 6.0]
+    pushed = -narrow.gain @ np.append(np.float32(far).astype(np.float64), 1.0)
+    assert -4.0 < pushed[0] < -1.0
+    np.testing.assert_allclose(wide.act(far), pushed, rtol=1e-9)
+    assert narrow.act(far)[0] == -1.0
+    ilqr = pendulum.continuous_planner(goal, planner="ilqr", horizon=5, bounds=([-0.5], [0.2]))
+    plan, _ = ilqr.plan(far, steps=5)
+    assert np.all((plan >= -0.5) & (plan <= 0.2))
+    for bounds, needle in (
+        (([-1, -1], [1, 1]), "1 entries"),
+        (([1.0], [-1.0]), "low <= high"),
+        (([float("nan")], [1.0]), "finite"),
+        ((["a"], [1.0]), "real numbers"),
+    ):
+        with pytest.raises(SapSomError, match=needle):
+            pendulum.continuous_planner(goal, bounds=bounds)
+
+
+def test_a_box_environment_clamps_planned_actions_to_its_space() -> None:
+    """An agent explores with small torques but controls with the whole space:
+    :meth:`Planning.continuous_settings` with the environment gives its box."""
+    agent = SapSomAgent(
+        env_id="Pendulum-v1", rows=3, cols=3, actions=[-0.5, 0.0, 0.5], exploration_steps=20
+    )
+    agent.pretrain(2).learn(3)
+    env = agent.env
+    assert isinstance(env, GymnasiumEnvironment)
+    settings = Planning("lqr", continuous=True).continuous_settings(env)
+    np.testing.assert_array_equal(settings["bounds"][0], [-2.0])
+    np.testing.assert_array_equal(settings["bounds"][1], [2.0])
+    assert "bounds" not in Planning("lqr", continuous=True).continuous_settings()
+    goal = Goal([1.0, 0.0, 0.0], [1.0, 1.0, 0.1], imprint=False)
+    planner = agent.model.continuous_planner(goal, **settings)
+    np.testing.assert_array_equal(planner.bounds[1], [2.0])
 
 
 def ilqr_by_numpy(model: SapSom, planner: ContinuousPlanner, goal: Goal, u0: np.ndarray,

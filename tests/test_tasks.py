@@ -144,16 +144,23 @@ def test_the_discretization_and_the_repeat_drive_the_environment() -> None:
 
 
 def test_an_observation_map_gives_the_models_state() -> None:
-    def angle(obs: np.ndarray) -> np.ndarray:
+    seen: list[np.ndarray | None] = []
+
+    def angle(obs: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
+        seen.append(previous)
         return np.array([np.arctan2(obs[1], obs[0]), obs[2]])
 
     env = GymnasiumEnvironment("Pendulum-v1", actions=[-2, 0, 2], observation=angle)
     assert env.dim == 2
     first = env.reset(3)
-    np.testing.assert_allclose(first, angle(env.observation_given), rtol=1e-6)
+    assert seen[-1] is None
+    np.testing.assert_allclose(first, angle(env.observation_given, None), rtol=1e-6)
     obs, _ = env.step(2)
+    assert seen[-1] is first  # the previous state, given to the map
     assert obs.dtype == np.float32
-    np.testing.assert_allclose(obs, angle(env.observation_given), rtol=1e-6)
+    np.testing.assert_allclose(obs, angle(env.observation_given, None), rtol=1e-6)
+    env.reset(4)
+    assert seen[-1] is None
     agent = SapSomAgent(
         env_id="Pendulum-v1",
         actions=[-2, 0, 2],
@@ -165,7 +172,7 @@ def test_an_observation_map_gives_the_models_state() -> None:
     assert agent.model.dim == 2
     assert agent._explore().states.shape[1] == 2
     with pytest.raises(SapSomError, match="flat, non-empty state"):
-        GymnasiumEnvironment("Pendulum-v1", actions=[-2, 2], observation=lambda o: o[:0])
+        GymnasiumEnvironment("Pendulum-v1", actions=[-2, 2], observation=lambda o, _: o[:0])
     with pytest.raises(SapSomError, match="native backend"):
         SapSomAgent(backend="native", observation=angle)
 
@@ -331,6 +338,8 @@ def test_registry() -> None:
         "Acrobot-v1",
         "Pendulum-v1",
         "InvertedPendulum-v5",
+        "InvertedDoublePendulum-v5",
+        "Reacher-v5",
     } <= set(tasks.TASKS)
     assert tasks.get(WALK_ID) is WALK
     with pytest.raises(SapSomError, match="no task is registered"):
@@ -353,6 +362,84 @@ def test_registry() -> None:
     )
 
 
+def test_a_goal_drawn_per_episode_is_compiled_for_each_episode() -> None:
+    """A task whose goal the environment draws: each evaluation episode gets
+    the goal of its own first observation, and the policy compiled for it."""
+    drawn = replace(WALK, goal_of=lambda given, state: (float(given[0]) + 1.0, 0.0))
+    compiled: list[Goal] = []
+
+    def policy_for(goal: Goal) -> Any:
+        compiled.append(goal)
+        return lambda _: 2
+
+    scored = solve.evaluate(drawn, policy_for, range(5))
+    assert compiled == scored.goals
+    firsts = [e.states[0, 0] for e in scored.episodes]
+    np.testing.assert_allclose([g.target[0] for g in scored.goals], np.add(firsts, 1.0), rtol=1e-6)
+    assert len({float(g.target[0]) for g in scored.goals}) == 5
+    once: list[Goal] = []
+    solve.evaluate(WALK, lambda goal: once.append(goal) or (lambda _: 2), range(5))
+    assert len(once) == 1  # one goal: compiled once
+    with pytest.raises(SapSomError, match="draws its goal each episode"):
+        drawn.goal()
+    with pytest.raises(SapSomError, match="gave 1 components, not 2"):
+        replace(WALK, goal_of=lambda given, state: (0.0,)).goal(np.zeros(2), np.zeros(2))
+
+
+def test_practice_learns_from_the_agents_own_control() -> None:
+    practising = replace(WALK, recipe=replace(WALK.recipe, practice_episodes=4, practice_steps=30))
+    plain, _ = solve.run(solve.SolveConfig(WALK_ID, seed=3, episodes=2), task=WALK)
+    results, solved = solve.run(solve.SolveConfig(WALK_ID, seed=3, episodes=2), task=practising)
+    assert results["training"]["episodes"] == plain["training"]["episodes"] + 4
+    added = results["training"]["env_steps"] - plain["training"]["env_steps"]
+    assert 4 <= added <= 4 * 30
+    assert solved.agent.model.episodes_trained > len(solved.agent.explored)
+    drawn = replace(practising, goal_of=lambda given, state: (0.9, 0.0))
+    with pytest.raises(SapSomError, match="cannot practise"):
+        solve.run(solve.SolveConfig(WALK_ID, seed=3, episodes=2), task=drawn)
+
+
+def test_reachers_state_and_goal() -> None:
+    """q1 is unwrapped across the +-pi line; the goal's joint angles put the
+    arm's fingertip on the target (forward kinematics of the links), on the
+    turn of q1 nearest the state."""
+
+    def observation(q1: float, q2: float) -> np.ndarray:
+        return np.array(
+            [np.cos(q1), np.cos(q2), np.sin(q1), np.sin(q2), 0.0, 0.0, 0.5, -0.5, 0.0, 0.0],
+            np.float32,
+        )
+
+    first = tasks.reacher_joints(observation(3.1, 0.2), None).astype(np.float32)
+    np.testing.assert_allclose(first, [3.1, 0.2, 0.5, -0.5], rtol=1e-5)
+    crossed = tasks.reacher_joints(observation(3.2, 0.2), first)
+    assert crossed[0] == pytest.approx(3.2, abs=1e-5)  # not 3.2 - 2 pi
+    l1, l2 = tasks.REACHER_LINKS
+    for target, state in (((0.12, 0.08), (0.0, 0.0)), ((-0.15, -0.02), (2 * np.pi, 1.0))):
+        given = np.zeros(10, np.float32)
+        given[4:6] = target
+        q1, q2, v1, v2 = tasks.reacher_goal(given, np.array([*state, 0.0, 0.0], np.float32))
+        tip = (l1 * np.cos(q1) + l2 * np.cos(q1 + q2), l1 * np.sin(q1) + l2 * np.sin(q1 + q2))
+        np.testing.assert_allclose(tip, target, atol=1e-6)
+        assert abs(q1 - state[0]) <= np.pi + 1e-9
+        assert (v1, v2) == (0.0, 0.0)
+    ended = Episode(np.zeros((3, 4), np.float32), np.zeros(2, np.int64), False)
+    assert not tasks.reaches(ended)
+    assert tasks.reaches(replace(ended, rewards=np.array([-0.5, -0.01])))
+    assert not tasks.reaches(replace(ended, rewards=np.array([-0.01, -0.05])))
+
+
+def test_reachers_geometry_is_the_environments() -> None:
+    pytest.importorskip("mujoco", reason="Reacher needs the tasks extra")
+    env = gymnasium.make("Reacher-v5").unwrapped
+    env.reset(seed=0)
+    given = np.asarray(env._get_obs(), np.float32)
+    q1, q2, _, _ = tasks.reacher_goal(given, np.zeros(4, np.float32))
+    env.set_state(np.array([q1, q2, *env.data.qpos[2:]]), np.zeros(env.model.nv))
+    tip = env.get_body_com("fingertip")[:2]
+    np.testing.assert_allclose(tip, given[4:6], atol=1e-4)
+
+
 def test_tabular_q_learning_bins_and_learns_on_the_reward() -> None:
     env = GymnasiumEnvironment(WALK_ID, max_steps=100)
     with pytest.raises(SapSomError, match="low <= high"):
@@ -364,7 +451,7 @@ def test_tabular_q_learning_bins_and_learns_on_the_reward() -> None:
     assert table.index([5.0, 5.0]) == 35
     assert table.index([0.0, 0.0]) == 3 * 6 + 3
     assert table.ends[-1] == 20_000
-    scored = solve.evaluate(WALK, table.act, range(20))
+    scored = solve.evaluate(WALK, lambda _: table.act, range(20))
     assert scored.scores(WALK)["success_rate"] == 1.0  # the walk is easy with a reward
 
 
@@ -418,12 +505,14 @@ OBSERVATIONS = {
     ),
     "Pendulum-v1": ("cos(theta)", "sin(theta)", "theta_dot"),
     "InvertedPendulum-v5": ("x", "theta", "x_dot", "theta_dot"),
+    "InvertedDoublePendulum-v5": ("x", "theta1", "theta2", "x_dot", "theta1_dot", "theta2_dot"),
+    "Reacher-v5": ("q1", "q2", "q1_dot", "q2_dot"),
 }
 
 
 @pytest.mark.parametrize("env_id", sorted(OBSERVATIONS))
 def test_every_task_runs_its_quick_budget(env_id: str) -> None:
-    if env_id.startswith("Inverted"):
+    if env_id.startswith(("Inverted", "Reacher")):
         pytest.importorskip("mujoco", reason="the MuJoCo tasks need the tasks extra")
     results, solved = solve.run(solve.SolveConfig(env_id, episodes=3, quick=True))
     task = tasks.get(env_id)
@@ -444,7 +533,8 @@ def test_every_task_runs_its_quick_budget(env_id: str) -> None:
     assert 0.0 <= ev["success_rate"] <= 1.0
     assert 1 <= ev["mean_steps"] <= task.max_steps
     assert len(solved.training_curve) == task.quick[0] + task.quick[1] * (1 + task.recipe.replays)
-    assert results["training"]["episodes"] == sum(task.quick)
+    practice = task.quick_recipe().practice_episodes
+    assert results["training"]["episodes"] == sum(task.quick) + practice
     assert results["training"]["env_steps"] > 0
     assert "mean return" in solve.summary(results)
 

@@ -360,7 +360,8 @@ class ContinuousPlanner:
     def action_cost(self) -> float: ...
     @property
     def bounds(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-        """The per-component minimum and maximum of the action values."""
+        """The box actions are clamped to: the per-component minimum and
+        maximum of the action values, or the ``bounds`` it was compiled with."""
 
     @property
     def cost_to_go(self) -> npt.NDArray[np.float64]:
@@ -668,12 +669,16 @@ class SapSom:
         discount: float | None = None,
         action_cost: float | None = None,
         readout: _ReadoutName = "local_linear",
+        bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     ) -> ContinuousPlanner:
         """``goal`` compiled for continuous actions on the readout on
         ``(u, v)`` (see :class:`ContinuousPlanner`): ``discount`` defaults to
         0.99, ``action_cost`` to 0.1, iLQR's ``horizon`` to 10 and its
         ``iterations`` to 10. The goal's target is used as it is (no
-        imprint)."""
+        imprint). ``bounds`` ``(low, high)`` (M numbers each) is the box
+        actions are clamped to; default: the box the action values span
+        (an environment's whole action space when the model explored with
+        smaller pushes)."""
 
     # -- planning -----------------------------------------------------------
     def planner(

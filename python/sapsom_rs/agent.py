@@ -454,7 +454,7 @@ class SapSomAgent:
         planning = planning or self.planning
         if planning.is_continuous:
             planner = self.model.continuous_planner(
-                self.planned(goal), **planning.continuous_settings()
+                self.planned(goal), **planning.continuous_settings(self.env)
             )
             return planner.act(obs)
         return self.model.act(obs, self.planned(goal), **planning.as_dict())

@@ -34,8 +34,10 @@ BACKENDS: tuple[Backend, ...] = ("gymnasium", "native")
 MAX_EXPLORATION_STEPS = 100_000
 
 
-#: Maps an environment's observation to the model's state (a feature map).
-Observation = Callable[[npt.NDArray[np.float32]], npt.ArrayLike]
+#: Maps an environment's observation, and the state it mapped the previous
+#: one to (None at a reset), to the model's state: a feature map, which may
+#: carry what the observation forgets (an angle unwrapped across steps).
+Observation = Callable[[npt.NDArray[np.float32], npt.NDArray[np.float32] | None], npt.ArrayLike]
 
 PlannerName = Literal["search", "path", "value", "lqr", "mpc", "ilqr"]
 #: Every readout :meth:`sapsom_rs.SapSom.predict` knows.
@@ -100,8 +102,10 @@ class Planning:
         del settings["continuous"], settings["iterations"]
         return settings
 
-    def continuous_settings(self) -> dict[str, Any]:
-        """The keywords of :meth:`sapsom_rs.SapSom.continuous_planner`."""
+    def continuous_settings(self, env: Environment | None = None) -> dict[str, Any]:
+        """The keywords of :meth:`sapsom_rs.SapSom.continuous_planner`; with
+        ``env``, a gymnasium environment of a ``Box`` action space, actions
+        are clamped to that space (else to the box the action values span)."""
         if self.planner not in ("lqr", "ilqr") or self.samples or self.terminal:
             raise SapSomError(
                 f"continuous actions are planned by 'lqr' or 'ilqr' (no samples or terminal), "
@@ -116,6 +120,8 @@ class Planning:
         }
         if self.readout is not None:
             settings["readout"] = self.readout
+        if isinstance(env, GymnasiumEnvironment) and env.action_bounds is not None:
+            settings["bounds"] = env.action_bounds
         return settings
 
 
@@ -204,10 +210,11 @@ class GymnasiumEnvironment:
     environment serves exploration and evaluation alike); with it they drive
     gymnasium's ``TimeLimit`` of that many environment steps, whose
     truncation ends an evaluation episode as gymnasium's own loop does.
-    ``observation`` maps each observation the environment gives to the state
-    the model sees (a feature map: for example Reacher's fingertip from its
-    offset to the target); the environment's own is kept in
-    :attr:`observation_given`. Default: the observation as it is.
+    ``observation`` maps each observation the environment gives, with the
+    state it mapped the previous one to (None at a reset), to the state the
+    model sees (a feature map: for example Reacher's joint angles, unwrapped);
+    the environment's own is kept in :attr:`observation_given`. Default: the
+    observation as it is.
     """
 
     def __init__(
@@ -237,6 +244,7 @@ class GymnasiumEnvironment:
         self._driven: Any = env if max_steps is not None else env.unwrapped
         self.dim = observation_dim(env.observation_space)
         self._observation = observation
+        self._state: npt.NDArray[np.float32] | None = None
         #: The environment's own observation at the last reset or step
         #: (before ``observation`` maps it to the model's state).
         self.observation_given = np.zeros(self.dim, dtype=np.float32)
@@ -247,9 +255,15 @@ class GymnasiumEnvironment:
         #: The continuous action of each model action, (n_actions, M), for a
         #: ``Box`` action space (None for a ``Discrete`` one).
         self.action_values: npt.NDArray[np.float64] | None = None
+        #: ``(low, high)`` of a ``Box`` action space, flat (None for a ``Discrete`` one).
+        self.action_bounds: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None = None
         if isinstance(env.action_space, gymnasium.spaces.Box):
             self.action_values = np.array([np.ravel(a) for a in self._actions], dtype=np.float64)
             self._box: gymnasium.spaces.Box = env.action_space
+            self.action_bounds = (
+                np.ravel(self._box.low).astype(np.float64),
+                np.ravel(self._box.high).astype(np.float64),
+            )
         self.action_repeat = action_repeat
         #: The environment's reward of the last :meth:`step` (summed over its repeats).
         self.reward = 0.0
@@ -261,6 +275,7 @@ class GymnasiumEnvironment:
     def reset(self, seed: int | None = None) -> npt.NDArray[np.float32]:
         obs, _ = self._driven.reset(seed=seed)
         self.reward, self.truncated, self.steps = 0.0, False, 0
+        self._state = None
         return self._observe(obs)
 
     def _observe(self, obs: Any) -> npt.NDArray[np.float32]:
@@ -268,7 +283,9 @@ class GymnasiumEnvironment:
         self.observation_given = np.asarray(obs, dtype=np.float32)
         if self._observation is None:
             return self.observation_given
-        return np.asarray(self._observation(self.observation_given), dtype=np.float32)
+        state = np.asarray(self._observation(self.observation_given, self._state), np.float32)
+        self._state = state
+        return state
 
     def step(self, action: int) -> tuple[npt.NDArray[np.float32], bool]:
         """Model action ``action`` held for ``action_repeat`` environment
@@ -336,7 +353,7 @@ def observation_dim(space: gymnasium.Space[Any]) -> int:
 def _mapped_dim(observation: Observation, space: gymnasium.Space[Any]) -> int:
     """D of the states ``observation`` maps ``space``'s observations to (one
     flat array of finite numbers per observation, checked on a sample)."""
-    state = np.asarray(observation(np.asarray(space.sample(), dtype=np.float32)))
+    state = np.asarray(observation(np.asarray(space.sample(), dtype=np.float32), None))
     if state.ndim != 1 or state.size == 0:
         raise SapSomError(
             f"an observation map must give a flat, non-empty state, got shape {state.shape}"
@@ -586,7 +603,7 @@ def _continuous_episodes(
     if env is None:
         env = make_environment(backend, env_id, **gymnasium_options)
     box = isinstance(env, GymnasiumEnvironment) and env.action_values is not None
-    settings = planning.continuous_settings()
+    settings = planning.continuous_settings(env)
     episodes = []
     for seed in seeds:
         first = env.reset(int(seed))

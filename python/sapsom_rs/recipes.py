@@ -149,6 +149,12 @@ class Recipe:
     #: The planner of goals the episode ends at (controlled tilt: the pole
     #: falls through the goal); None plans them with ``planning``.
     reach_planning: Planning | None = None
+    #: Control episodes towards the task's goal that the model learns from
+    #: after exploration (``SapSomAgent.control(..., learn=True)``), each of at
+    #: most ``practice_steps`` decisions: the model refines itself where its
+    #: own control takes it (no reward). 0: none (the paper's).
+    practice_episodes: int = 0
+    practice_steps: int = 200
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -163,17 +169,19 @@ class Recipe:
         return self.planning.planner in MODEL_BASED_PLANNERS
 
     def scaled(self, *, pretrain_episodes: int, train_episodes: int) -> Recipe:
-        """The same recipe with smaller budgets (quick runs), babbling shrunk
-        in proportion."""
+        """The same recipe with smaller budgets (quick runs), babbling and
+        practice shrunk in proportion."""
         factor = train_episodes / self.train_episodes
         babbling = self.babbling
         if babbling is not None:
             babbling = replace(babbling, env_steps=max(1, round(babbling.env_steps * factor)))
+        practice = self.practice_episodes and max(1, round(self.practice_episodes * factor))
         return replace(
             self,
             pretrain_episodes=pretrain_episodes,
             train_episodes=train_episodes,
             babbling=babbling,
+            practice_episodes=practice,
         )
 
 

@@ -211,9 +211,37 @@ impl ContinuousPlanner {
     }
 
     /// The box actions are clamped to: the per-component minimum and
-    /// maximum of the action values.
+    /// maximum of the action values, unless [`Self::with_bounds`] set another.
     pub fn bounds(&self) -> (&[f64], &[f64]) {
         (self.low.as_slice(), self.high.as_slice())
+    }
+
+    /// The planner with actions clamped to the box `low <= v <= high` (M
+    /// finite entries each) instead of the action values' box: for example
+    /// the environment's whole action space when the model explored with
+    /// small pushes. LQR's gain does not depend on the box; iLQR's rollouts
+    /// and line search are clamped to it.
+    pub fn with_bounds(mut self, low: &[f64], high: &[f64]) -> Result<Self> {
+        let m = self.low.len();
+        if low.len() != m || high.len() != m {
+            return Err(value_error!(
+                "bounds need {m} entries each, got {} and {}",
+                low.len(),
+                high.len()
+            ));
+        }
+        if let Some(j) =
+            (0..m).find(|&j| !(low[j].is_finite() && high[j].is_finite() && low[j] <= high[j]))
+        {
+            return Err(value_error!(
+                "bounds need finite low <= high, got [{}, {}] in component {j}",
+                low[j],
+                high[j]
+            ));
+        }
+        self.low = DVector::from_column_slice(low);
+        self.high = DVector::from_column_slice(high);
+        Ok(self)
     }
 
     /// `P` of `V(u) = z^T P z`, (D + 1) x (D + 1) row-major.
@@ -578,6 +606,45 @@ mod tests {
             model.params().action_value(a)[0],
             lqr.decide(&far).unwrap()[0].signum()
         );
+    }
+
+    /// A wider box lets LQR push what its gain asks for far from the goal,
+    /// and iLQR's plan stays inside the box it is given.
+    #[test]
+    fn bounds_replace_the_action_values_box() {
+        let model = linear_model();
+        let goal = Goal::new(vec![0.0, 0.0], vec![1.0, 1.0], false).unwrap();
+        let compile = |kind| {
+            model
+                .continuous_planner(&goal, kind, 0.99, 0.1, Readout::LocalLinear)
+                .unwrap()
+        };
+        let far = [0.9f32, 0.9];
+        let narrow = compile(ContinuousKind::Lqr);
+        let unclamped =
+            (&narrow.centre - &narrow.gain * narrow.affine(&DVector::from_vec(vec![0.9, 0.9])))[0];
+        assert!(unclamped.abs() > 1.0, "{unclamped}");
+        let wide = narrow.clone().with_bounds(&[-10.0], &[10.0]).unwrap();
+        assert_eq!(wide.bounds(), (&[-10.0][..], &[10.0][..]));
+        assert_eq!(narrow.decide(&far).unwrap()[0], unclamped.clamp(-1.0, 1.0));
+        let pushed = wide.decide(&far).unwrap()[0];
+        assert!((pushed - unclamped).abs() < 1e-6, "{pushed} {unclamped}");
+        let ilqr = compile(ContinuousKind::Ilqr {
+            horizon: 6,
+            iterations: 10,
+        })
+        .with_bounds(&[-0.5], &[0.25])
+        .unwrap();
+        let (plan, _) = ilqr.plan(&far, 6).unwrap();
+        assert!(plan.iter().all(|v| (-0.5..=0.25).contains(v)), "{plan:?}");
+        for (low, high, needle) in [
+            (vec![-1.0, -1.0], vec![1.0, 1.0], "1 entries"),
+            (vec![1.0], vec![-1.0], "low <= high"),
+            (vec![f64::NAN], vec![1.0], "finite"),
+        ] {
+            let err = narrow.clone().with_bounds(&low, &high).unwrap_err();
+            assert!(err.to_string().contains(needle), "{err}");
+        }
     }
 
     #[test]

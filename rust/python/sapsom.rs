@@ -682,8 +682,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (goal, *, planner = "lqr", horizon = None, iterations = None, discount = None, action_cost = None, readout = "local_linear"),
-        text_signature = "(self, goal, *, planner='lqr', horizon=None, iterations=None, discount=None, action_cost=None, readout='local_linear')"
+        signature = (goal, *, planner = "lqr", horizon = None, iterations = None, discount = None, action_cost = None, readout = "local_linear", bounds = None),
+        text_signature = "(self, goal, *, planner='lqr', horizon=None, iterations=None, discount=None, action_cost=None, readout='local_linear', bounds=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn continuous_planner(
@@ -696,17 +696,30 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         readout: &str,
+        bounds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
     ) -> PyResult<PyContinuousPlanner> {
         let kind = continuous_kind(planner, horizon, iterations)?;
         let readout = self::readout(readout)?;
         let goal = goal.get().0.clone();
         let discount = discount.unwrap_or(DEFAULT_LQR_DISCOUNT);
         let action_cost = action_cost.unwrap_or(DEFAULT_ACTION_COST);
+        let bounds = match bounds {
+            Some((low, high)) => Some((
+                reals(&low, "bounds' low")?.0,
+                reals(&high, "bounds' high")?.0,
+            )),
+            None => None,
+        };
         let model_guard = self.read(py);
         let model = &*model_guard;
-        py.detach(|| model.continuous_planner(&goal, kind, discount, action_cost, readout))
-            .map(PyContinuousPlanner)
-            .map_err(to_py)
+        let planner = py
+            .detach(|| model.continuous_planner(&goal, kind, discount, action_cost, readout))
+            .map_err(to_py)?;
+        match bounds {
+            Some((low, high)) => planner.with_bounds(&low, &high).map_err(to_py),
+            None => Ok(planner),
+        }
+        .map(PyContinuousPlanner)
     }
 
     #[allow(clippy::type_complexity)]

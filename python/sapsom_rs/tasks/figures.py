@@ -92,20 +92,21 @@ def codebook(solved: Solved) -> Figure:
         ax.plot(w[r, :, i], w[r, :, j], color="0.5", lw=0.5)
     for c in range(model.cols):
         ax.plot(w[:, c, i], w[:, c, j], color="0.5", lw=0.5)
-    goal, planning = solved.agent.planned(solved.task.goal()), solved.agent.planning
+    goal, planning = solved.agent.planned(solved.sapsom.goals[0]), solved.agent.planning
     flat = model.codebook
     if planning.is_continuous:
         # The model action nearest the planned continuous action at each codebook vector.
-        continuous = model.continuous_planner(goal, **planning.continuous_settings())
+        continuous = model.continuous_planner(
+            goal, **planning.continuous_settings(solved.agent.env)
+        )
         policy = np.array([continuous.act_discrete(w) for w in flat])
     else:
         policy = model.planner(goal, **planning.as_dict()).policy
     for a in range(model.n_actions):
         mine = policy == a
         ax.scatter(flat[mine, i], flat[mine, j], s=14, label=f"action {a}", zorder=3)
-    ax.scatter(
-        [solved.task.target[i]], [solved.task.target[j]], marker="*", s=160, color="k", label="goal"
-    )
+    target = goal.target
+    ax.scatter([target[i]], [target[j]], marker="*", s=160, color="k", label="goal")
     names = solved.task.component_names()
     ax.set(xlabel=names[i], ylabel=names[j])
     ax.set_title(f"{solved.task.env_id}: codebook and policy")
@@ -115,7 +116,7 @@ def codebook(solved: Solved) -> Figure:
 
 def traces(solved: Solved) -> Figure:
     """Every observation component over time in the first evaluated episodes,
-    the goal's target dashed where it has precision."""
+    each episode's goal dashed in its colour where the goal has precision."""
     dim = solved.agent.model.dim
     names = solved.task.component_names()
     cols = min(dim, 3)
@@ -126,11 +127,11 @@ def traces(solved: Solved) -> Figure:
         if d >= dim:
             ax.set_axis_off()
             continue
-        for e in solved.sapsom.episodes[:TRACED]:
+        for e, goal in zip(solved.sapsom.episodes[:TRACED], solved.sapsom.goals, strict=False):
             t = np.arange(len(e.states)) * solved.task.action_repeat
-            ax.plot(t, e.states[:, d], lw=0.8)
-        if solved.task.precision[d] > 0:
-            ax.axhline(solved.task.target[d], color="k", ls="--", lw=0.8)
+            (line,) = ax.plot(t, e.states[:, d], lw=0.8)
+            if solved.task.precision[d] > 0:
+                ax.axhline(goal.target[d], color=line.get_color(), ls="--", lw=0.8)
         ax.set(xlabel="environment step", ylabel=names[d])
     fig.suptitle(f"{solved.task.env_id}: {TRACED} evaluated episodes")
     return fig

@@ -12,7 +12,8 @@ learns sees either.
 
 >>> from sapsom_rs import tasks
 >>> sorted(tasks.TASKS)
-['Acrobot-v1', 'CartPole-v1', 'InvertedPendulum-v5', 'MountainCar-v0', 'Pendulum-v1']
+['Acrobot-v1', 'CartPole-v1', 'InvertedDoublePendulum-v5', 'InvertedPendulum-v5',
+ 'MountainCar-v0', 'Pendulum-v1', 'Reacher-v5']
 >>> tasks.get("MountainCar-v0").max_steps
 200
 
@@ -22,7 +23,7 @@ gymnasium, or one ``gymnasium.make`` finds by its entry point).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -35,11 +36,18 @@ from sapsom_rs.recipes import IMPROVED, MODEL_PREDICTIVE, Recipe
 
 __all__ = [
     "BALANCING",
+    "DOUBLE_BALANCING",
     "GENERIC",
+    "REACHER_LINKS",
+    "REACHING",
     "TASKS",
+    "GoalOf",
     "Reference",
     "Task",
     "get",
+    "reacher_goal",
+    "reacher_joints",
+    "reaches",
     "register",
     "survives",
     "terminates",
@@ -49,6 +57,9 @@ __all__ = [
 #: Decides from an evaluation episode (observations, actions, the
 #: environment's rewards, termination) whether the task was solved.
 SuccessTest = Callable[[Episode], bool]
+#: An episode's target from its first observation: as the environment gives it
+#: and as the model sees it (its state).
+GoalOf = Callable[[npt.NDArray[np.float32], npt.NDArray[np.float32]], Sequence[float]]
 
 
 def survives(episode: Episode) -> bool:
@@ -78,6 +89,57 @@ def observed_state(u: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
 def pendulum_state(u: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
     """Pendulum's ``(theta, theta_dot)`` from ``(cos theta, sin theta, theta_dot)``."""
     return np.array([np.arctan2(u[1], u[0]), u[2]], dtype=np.float64)
+
+
+#: Reacher-v5's links: the shoulder-to-elbow and elbow-to-fingertip lengths
+#: (m) of its model file, which the goal's inverse kinematics uses.
+REACHER_LINKS = (0.1, 0.11)
+
+
+def _wrapped(angle: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``angle`` in ``[-pi, pi)``."""
+    return np.asarray((np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi, dtype=np.float64)
+
+
+def reacher_joints(
+    obs: npt.NDArray[np.float32], previous: npt.NDArray[np.float32] | None
+) -> npt.NDArray[np.float64]:
+    """Reacher-v5's state ``(q1, q2, q1_dot, q2_dot)`` from its observation
+    ``(cos q1, cos q2, sin q1, sin q2, target, q_dot, fingertip - target)``:
+    the shoulder angle ``q1`` unwrapped across the episode's steps (the
+    shoulder turns freely), the elbow's ``q2`` within its limits of +-3 rad."""
+    q1 = float(np.arctan2(obs[2], obs[0]))
+    if previous is not None:
+        q1 = float(previous[0]) + float(_wrapped(q1 - float(previous[0])))
+    return np.array([q1, np.arctan2(obs[3], obs[1]), obs[6], obs[7]], dtype=np.float64)
+
+
+def reacher_goal(
+    obs: npt.NDArray[np.float32], state: npt.NDArray[np.float32]
+) -> tuple[float, float, float, float]:
+    """The joint angles that put the fingertip on the target the environment
+    drew (``obs[4:6]``), at rest: two-link inverse kinematics with
+    :data:`REACHER_LINKS` (the arm's geometry is given, not learned), the
+    elbow's sign and the shoulder's turn (``2 pi k``) nearest the state."""
+    (l1, l2), (x, y) = REACHER_LINKS, (float(obs[4]), float(obs[5]))
+    cos_q2 = np.clip((x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
+    best: tuple[float, float, float] | None = None
+    for sign in (1.0, -1.0):
+        q2 = sign * float(np.arccos(cos_q2))
+        q1 = float(np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2)))
+        q1 = float(state[0]) + float(_wrapped(q1 - float(state[0])))
+        distance = abs(q1 - float(state[0])) + abs(q2 - float(state[1]))
+        if best is None or distance < best[0]:
+            best = (distance, q1, q2)
+    assert best is not None
+    return best[1], best[2], 0.0, 0.0
+
+
+def reaches(episode: Episode, *, within: float = 0.02) -> bool:
+    """Reacher's success: the episode's last reward (minus the fingertip's
+    distance to the target, minus the squared torques) is above ``-within``:
+    the fingertip ends within ``within`` metres of the target, near rest."""
+    return episode.rewards is not None and bool(episode.rewards[-1] > -within)
 
 
 def acrobot_state(u: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
@@ -113,14 +175,19 @@ class Task:
     #: The observation's components as the environment names them (the axes of
     #: ``sapsom solve``'s figures, the goal in its report); empty: ``u[0]``, ``u[1]``, ...
     observation_names: tuple[str, ...] = ()
-    #: The environment action of each model action (``Box`` action spaces).
-    actions: tuple[float, ...] | None = None
+    #: The environment action of each model action (``Box`` action spaces:
+    #: one number each, or one vector each for a space of several components).
+    actions: tuple[float, ...] | tuple[tuple[float, ...], ...] | None = None
     #: Environment steps each model action is held for.
     action_repeat: int = 1
     #: The model's state for an environment observation (a feature map; the
     #: target, precision and observation names are in its components); None:
     #: the observation as it is.
     observation: Observation | None = None
+    #: The target of an episode whose goal the environment draws at its reset
+    #: (Reacher's): from the first observation as the environment gives it
+    #: and the state the model sees. None: ``target`` for every episode.
+    goal_of: GoalOf | None = None
     #: What an episode's end costs the goal (:class:`sapsom_rs.Goal`'s
     #: ``at_end``): ``"stop"`` for goals that ending reaches.
     at_end: Literal["stay", "stop"] = "stay"
@@ -135,9 +202,26 @@ class Task:
     target_return: float | None = None
     target_success: float | None = None
 
-    def goal(self) -> Goal:
-        """The goal shown to the agent (raw: not imprinted)."""
-        return Goal(list(self.target), list(self.precision), imprint=False, at_end=self.at_end)
+    def goal(
+        self,
+        given: npt.NDArray[np.float32] | None = None,
+        state: npt.NDArray[np.float32] | None = None,
+    ) -> Goal:
+        """The goal shown to the agent (raw: not imprinted); for a task with
+        :attr:`goal_of`, the goal of the episode whose first observation is
+        ``given`` (the environment's) and ``state`` (the model's)."""
+        target = list(self.target)
+        if self.goal_of is not None:
+            if given is None or state is None:
+                raise SapSomError(
+                    f"{self.env_id} draws its goal each episode: give its first observation"
+                )
+            target = [float(t) for t in self.goal_of(given, state)]
+            if len(target) != len(self.target):
+                raise SapSomError(
+                    f"{self.env_id}: goal_of gave {len(target)} components, not {len(self.target)}"
+                )
+        return Goal(target, list(self.precision), imprint=False, at_end=self.at_end)
 
     def environment(
         self, *, max_steps: int | None = None, render: bool = False
@@ -146,7 +230,7 @@ class Task:
         limit ``max_steps`` when given)."""
         return GymnasiumEnvironment(
             self.env_id,
-            actions=None if self.actions is None else list(self.actions),
+            actions=self.actions,
             action_repeat=self.action_repeat,
             max_steps=max_steps,
             render=render,
@@ -339,6 +423,99 @@ register(
         quick=(4, 8),
         target_return=950.0,
         target_success=0.95,
+    )
+)
+
+
+def double_pendulum_state(
+    obs: npt.NDArray[np.float32], _previous: npt.NDArray[np.float32] | None
+) -> npt.NDArray[np.float64]:
+    """InvertedDoublePendulum-v5's state ``(x, theta1, theta2, x_dot,
+    theta1_dot, theta2_dot)`` from its observation ``(x, sin theta1, sin
+    theta2, cos theta1, cos theta2, velocities, constraint force)``: the
+    angles themselves (a linear fit across ``(sin, cos)`` gives the ``cos``
+    components spurious growing modes at the goal) and no constraint force."""
+    return np.array(
+        [obs[0], np.arctan2(obs[1], obs[3]), np.arctan2(obs[2], obs[4]), *obs[5:8]],
+        dtype=np.float64,
+    )
+
+
+#: The recipe of InvertedDoublePendulum-v5: :data:`BALANCING`'s on a 16 x 16
+#: map, 1,050 exploration episodes of pushes of +-0.3 (a full push tips both
+#: links over within about 5 steps, leaving too few samples near upright),
+#: then 20 practice episodes of its own control learned from; LQR on the
+#: readout on ``(u, v)`` clamped to the whole action space, action cost 10.
+#: Tuned on seeds 100..104 only (BENCHMARKS.md section 12).
+DOUBLE_BALANCING = replace(
+    BALANCING,
+    name="double balancing",
+    rows=16,
+    cols=16,
+    pretrain_episodes=50,
+    train_episodes=1000,
+    hold=1.0,
+    practice_episodes=20,
+    planning=Planning("lqr", continuous=True, action_cost=10.0),
+)
+
+register(
+    Task(
+        env_id="InvertedDoublePendulum-v5",
+        target=(0.0,) * 6,
+        precision=(0.1, 1.0, 1.0, 0.01, 0.01, 0.01),
+        max_steps=1000,
+        success=survives,
+        recipe=DOUBLE_BALANCING,
+        description="balance both links for 1000 steps, pushes -0.3, 0, 0.3 as action values "
+        "(MuJoCo; the tasks extra)",
+        observation_names=("x", "theta1", "theta2", "x_dot", "theta1_dot", "theta2_dot"),
+        actions=(-0.3, 0.0, 0.3),
+        observation=double_pendulum_state,
+        quick=(4, 8),
+        target_return=9000.0,
+        target_success=0.95,
+    )
+)
+
+#: The recipe of Reacher-v5: :data:`GENERIC`'s map and exploration on a
+#: 4 x 4 map (the arm's joint dynamics are nearly linear: a few units
+#: suffice), 40 episodes of held torques of +-0.1 per joint (larger pushes
+#: spin the arm into its elbow's limits), and LQR on the readout on
+#: ``(u, v)`` clamped to the whole action space, its action cost weighed as
+#: the reward's squared torques. Tuned on seeds 100..104 only (BENCHMARKS.md
+#: section 12).
+REACHING = replace(
+    GENERIC,
+    name="reaching",
+    rows=4,
+    cols=4,
+    pretrain_episodes=10,
+    train_episodes=30,
+    exploration_steps=50,
+    replays=1,
+    learn_termination=False,
+    planning=Planning("lqr", continuous=True, discount=0.99, action_cost=10.0),
+)
+
+register(
+    Task(
+        env_id="Reacher-v5",
+        target=(0.0, 0.0, 0.0, 0.0),
+        precision=(1.0, 1.0, 0.003, 0.003),
+        max_steps=50,
+        success=reaches,
+        recipe=REACHING,
+        description="bring the fingertip to the target the environment draws each episode "
+        "(its joint angles by the arm's inverse kinematics), torques +-0.1 per joint as "
+        "action values (MuJoCo; the tasks extra)",
+        observation_names=("q1", "q2", "q1_dot", "q2_dot"),
+        actions=tuple((a, b) for a in (-0.1, 0.0, 0.1) for b in (-0.1, 0.0, 0.1)),
+        observation=reacher_joints,
+        goal_of=reacher_goal,
+        quick=(4, 8),
+        target_return=-5.0,
+        target_success=0.9,
     )
 )
 register(

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs._core import EpisodeStats, SapSomError
+from sapsom_rs._core import ContinuousPlanner, EpisodeStats, Goal, Planner, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import BACKENDS, Backend, Episode, rollout, seeds_for
 from sapsom_rs.paper.reproduce import write_results
@@ -63,10 +63,12 @@ class SolveConfig:
 
 @dataclass
 class Evaluated:
-    """Evaluation episodes of one policy and the environment steps of each."""
+    """Evaluation episodes of one policy, the environment steps and the goal
+    of each."""
 
     episodes: list[Episode]
     env_steps: list[int]
+    goals: list[Goal]
 
     def scores(self, task: Task) -> dict[str, Any]:
         """``episodes``, ``success_rate``, ``mean_steps``, ``mean_return`` (and
@@ -95,16 +97,23 @@ class Solved:
     training_curve: list[dict[str, float]] = field(default_factory=list)
 
 
-def evaluate(task: Task, policy: Policy, seeds: Sequence[int]) -> Evaluated:
-    """One episode of ``policy`` per reset seed on the task's environment
-    with its time limit (``task.max_steps`` environment steps)."""
+def evaluate(task: Task, policy_for: Callable[[Goal], Policy], seeds: Sequence[int]) -> Evaluated:
+    """One episode per reset seed on the task's environment with its time
+    limit (``task.max_steps`` environment steps), by ``policy_for(goal)`` for
+    the episode's goal: called once for a task of one goal, per episode for a
+    task whose environment draws it (:attr:`Task.goal_of`)."""
     env = task.environment(max_steps=task.max_steps)
-    episodes, steps = [], []
+    episodes, steps, goals = [], [], []
+    policy: Policy | None = None
     for s in seeds:
         first = env.reset(int(s))
+        if task.goal_of is not None or policy is None:
+            goal = task.goal(env.observation_given, first) if task.goal_of else task.goal()
+            policy = policy_for(goal)
         episodes.append(rollout(env, first, policy, task.max_steps))
         steps.append(env.steps)
-    return Evaluated(episodes, steps)
+        goals.append(goal)
+    return Evaluated(episodes, steps, goals)
 
 
 def _decision_time(
@@ -133,10 +142,15 @@ def _train(
         progress=progress,
         callback=record,
         env_id=task.env_id,
-        actions=None if task.actions is None else list(task.actions),
+        actions=task.actions,
         action_repeat=task.action_repeat,
         observation=task.observation,
     )
+    if recipe.practice_episodes:
+        if task.goal_of is not None:
+            raise SapSomError(f"{task.env_id} draws its goal each episode: it cannot practise one")
+        seeds = seeds_for(config.seed, "practice", recipe.practice_episodes)
+        agent.control(task.goal(), seeds, max_steps=recipe.practice_steps, learn=True)
     return agent, curve
 
 
@@ -156,19 +170,35 @@ def run(
     trained = time.perf_counter()
     log(f"trained on {agent.env_steps} environment steps in {trained - started:.1f} s")
     seeds = seeds_for(config.seed, "evaluation", config.episodes)
-    goal = agent.planned(task.goal())
-    if agent.planning.is_continuous:
-        continuous = agent.model.continuous_planner(goal, **agent.planning.continuous_settings())
-        box = agent.model.action_values is not None and task.actions is not None
-        ours = evaluate(task, continuous.act if box else continuous.act_discrete, seeds)
-        decision_us = _decision_time(lambda states: [continuous.act(u) for u in states], ours)
+    model, planning = agent.model, agent.planning
+    if planning.is_continuous:
+        settings = planning.continuous_settings(agent.env)
+        box = model.action_values is not None and task.actions is not None
+        planners: list[ContinuousPlanner] = []
+
+        def continuous(goal: Goal) -> Policy:
+            planners.append(model.continuous_planner(agent.planned(goal), **settings))
+            return planners[-1].act if box else planners[-1].act_discrete
+
+        ours = evaluate(task, continuous, seeds)
+        last = planners[-1]
+        decision_us = _decision_time(lambda states: [last.act(u) for u in states], ours)
     else:
-        planner = agent.model.planner(goal, **agent.planning.as_dict())
-        ours = evaluate(task, planner.act, seeds)
-        decision_us = _decision_time(planner.act_batch, ours)
+        tables: list[Planner] = []
+
+        def table(goal: Goal) -> Policy:
+            tables.append(model.planner(agent.planned(goal), **planning.as_dict()))
+            return tables[-1].act
+
+        ours = evaluate(task, table, seeds)
+        decision_us = _decision_time(tables[-1].act_batch, ours)
     rng = np.random.default_rng([config.seed, 1])
-    n_actions = agent.model.n_actions
-    random = evaluate(task, lambda _: int(rng.integers(n_actions)), seeds)
+    n_actions = model.n_actions
+
+    def random_action(_: npt.NDArray[np.float32]) -> int:
+        return int(rng.integers(n_actions))
+
+    random = evaluate(task, lambda _: random_action, seeds)
     explored = np.vstack([e.states for e in agent.explored])
     qtable = learn_q(
         task.environment(max_steps=task.max_steps),
@@ -177,7 +207,7 @@ def run(
         high=explored.max(axis=0),
         seed=config.seed,
     )
-    tabular = evaluate(task, qtable.act, seeds)
+    tabular = evaluate(task, lambda _: qtable.act, seeds)
     finished = time.perf_counter()
     results = {
         "env_id": task.env_id,
@@ -199,8 +229,9 @@ def run(
         },
         "training": {
             "env_steps": agent.env_steps,
-            # environment episodes: pretraining's and joint learning's (replays are not)
-            "episodes": recipe.pretrain_episodes + len(agent.explored),
+            # environment episodes: pretraining's, joint learning's and practice's
+            # (replays are not)
+            "episodes": recipe.pretrain_episodes + len(agent.explored) + recipe.practice_episodes,
             "learning_passes": len(curve),
             "wall_s": trained - started,
             "scale": agent.scale if agent.scale != "auto" else None,
