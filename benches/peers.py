@@ -422,11 +422,13 @@ def table(rows: list[dict[str, Any]], steps: str) -> str:
             )
         task, zoo = get(env_id), ZOO[env_id]
         space = gymnasium.make(env_id).action_space
-        ours = (
-            f"the environment's {space.n} actions"
-            if task.actions is None
-            else f"the actions {', '.join(f'{a:g}' for a in task.actions)}"
-        )
+        listed = None if task.actions is None else ", ".join(map(action_text, task.actions))
+        if listed is None:
+            ours = f"the environment's {space.n} actions"
+        elif task.recipe.planning.is_continuous:
+            ours = f"continuous actions in that space, having explored with the actions {listed}"
+        else:
+            ours = f"the actions {listed}"
         if task.action_repeat > 1:
             ours += f", each held {task.action_repeat} steps"
         notes.append(
@@ -451,6 +453,13 @@ def table(rows: list[dict[str, Any]], steps: str) -> str:
             *notes,
         ]
     )
+
+
+def action_text(action: float | Sequence[float]) -> str:
+    """One model action as the notes print it: ``-3`` or ``(0.1, -0.1)``."""
+    if isinstance(action, int | float):
+        return f"{action:g}"
+    return "(" + ", ".join(f"{a:g}" for a in action) + ")"
 
 
 def makeable(env_id: str) -> bool:
@@ -507,7 +516,6 @@ def main() -> None:
                 f"({p['env_steps']} steps, {p['wall_s']:.1f} s)",
                 file=sys.stderr,
             )
-    print(table(rows, args.steps))
     if args.json is not None:
         versions = {
             "python": platform.python_version(),
@@ -520,6 +528,7 @@ def main() -> None:
         zoo = {e: asdict(ZOO[e]) for e in env_ids}
         document = {"config": config, "versions": versions, "zoo": zoo, "runs": rows}
         args.json.write_text(json.dumps(document, indent=1, default=list) + "\n")
+    print(table(rows, args.steps))
 
 
 if __name__ == "__main__":

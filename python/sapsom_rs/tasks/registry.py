@@ -445,8 +445,9 @@ def double_pendulum_state(
 #: map, 1,050 exploration episodes of pushes of +-0.3 (a full push tips both
 #: links over within about 5 steps, leaving too few samples near upright),
 #: then 20 practice episodes of its own control learned from; LQR on the
-#: readout on ``(u, v)`` clamped to the whole action space, action cost 10.
-#: Tuned on seeds 100..104 only (BENCHMARKS.md section 12).
+#: readout on ``(u, v)`` clamped to the whole action space, action cost 10
+#: (the task weighs the velocities 0.1). Tuned on seeds 100..109 only
+#: (BENCHMARKS.md section 12).
 DOUBLE_BALANCING = replace(
     BALANCING,
     name="double balancing",
@@ -463,7 +464,7 @@ register(
     Task(
         env_id="InvertedDoublePendulum-v5",
         target=(0.0,) * 6,
-        precision=(0.1, 1.0, 1.0, 0.01, 0.01, 0.01),
+        precision=(0.1, 1.0, 1.0, 0.1, 0.1, 0.1),
         max_steps=1000,
         success=survives,
         recipe=DOUBLE_BALANCING,

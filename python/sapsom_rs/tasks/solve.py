@@ -218,6 +218,8 @@ def run(
             "description": task.description,
             "observation": list(task.component_names()),
             "target": list(task.target),
+            # the environment draws the target each episode (Task.goal_of): `target` unused
+            "target_per_episode": task.goal_of is not None,
             "precision": list(task.precision),
             "at_end": task.at_end,
             "max_steps": task.max_steps,
@@ -276,8 +278,9 @@ def report(results: dict[str, Any]) -> str:
         ("random policy", results["baselines"]["random"], 0),
         ("tabular Q-learning (reward)", results["baselines"]["q_learning"], training["env_steps"]),
     ]
+    drawn = task.get("target_per_episode", False)
     goal = ", ".join(
-        f"{name} {target:g} (precision {precision:g})"
+        f"{name} {'drawn each episode' if drawn else f'{target:g}'} (precision {precision:g})"
         for name, target, precision in zip(
             task["observation"], task["target"], task["precision"], strict=True
         )
