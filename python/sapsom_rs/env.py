@@ -79,9 +79,10 @@ class Planning:
     #: ``"local_linear"`` for LQR and MPC.
     readout: PlanReadoutName | None = None
     #: Plan continuous actions (a model with action values): ``"lqr"`` as
-    #: :class:`sapsom_rs.ContinuousPlanner`'s LQR, clipped to the actions'
-    #: box; ``"ilqr"`` always plans them. A ``Box`` action space then receives
-    #: the action itself, a discrete one the action whose value is nearest.
+    #: :class:`sapsom_rs.ContinuousPlanner`'s LQR, clipped to a ``Box``
+    #: environment's action space (else to the actions' box); ``"ilqr"``
+    #: always plans them. A ``Box`` action space then receives the action
+    #: itself, a discrete one the action whose value is nearest.
     continuous: bool = False
     #: Most iterations of ``"ilqr"`` (default 10).
     iterations: int | None = None
