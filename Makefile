@@ -46,10 +46,12 @@ rust-test:
 	cargo build -p sapsom_infer
 	cargo publish --dry-run --no-verify --allow-dirty -p sapsom_infer -p sapsom_rs
 
+# pytest-xdist runs the test files in one process per CPU (each file whole in one, so
+# a module's fixtures are built once).
 py-test: install wheel sdist c-example
 	SAPSOM_WHEEL="$$(ls $(DIST)/sapsom_rs-*-cp310-abi3-*.whl)" \
 	SAPSOM_SDIST=$(DIST)/sapsom_rs-0.1.0.tar.gz SAPSOM_C_DECIDE=$(TARGET)/c/decide \
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadfile
 
 # The abi3 wheel (CPython >= 3.10; maturin's auditwheel check picks the manylinux
 # tag) and the sdist, into $(DIST)/ (emptied of earlier ones first).

@@ -353,7 +353,7 @@ def observation_dim(space: gymnasium.Space[Any]) -> int:
 
 def _mapped_dim(observation: Observation, space: gymnasium.Space[Any]) -> int:
     """D of the states ``observation`` maps ``space``'s observations to (one
-    flat array of finite numbers per observation, checked on a sample)."""
+    flat, non-empty array per observation, checked on a sample)."""
     state = np.asarray(observation(np.asarray(space.sample(), dtype=np.float32), None))
     if state.ndim != 1 or state.size == 0:
         raise SapSomError(
