@@ -571,18 +571,22 @@ mod tests {
         }
     }
 
+    /// The goal at the origin (precision 1 on both components) compiled for
+    /// `kind` on `model`, discount 0.99, action cost 0.1.
+    fn to_origin(model: &SapSom, kind: ContinuousKind) -> ContinuousPlanner {
+        let goal = Goal::new(vec![0.0, 0.0], vec![1.0, 1.0], false).unwrap();
+        model
+            .continuous_planner(&goal, kind, 0.99, 0.1, Readout::LocalLinear)
+            .unwrap()
+    }
+
     /// On an exactly linear model LQR's `P` is a fixed point of the Riccati
     /// recursion, so iLQR with it as the terminal cost plans LQR's action
     /// wherever no clamp is active; where one is, iLQR plans no worse.
     #[test]
     fn ilqr_plans_lqrs_action_on_a_linear_model_and_respects_the_box() {
         let model = linear_model();
-        let goal = Goal::new(vec![0.0, 0.0], vec![1.0, 1.0], false).unwrap();
-        let compile = |kind| {
-            model
-                .continuous_planner(&goal, kind, 0.99, 0.1, Readout::LocalLinear)
-                .unwrap()
-        };
+        let compile = |kind| to_origin(&model, kind);
         let lqr = compile(ContinuousKind::Lqr);
         let ilqr = compile(ContinuousKind::Ilqr {
             horizon: 8,
@@ -613,12 +617,7 @@ mod tests {
     #[test]
     fn bounds_replace_the_action_values_box() {
         let model = linear_model();
-        let goal = Goal::new(vec![0.0, 0.0], vec![1.0, 1.0], false).unwrap();
-        let compile = |kind| {
-            model
-                .continuous_planner(&goal, kind, 0.99, 0.1, Readout::LocalLinear)
-                .unwrap()
-        };
+        let compile = |kind| to_origin(&model, kind);
         let far = [0.9f32, 0.9];
         let narrow = compile(ContinuousKind::Lqr);
         let unclamped =

@@ -154,7 +154,8 @@ class Task:
     ) -> Goal:
         """The goal shown to the agent (raw: not imprinted); for a task with
         :attr:`goal_of`, the goal of the episode whose first observation is
-        ``given`` (the environment's) and ``state`` (the model's)."""
+        ``given`` (the environment's) and ``state`` (the model's), which a
+        task of one goal ignores."""
         target = list(self.target)
         if self.goal_of is not None:
             if given is None or state is None:

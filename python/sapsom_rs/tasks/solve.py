@@ -108,7 +108,7 @@ def evaluate(task: Task, policy_for: Callable[[Goal], Policy], seeds: Sequence[i
     for s in seeds:
         first = env.reset(int(s))
         if task.goal_of is not None or policy is None:
-            goal = task.goal(env.observation_given, first) if task.goal_of else task.goal()
+            goal = task.goal(env.observation_given, first)
             policy = policy_for(goal)
         episodes.append(rollout(env, first, policy, task.max_steps))
         steps.append(env.steps)
