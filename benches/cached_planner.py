@@ -1,15 +1,18 @@
 """Training cost with a planner in use, beside training without one and
-beside a numpy step.
+beside a numpy step of the same maths.
 
 A 16 x 16 model learns 100 random CartPole episodes, then, timed in one run:
 50 more episodes with no planner compiled, 50 after a decision by the
 paper's search planner, 50 after a decision by the value planner (the next-unit
 table and the learned chain are then compiled), and the pure-numpy reference
-of the same maths (the test oracle, ``tests/numpy_reference.py``, float64) on
-the last 50 from the same codebook, and, last, a model that learns no
-continuous readouts (``learn_readouts=False``) on the first 50. Prints
-microseconds per step. BLAS is
-pinned to one thread (two threads make numpy's rank-1 update far slower here).
+(the test oracle, ``tests/numpy_reference.py``, float64) on the last 50 from the
+same codebook: once the paper's step alone (SOM and ``T_a``), once with the
+continuous readouts' statistics as well (``readouts=True``), which is what the
+model's default step (``learn_readouts=True``) computes. Last, a model that
+learns no continuous readouts (``learn_readouts=False``, the paper's step) on
+the first 50. Prints microseconds per step and the two ratios of a numpy step
+to sapsom_rs's step of the same maths. BLAS is pinned to one thread (two
+threads make numpy's rank-1 update far slower here).
 
     .venv/bin/python benches/cached_planner.py
 """
@@ -59,16 +62,24 @@ def main() -> None:
     codebook = model.codebook
     model.act(state, goal, planner="value")
     rows.append(("the value planner in use", per_step(model, batches[2])))
-    oracle = load_reference().ReferenceSapSom(codebook, 16, 16, 2)
-    rows.append(("numpy reference (float64), no planner", per_step(oracle, batches[2])))
+    reference = load_reference().ReferenceSapSom
+    rows.append(("numpy, the paper's step", per_step(reference(codebook, 16, 16, 2), batches[2])))
+    oracle = reference(codebook, 16, 16, 2, readouts=True)
+    rows.append(("numpy, the paper's step and the readouts", per_step(oracle, batches[2])))
     bare = SapSom(rows=16, cols=16, seed=0, learn_readouts=False)
     for states, actions in data[:100]:
         bare.train_episode(states, actions)
     rows.append(("no planner, no continuous readouts", per_step(bare, batches[0])))
-    print("| training | us per step | ratio |")
+    print("| training | us per step | ratio to the first row |")
     print("|---|---|---|")
     for name, us in rows:
         print(f"| {name} | {us:.1f} | {us / rows[0][1]:.2f} |")
+    default, _, value, paper_numpy, default_numpy, paper = (us for _, us in rows)
+    print(
+        f"\nnumpy's step over sapsom_rs's, the same maths: {default_numpy / default:.1f}x "
+        f"with the readouts (the default), {default_numpy / value:.1f}x with the value "
+        f"planner in use, {paper_numpy / paper:.1f}x without the readouts (the paper's step)"
+    )
 
 
 if __name__ == "__main__":

@@ -18,6 +18,8 @@ import itertools
 
 import numpy as np
 
+#: Units whose neighbourhood activation is below this learn no readout statistics.
+READOUT_FLOOR = 1e-3
 #: Neighbourhood activations below this are set to exactly 0 (the Rust core does
 #: the same to keep subnormal floats out of its arithmetic).
 FLUSH_BELOW = 1e-30
@@ -42,6 +44,13 @@ class ReferenceSapSom:
         SOM learning rate (default 0.05).
     gamma:
         Transition learning rate (default 0.05). Not a discount factor.
+    readouts:
+        Whether joint training also learns the continuous readouts' statistics
+        (the model's default ``learn_readouts=True``): per action ``a`` and unit
+        ``s``, the weight ``W``, means ``mu_u``, ``mu_d`` and scatters ``S_uu``,
+        ``S_du`` of the transitions ``(u_t, d_t = u_{t+1} - u_t)`` weighted by
+        ``h_s(u_t)`` (units below :data:`READOUT_FLOOR` skipped), online by
+        West's update. Named as ``SapSom.readout_stats`` names them.
     """
 
     def __init__(
@@ -54,6 +63,7 @@ class ReferenceSapSom:
         sigma_min: float = 1.0,
         eta: float = 0.05,
         gamma: float = 0.05,
+        readouts: bool = False,
     ) -> None:
         w = np.array(codebook, dtype=np.float64)
         if w.ndim != 2 or w.shape[0] != rows * cols:
@@ -73,6 +83,16 @@ class ReferenceSapSom:
         # pos[j] = (j // cols, j % cols)
         units = np.arange(self.n_units)
         self.pos = np.stack([units // self.cols, units % self.cols], axis=1).astype(np.float64)
+        self.readout_stats: dict[str, np.ndarray] | None = None
+        if readouts:
+            cells, d = (self.n_actions, self.n_units), self.dim
+            self.readout_stats = {
+                "weight": np.zeros(cells),
+                "mean_state": np.zeros((*cells, d)),
+                "mean_displacement": np.zeros((*cells, d)),
+                "state_scatter": np.zeros((*cells, d, d)),
+                "cross_scatter": np.zeros((*cells, d, d)),
+            }
 
     # ------------------------------------------------------------------ SOM
 
@@ -127,7 +147,7 @@ class ReferenceSapSom:
         h = self.neighbourhood(s, sig)
         p = h / np.sum(h)
         self.codebook += eta * h[:, None] * (u - self.codebook)
-        return {"p": p, "winner": s, "qe": float(d[s]), "sigma": sig}
+        return {"h": h, "p": p, "winner": s, "qe": float(d[s]), "sigma": sig}
 
     def pretrain_episode(self, states: np.ndarray, sigma: float, eta: float) -> dict[str, float]:
         """SOM steps with a fixed ``sigma`` and ``eta`` (no floor) for each state in order.
@@ -153,7 +173,8 @@ class ReferenceSapSom:
 
             T[a_{t-1}] += gamma * (p_t - T[a_{t-1}] p_{t-1}) p_{t-1}^T
 
-        The first state gets a SOM step but no transition update.
+        The first state gets a SOM step but no transition update. With ``readouts``
+        each transition also updates the readout statistics (:meth:`_learn_readouts`).
 
         Returns statistics (as ``sapsom_rs.EpisodeStats`` documents them): ``states``,
         ``transitions`` (updates made), ``quantization_error`` (mean ``||u_t - w_{s*}||``
@@ -167,7 +188,7 @@ class ReferenceSapSom:
         if len(states) != len(actions) + 1:
             raise ValueError("need len(states) == len(actions) + 1")
         qes, sigmas, terrs, hits = [], [], [], []
-        p_prev, s_prev = None, None
+        p_prev, s_prev, h_prev = None, None, None
         for t, u in enumerate(states):
             step = self._som_step(u, None, self.eta)
             qes.append(step["qe"])
@@ -179,7 +200,9 @@ class ReferenceSapSom:
                 err = p - self.T[a] @ p_prev
                 terrs.append(float(np.linalg.norm(err)))
                 self.T[a] += self.gamma * np.outer(err, p_prev)
-            p_prev, s_prev = p, s
+                if self.readout_stats is not None:
+                    self._learn_readouts(a, states[t - 1], u, h_prev)
+            p_prev, s_prev, h_prev = p, s, step["h"]
         return {
             "states": len(states),
             "transitions": len(terrs),
@@ -188,6 +211,28 @@ class ReferenceSapSom:
             "transition_error": float(np.mean(terrs)) if terrs else 0.0,
             "next_unit_accuracy": float(np.mean(hits)) if hits else 0.0,
         }
+
+    def _learn_readouts(self, a: int, u: np.ndarray, u_next: np.ndarray, h: np.ndarray) -> None:
+        """West's weighted update of every unit ``s`` with ``h_s >= READOUT_FLOOR``:
+        ``W' = W + h``, ``f = h W / W'``, ``S += f (x - mu)(y - mu)^T`` with the old
+        means, then ``mu += (h / W') (x - mu)``, for ``x = u`` and ``y = u, d``."""
+        stats = self.readout_stats
+        assert stats is not None
+        units = np.flatnonzero(h >= READOUT_FLOOR)
+        h = h[units]
+        total = stats["weight"][a, units] + h
+        f = h * stats["weight"][a, units] / total
+        centred = u - stats["mean_state"][a, units]
+        moved = (u_next - u) - stats["mean_displacement"][a, units]
+        stats["state_scatter"][a, units] += (
+            f[:, None, None] * centred[:, :, None] * centred[:, None, :]
+        )
+        stats["cross_scatter"][a, units] += (
+            f[:, None, None] * moved[:, :, None] * centred[:, None, :]
+        )
+        stats["mean_state"][a, units] += (h / total)[:, None] * centred
+        stats["mean_displacement"][a, units] += (h / total)[:, None] * moved
+        stats["weight"][a, units] = total
 
     # ----------------------------------------------------------- prediction
 

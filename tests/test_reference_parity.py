@@ -358,7 +358,7 @@ def test_mismatched_episode_is_rejected(sapsom_rs):
 
 def test_dense_training_parity_8x8(sapsom_rs, pretrain_episodes, train_episodes):
     model = sapsom_rs.SapSom(rows=8, cols=8, seed=7, support_threshold=0.0)
-    oracle = oracle_like(model)
+    oracle = oracle_like(model, readouts=True)
     n = len(pretrain_episodes)
     pretrain = list(
         zip(pretrain_episodes, schedule(4.0, 1.0, n), schedule(0.3, 0.05, n), strict=True)
@@ -377,6 +377,12 @@ def test_dense_training_parity_8x8(sapsom_rs, pretrain_episodes, train_episodes)
     table = model.next_units()
     assert np.mean(table >= 0) > 0.5
     np.testing.assert_array_equal(table, synced_oracle(model).next_units())
+    # The continuous readouts learned the same statistics as the oracle's.
+    stats = model.readout_stats
+    assert oracle.readout_stats is not None
+    assert stats["weight"].min() < stats["weight"].max()
+    for key, want in oracle.readout_stats.items():
+        np.testing.assert_allclose(stats[key], want, rtol=1e-3, atol=1e-5, err_msg=key)
 
 
 def test_dense_training_parity_16x16(sapsom_rs, pretrain_episodes, train_episodes):
