@@ -103,6 +103,23 @@ class ZooSettings:
         return f"{self.algo.upper()} (rl-zoo3)"
 
 
+#: dqn.yml's settings for Acrobot-v1 and for LunarLander-v3: the same under both keys.
+DQN_ACROBOT_LUNAR: dict[str, Any] = {
+    "n_timesteps": 100_000,
+    "policy": "MlpPolicy",
+    "learning_rate": 6.3e-4,
+    "batch_size": 128,
+    "buffer_size": 50_000,
+    "learning_starts": 0,
+    "gamma": 0.99,
+    "target_update_interval": 250,
+    "train_freq": 4,
+    "gradient_steps": -1,
+    "exploration_fraction": 0.12,
+    "exploration_final_eps": 0.1,
+    "policy_kwargs": {"net_arch": [256, 256]},
+}
+
 #: The zoo's settings per task: rl_zoo3 2.9.2, ``rl_zoo3/hyperparams/<algo>.yml``.
 ZOO: dict[str, ZooSettings] = {
     # dqn.yml, key "CartPole-v1"
@@ -149,21 +166,13 @@ ZOO: dict[str, ZooSettings] = {
     "Acrobot-v1": ZooSettings(
         "dqn",
         "Acrobot-v1",
-        {
-            "n_timesteps": 100_000,
-            "policy": "MlpPolicy",
-            "learning_rate": 6.3e-4,
-            "batch_size": 128,
-            "buffer_size": 50_000,
-            "learning_starts": 0,
-            "gamma": 0.99,
-            "target_update_interval": 250,
-            "train_freq": 4,
-            "gradient_steps": -1,
-            "exploration_fraction": 0.12,
-            "exploration_final_eps": 0.1,
-            "policy_kwargs": {"net_arch": [256, 256]},
-        },
+        DQN_ACROBOT_LUNAR,
+    ),
+    # dqn.yml, key "LunarLander-v3"
+    "LunarLander-v3": ZooSettings(
+        "dqn",
+        "LunarLander-v3",
+        DQN_ACROBOT_LUNAR,
     ),
     # ppo.yml, key "InvertedPendulum-v2" (the zoo has no v4 or v5 entry)
     "InvertedPendulum-v5": ZooSettings(

@@ -340,6 +340,7 @@ def test_registry() -> None:
         "InvertedPendulum-v5",
         "InvertedDoublePendulum-v5",
         "Reacher-v5",
+        "LunarLander-v3",
     } <= set(tasks.TASKS)
     assert tasks.get(WALK_ID) is WALK
     with pytest.raises(SapSomError, match="no task is registered"):
@@ -440,6 +441,22 @@ def test_reachers_geometry_is_the_environments() -> None:
     np.testing.assert_allclose(tip, given[4:6], atol=1e-4)
 
 
+def test_the_landers_flight_state_and_landing() -> None:
+    """The flight state drops the leg contacts; a landing is an episode that
+    ended at rest (its last reward holds the +100), not a crash's -100 or a time-out."""
+    obs = np.array([0.1, 1.2, -0.3, -0.4, 0.05, -0.06, 1.0, 0.0], np.float32)
+    state = tasks.lander_flight_state(obs, None)
+    np.testing.assert_array_equal(state, obs[:6])
+    assert state.dtype == np.float64
+    rest = Episode(
+        np.zeros((3, 6), np.float32), np.zeros(2, np.int64), True, np.array([-2.0, 99.0])
+    )
+    assert tasks.lands(rest)
+    assert not tasks.lands(replace(rest, rewards=np.array([-2.0, -100.0])))
+    assert not tasks.lands(replace(rest, terminated=False))
+    assert not tasks.lands(replace(rest, rewards=None))
+
+
 def test_tabular_q_learning_bins_and_learns_on_the_reward() -> None:
     env = GymnasiumEnvironment(WALK_ID, max_steps=100)
     with pytest.raises(SapSomError, match="low <= high"):
@@ -507,6 +524,7 @@ OBSERVATIONS = {
     "InvertedPendulum-v5": ("x", "theta", "x_dot", "theta_dot"),
     "InvertedDoublePendulum-v5": ("x", "theta1", "theta2", "x_dot", "theta1_dot", "theta2_dot"),
     "Reacher-v5": ("q1", "q2", "q1_dot", "q2_dot"),
+    "LunarLander-v3": ("x", "y", "vx", "vy", "angle", "angular_velocity"),
 }
 
 
@@ -514,6 +532,8 @@ OBSERVATIONS = {
 def test_every_task_runs_its_quick_budget(env_id: str) -> None:
     if env_id.startswith(("Inverted", "Reacher")):
         pytest.importorskip("mujoco", reason="the MuJoCo tasks need the tasks extra")
+    if env_id.startswith("LunarLander"):
+        pytest.importorskip("Box2D", reason="LunarLander needs the tasks extra")
     results, solved = solve.run(solve.SolveConfig(env_id, episodes=3, quick=True))
     task = tasks.get(env_id)
     names = OBSERVATIONS[env_id]

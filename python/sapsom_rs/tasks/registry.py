@@ -13,7 +13,7 @@ learns sees either.
 >>> from sapsom_rs import tasks
 >>> sorted(tasks.TASKS)  # doctest: +NORMALIZE_WHITESPACE
 ['Acrobot-v1', 'CartPole-v1', 'InvertedDoublePendulum-v5', 'InvertedPendulum-v5',
- 'MountainCar-v0', 'Pendulum-v1', 'Reacher-v5']
+ 'LunarLander-v3', 'MountainCar-v0', 'Pendulum-v1', 'Reacher-v5']
 >>> tasks.get("MountainCar-v0").max_steps
 200
 
@@ -36,6 +36,7 @@ from sapsom_rs.recipes import IMPROVED, MODEL_PREDICTIVE, Recipe
 from sapsom_rs.tasks.states import (
     acrobot_state,
     double_pendulum_state,
+    lander_flight_state,
     observed_state,
     pendulum_state,
     reacher_goal,
@@ -46,12 +47,14 @@ __all__ = [
     "BALANCING",
     "DOUBLE_BALANCING",
     "GENERIC",
+    "LANDING",
     "REACHING",
     "TASKS",
     "GoalOf",
     "Reference",
     "Task",
     "get",
+    "lands",
     "reaches",
     "register",
     "survives",
@@ -91,6 +94,12 @@ def reaches(episode: Episode, *, within: float = 0.02) -> bool:
     distance to the target, minus the squared torques) is above ``-within``:
     the fingertip ends within ``within`` metres of the target, near rest."""
     return episode.rewards is not None and bool(episode.rewards[-1] > -within)
+
+
+def lands(episode: Episode) -> bool:
+    """LunarLander's success: the episode ended with the lander at rest, the
+    last reward holding the landing's +100 (a crash's holds -100)."""
+    return episode.terminated and episode.rewards is not None and bool(episode.rewards[-1] > 50.0)
 
 
 @dataclass(frozen=True)
@@ -476,5 +485,49 @@ register(
         quick=(4, 8),
         references=(Reference("SAC (continuous torques)", -157.0, 89.0, 20_000),),
         target_return=-250.0,
+    )
+)
+
+
+#: The recipe of LunarLander-v3: a 4 x 4 map recognising the angle alone (in
+#: flight the engines' effect depends on the angle only, so units cut along
+#: position or velocity leave each local fit fewer samples for nothing), 800
+#: exploration episodes of held random engines capped at 50 steps (before
+#: the first touchdown: impacts would enter the flight fits), and the
+#: discrete LQR of the model-predictive recipe, discount 0.95, on the local
+#: linear readouts, the goal's precision in raw units (the metric weighs
+#: four components 0). Tuned on seeds 100..109 only (BENCHMARKS.md section 12).
+LANDING = replace(
+    GENERIC,
+    name="landing",
+    rows=4,
+    cols=4,
+    pretrain_episodes=100,
+    train_episodes=700,
+    exploration_steps=50,
+    scale=(0.0, 0.0, 0.0, 0.0, 0.9, 0.0),
+    goals_in_metric=False,
+    planning=Planning("lqr", discount=0.95),
+)
+
+register(
+    Task(
+        env_id="LunarLander-v3",
+        # The pad, with the height's target half a unit below it: the model
+        # learned no contact (exploration stops before touchdown), and with a
+        # target at the pad's height it hovers just above it.
+        target=(0.0, -0.5, 0.0, 0.0, 0.0, 0.0),
+        precision=(3.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+        max_steps=1000,
+        success=lands,
+        recipe=LANDING,
+        description="land on the pad and come to rest, legs down (Box2D; the tasks extra)",
+        observation_names=("x", "y", "vx", "vy", "angle", "angular_velocity"),
+        observation=lander_flight_state,
+        at_end="stop",
+        quick=(4, 8),
+        references=(Reference("DQN (LunarLander-v2)", 154.4, 79.2, 100_000),),
+        target_return=200.0,
+        target_success=0.9,
     )
 )

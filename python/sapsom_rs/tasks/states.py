@@ -3,7 +3,7 @@
 - states for rendering an imagined observation (``Task.state_of``):
   :func:`observed_state`, :func:`pendulum_state`, :func:`acrobot_state`;
 - observation maps, the model's state for an observation (``Task.observation``):
-  :func:`double_pendulum_state`, :func:`reacher_joints`;
+  :func:`double_pendulum_state`, :func:`reacher_joints`, :func:`lander_flight_state`;
 - goals the environment draws each episode (``Task.goal_of``): :func:`reacher_goal`.
 """
 
@@ -16,6 +16,7 @@ __all__ = [
     "REACHER_LINKS",
     "acrobot_state",
     "double_pendulum_state",
+    "lander_flight_state",
     "observed_state",
     "pendulum_state",
     "reacher_goal",
@@ -95,3 +96,12 @@ def double_pendulum_state(
         [obs[0], np.arctan2(obs[1], obs[3]), np.arctan2(obs[2], obs[4]), *obs[5:8]],
         dtype=np.float64,
     )
+
+
+def lander_flight_state(
+    obs: npt.NDArray[np.float32], _previous: npt.NDArray[np.float32] | None
+) -> npt.NDArray[np.float64]:
+    """LunarLander-v3's flight state ``(x, y, vx, vy, angle, angular
+    velocity)``: its observation without the two leg contacts, which switch
+    only at touchdown."""
+    return np.asarray(obs[:6], dtype=np.float64)
