@@ -74,11 +74,12 @@ def main() -> None:
     print("|---|---|---|")
     for name, us in rows:
         print(f"| {name} | {us:.1f} | {us / rows[0][1]:.2f} |")
-    default, _, value, paper_numpy, default_numpy, paper = (us for _, us in rows)
+    default, search, value, paper_numpy, default_numpy, paper = (us for _, us in rows)
     print(
         f"\nnumpy's step over sapsom_rs's, the same maths: {default_numpy / default:.1f}x "
-        f"with the readouts (the default), {default_numpy / value:.1f}x with the value "
-        f"planner in use, {paper_numpy / paper:.1f}x without the readouts (the paper's step)"
+        f"with the readouts (the default; {default_numpy / search:.1f}x and "
+        f"{default_numpy / value:.1f}x with the search and value planners in use), "
+        f"{paper_numpy / paper:.1f}x without them (the paper's step)"
     )
 
 
