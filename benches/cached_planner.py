@@ -1,18 +1,28 @@
 """Training cost with a planner in use, beside training without one and
 beside a numpy step of the same maths.
 
-A 16 x 16 model learns 100 random CartPole episodes, then, timed in one run:
-50 more episodes with no planner compiled, 50 after a decision by the
-paper's search planner, 50 after a decision by the value planner (the next-unit
-table and the learned chain are then compiled), and the pure-numpy reference
-(the test oracle, ``tests/numpy_reference.py``, float64) on the last 50 from the
-same codebook: once the paper's step alone (SOM and ``T_a``), once with the
-continuous readouts' statistics as well (``readouts=True``), which is what the
-model's default step (``learn_readouts=True``) computes. Last, a model that
-learns no continuous readouts (``learn_readouts=False``, the paper's step) on
-the first 50. Prints microseconds per step and the two ratios of a numpy step
-to sapsom_rs's step of the same maths. BLAS is pinned to one thread (two
-threads make numpy's rank-1 update far slower here).
+Two 16 x 16 models learn 100 random CartPole episodes: the default one
+(``learn_readouts=True``: the SOM, ``T_a`` and the continuous readouts'
+statistics) and the paper's (``learn_readouts=False``: the SOM and ``T_a``).
+Two pure-numpy references (the test oracle, ``tests/numpy_reference.py``,
+float64) start from their codebooks and compute the same maths:
+``readouts=True`` beside the default model, the paper's step beside the
+paper's. Then three phases of 50 more episodes each: no planner compiled,
+then after a decision by the paper's search planner, then after one by the
+value planner (the next-unit table and the learned chain are then compiled
+and kept current by learning).
+
+In each phase a model's 50 episodes take about 7 ms, short enough for one
+time slice of another job to double them, against about a second for
+numpy's: so each model learns the phase's episodes from five copies of its
+state (the model file; the planner compiled again on each copy), one copy
+before each fifth of the reference's run of the same episodes, and the
+median of the copies is its figure; the next phase goes on from the last
+copy.
+
+Prints microseconds per training step and, per phase, the cost against the
+same model with no planner and numpy's step over sapsom_rs's. BLAS is pinned
+to one thread (two threads make numpy's rank-1 update far slower here).
 
     .venv/bin/python benches/cached_planner.py
 """
@@ -32,7 +42,12 @@ from compare import load_reference  # noqa: E402  (benches/, beside this file)
 from sapsom_rs import Goal, SapSom  # noqa: E402
 from sapsom_rs.env import make_environment, random_episode  # noqa: E402
 
-EPISODES = 50
+PRETRAIN, EPISODES, COPIES = 100, 50, 5
+PHASES: tuple[tuple[str, dict[str, str] | None], ...] = (
+    ("no planner", None),
+    ("the search planner in use", {}),
+    ("the value planner in use", {"planner": "value"}),
+)
 
 
 def episodes(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -40,47 +55,69 @@ def episodes(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(e.states, e.actions) for e in (random_episode(env, rng) for _ in range(n))]
 
 
-def per_step(model: Any, batch: list[tuple[np.ndarray, np.ndarray]]) -> float:
+def seconds(learner: Any, batch: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """The wall time of ``learner`` learning ``batch``."""
     start = time.perf_counter()
-    steps = 0
     for states, actions in batch:
-        model.train_episode(states, actions)
-        steps += len(actions)
-    return (time.perf_counter() - start) / steps * 1e6
+        learner.train_episode(states, actions)
+    return time.perf_counter() - start
+
+
+def side_by_side(
+    model: SapSom,
+    reference: Any,
+    batch: list[tuple[np.ndarray, np.ndarray]],
+    planner: dict[str, str] | None,
+) -> tuple[float, float, SapSom]:
+    """Microseconds per step of ``model`` (the median over :data:`COPIES`
+    copies, each with ``planner`` compiled first) and of ``reference`` on
+    ``batch``, the copies' runs spread between the reference's parts; and
+    the last copy."""
+    goal, state = Goal((0.0,) * 4, (0.0, 0.0, 1.0, 1.0)), np.zeros(4, np.float32)
+    ours, theirs = [], 0.0
+    part = -(-len(batch) // COPIES)
+    for r in range(COPIES):
+        copy = SapSom.from_bytes(model.to_bytes())
+        if planner is not None:
+            copy.act(state, goal, **planner)
+        ours.append(seconds(copy, batch))
+        theirs += seconds(reference, batch[r * part : (r + 1) * part])
+    steps = sum(len(actions) for _, actions in batch) / 1e6
+    return float(np.median(ours)) / steps, theirs / steps, copy
 
 
 def main() -> None:
-    data = episodes(100 + 3 * EPISODES, seed=0)
-    model = SapSom(rows=16, cols=16, seed=0)
-    for states, actions in data[:100]:
-        model.train_episode(states, actions)
-    goal, state = Goal((0.0,) * 4, (0.0, 0.0, 1.0, 1.0)), np.zeros(4, np.float32)
-    batches = [data[100 + k * EPISODES : 100 + (k + 1) * EPISODES] for k in range(3)]
-    rows = [("no planner", per_step(model, batches[0]))]
-    model.act(state, goal)
-    rows.append(("the search planner in use", per_step(model, batches[1])))
-    codebook = model.codebook
-    model.act(state, goal, planner="value")
-    rows.append(("the value planner in use", per_step(model, batches[2])))
+    data = episodes(PRETRAIN + len(PHASES) * EPISODES, seed=0)
+    models = {
+        "default": SapSom(rows=16, cols=16, seed=0),
+        "paper": SapSom(rows=16, cols=16, seed=0, learn_readouts=False),
+    }
+    for model in models.values():
+        for states, actions in data[:PRETRAIN]:
+            model.train_episode(states, actions)
     reference = load_reference().ReferenceSapSom
-    rows.append(("numpy, the paper's step", per_step(reference(codebook, 16, 16, 2), batches[2])))
-    oracle = reference(codebook, 16, 16, 2, readouts=True)
-    rows.append(("numpy, the paper's step and the readouts", per_step(oracle, batches[2])))
-    bare = SapSom(rows=16, cols=16, seed=0, learn_readouts=False)
-    for states, actions in data[:100]:
-        bare.train_episode(states, actions)
-    rows.append(("no planner, no continuous readouts", per_step(bare, batches[0])))
-    print("| training | us per step | ratio to the first row |")
-    print("|---|---|---|")
-    for name, us in rows:
-        print(f"| {name} | {us:.1f} | {us / rows[0][1]:.2f} |")
-    default, search, value, paper_numpy, default_numpy, paper = (us for _, us in rows)
+    references = {
+        "default": reference(models["default"].codebook, 16, 16, 2, readouts=True),
+        "paper": reference(models["paper"].codebook, 16, 16, 2),
+    }
     print(
-        f"\nnumpy's step over sapsom_rs's, the same maths: {default_numpy / default:.1f}x "
-        f"with the readouts (the default; {default_numpy / search:.1f}x and "
-        f"{default_numpy / value:.1f}x with the search and value planners in use), "
-        f"{paper_numpy / paper:.1f}x without them (the paper's step)"
+        "| phase | default model, us a step | vs no planner | numpy, the same maths | "
+        "numpy / sapsom_rs | paper's model (no readouts), us a step | vs no planner | "
+        "numpy, the paper's step | numpy / sapsom_rs |"
     )
+    print("|---|---|---|---|---|---|---|---|---|")
+    first: dict[str, float] = {}
+    for k, (phase, planner) in enumerate(PHASES):
+        batch = data[PRETRAIN + k * EPISODES : PRETRAIN + (k + 1) * EPISODES]
+        cells = []
+        for name in models:
+            ours, theirs, models[name] = side_by_side(
+                models[name], references[name], batch, planner
+            )
+            first.setdefault(name, ours)
+            cells += [f"{ours:.1f}", f"{ours / first[name]:.2f}x", f"{theirs:.1f}"]
+            cells.append(f"**{theirs / ours:.1f}x**")
+        print(f"| {phase} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
