@@ -88,8 +88,8 @@ def main() -> None:
     data = episodes(PRETRAIN + EPISODES, seed=0)
     reference = load_reference().ReferenceSapSom
     header = ["model"]
-    for way, _ in WAYS:
-        header += [f"{way}, us a step"] + ([f"{way} / none"] if way != WAYS[0][0] else [])
+    for k, (way, _) in enumerate(WAYS):
+        header += [f"{way}, us a step"] + ([f"{way} / none"] if k else [])
     header += ["numpy, the same maths, us a step"] + [f"numpy / {way}" for way, _ in WAYS]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
@@ -104,8 +104,8 @@ def main() -> None:
         ours, theirs = side_by_side(model, oracle, data[PRETRAIN:])
         none = ours[WAYS[0][0]]
         cells = [name]
-        for us in ours.values():
-            cells += [f"{us:.1f}"] + ([f"{us / none:.2f}x"] if us is not none else [])
+        for k, us in enumerate(ours.values()):
+            cells += [f"{us:.1f}"] + ([f"{us / none:.2f}x"] if k else [])
         cells += [f"{theirs:.1f}"] + [f"**{theirs / us:.1f}x**" for us in ours.values()]
         print("| " + " | ".join(cells) + " |")
 
