@@ -228,10 +228,7 @@ fn benches(c: &mut Criterion) {
         b.iter(|| model.transitions().next_units())
     });
     c.bench_function("markov_chain", |b| b.iter(|| model.transitions().chain()));
-    let value = PlannerKind::Value {
-        discount: 0.95,
-        horizon: None,
-    };
+    let value = PlannerKind::value(0.95, None);
     model.chain();
     c.bench_function("compile_value", |b| {
         b.iter(|| model.compile_planner(black_box(&goal), value).expect("ok"))

@@ -23,7 +23,7 @@ use crate::grid::Grid;
 use crate::linear::Linearisation;
 use crate::params::{CheckedParams, positive, unit_interval};
 use crate::planner::continuous::{ContinuousKind, ContinuousModel, ContinuousPlanner};
-use crate::planner::{Goal, Plan, Planner, PlannerKind, Prediction};
+use crate::planner::{Goal, Plan, Planner, PlannerKind, PlannerSpec, Prediction};
 use crate::readout::{LocalMaps, Predictor, Reading, Readout, ReadoutStats};
 use crate::som::{Recognition, Som, Width};
 use crate::transitions::{Ends, MarkovChain, NextUnits, Transitions};
@@ -906,13 +906,14 @@ impl SapSom {
         )
     }
 
-    /// `goal` compiled for `kind` on this model (see [`PlannerKind`]). The
-    /// last one is kept, so repeated decisions for one goal compile it once;
+    /// `goal` compiled for `kind` on this model (see [`PlannerKind`]), on
+    /// the readout it plans on by default ([`PlannerSpec::new`]). The last
+    /// one is kept, so repeated decisions for one goal compile it once;
     /// after the model learned, the same request refreshes it instead of
     /// compiling anew (value iteration restarts from its last values, the
     /// searches are recomputed): learning online stays cheap.
     pub fn planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Arc<Planner>> {
-        self.planner_for(goal, kind, Readout::Mode)
+        self.planner_with(goal, PlannerSpec::new(kind, None)?)
     }
 
     /// [`Self::planner`] planning on `readout`: [`Readout::Mode`] compiles
@@ -924,24 +925,26 @@ impl SapSom {
         kind: PlannerKind,
         readout: Readout,
     ) -> Result<Arc<Planner>> {
+        self.planner_with(goal, PlannerSpec::new(kind, Some(readout))?)
+    }
+
+    /// [`Self::planner`] for a checked planner and readout.
+    pub fn planner_with(&self, goal: &Goal, spec: PlannerSpec) -> Result<Arc<Planner>> {
         let mut cache = self
             .planner
             .0
             .lock()
             .unwrap_or_else(PoisonError::into_inner);
-        let planner = match cache
-            .as_ref()
-            .filter(|c| c.planner.serves(goal, kind, readout))
-        {
+        let planner = match cache.as_ref().filter(|c| c.planner.serves(goal, spec)) {
             Some(cached) if cached.current => return Ok(Arc::clone(&cached.planner)),
             Some(stale) => stale.planner.refreshed(
                 &self.som,
                 &self.next_units(),
                 || self.chain(),
-                || self.local_maps(),
+                |readout| self.prediction(readout),
                 self.ends.as_ref().map(Ends::tau),
             )?,
-            None => self.compile_planner_for(goal, kind, readout)?,
+            None => self.compile_planner_with(goal, spec)?,
         };
         let planner = Arc::new(planner);
         *cache = Some(CachedPlanner {
@@ -953,7 +956,7 @@ impl SapSom {
 
     /// `goal` compiled for `kind`, always anew (what [`Self::planner`] caches).
     pub fn compile_planner(&self, goal: &Goal, kind: PlannerKind) -> Result<Planner> {
-        self.compile_planner_for(goal, kind, Readout::Mode)
+        self.compile_planner_with(goal, PlannerSpec::new(kind, None)?)
     }
 
     /// `goal` compiled for `kind` on `readout`, always anew (what
@@ -964,27 +967,38 @@ impl SapSom {
         kind: PlannerKind,
         readout: Readout,
     ) -> Result<Planner> {
-        let prediction = match readout {
-            Readout::Mode => None,
-            Readout::Expectation => {
-                return Err(value_error!(
-                    "planning reads the mode walk or a continuous readout, not \"expectation\""
-                ));
-            }
-            continuous => Some(Prediction {
-                maps: self.local_maps()?,
-                reading: self.reading(continuous),
-            }),
+        self.compile_planner_with(goal, PlannerSpec::new(kind, Some(readout))?)
+    }
+
+    /// `goal` compiled for `spec`, always anew (what [`Self::planner_with`]
+    /// caches).
+    pub fn compile_planner_with(&self, goal: &Goal, spec: PlannerSpec) -> Result<Planner> {
+        let prediction = if spec.readout.is_continuous() {
+            Some(self.prediction(spec.readout)?)
+        } else {
+            None
         };
         Planner::new(
             &self.som,
             &self.next_units(),
             || self.chain(),
             goal,
-            kind,
+            spec,
             prediction,
             self.ends.as_ref().map(Ends::tau),
         )
+    }
+
+    /// What a planner on the continuous `readout` predicts with.
+    fn prediction(&self, readout: Readout) -> Result<Prediction<'_>> {
+        Ok(Prediction {
+            maps: self.local_maps()?,
+            reading: self.reading(readout),
+            stats: self
+                .readout
+                .as_ref()
+                .expect("local_maps fails without the readouts"),
+        })
     }
 
     /// The first action of the paper's `horizon`-step search from `u`

@@ -225,6 +225,39 @@ impl ReadoutStats {
         self.weight[a * self.n_units + s]
     }
 
+    /// The data of unit `s` pooled over actions: returns `W = sum_a W_a` and
+    /// writes the state's mean `mu = sum_a W_a mu_a / W` into `mean` (D) and
+    /// its covariance `(sum_a S_a + W_a (mu_a - mu)(mu_a - mu)^T) / W` into
+    /// `cov` (D x D, row-major); both zero where `W = 0`.
+    pub(crate) fn unit_moments(&self, s: usize, mean: &mut [f64], cov: &mut [f64]) -> f64 {
+        let (d, p) = (self.dim, self.inputs);
+        mean.fill(0.0);
+        cov.fill(0.0);
+        let cells = || (0..self.n_actions).map(|a| a * self.n_units + s);
+        let total: f64 = cells().map(|c| self.weight[c]).sum();
+        if total <= 0.0 {
+            return 0.0;
+        }
+        for c in cells() {
+            let w = self.weight[c] / total;
+            for (m, &v) in mean.iter_mut().zip(&self.mean_state[c * p..c * p + d]) {
+                *m += w * v;
+            }
+        }
+        for c in cells() {
+            let (w, mu) = (self.weight[c], &self.mean_state[c * p..c * p + d]);
+            let scatter = &self.state_scatter[c * p * p..(c + 1) * p * p];
+            for i in 0..d {
+                for k in 0..d {
+                    cov[i * d + k] +=
+                        scatter[i * p + k] + w * (mu[i] - mean[i]) * (mu[k] - mean[k]);
+                }
+            }
+        }
+        cov.iter_mut().for_each(|v| *v /= total);
+        total
+    }
+
     /// Learns the transition `u -> u_next` under action `a`, weighted by
     /// the activation of `rec`, the recognition of `u`. The inputs are `u`,
     /// followed by `input` (the action's `M` components) when the statistics
@@ -628,7 +661,21 @@ impl Predictor<'_> {
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
-        self.step_at(u, &[], a, scratch, out)
+        self.step_at(u, &[], a, None, scratch, out)
+    }
+
+    /// [`Self::step`] from a state `u` whose winner `s` is known: the
+    /// readouts of the winner skip their search (the density forms recognise
+    /// `u` as always).
+    pub(crate) fn step_from(
+        &self,
+        u: &[f32],
+        s: usize,
+        a: usize,
+        scratch: &mut PredictorScratch,
+        out: &mut [f32],
+    ) -> bool {
+        self.step_at(u, &[], a, Some(s), scratch, out)
     }
 
     /// One step of the readout that takes the action as an input (its maps
@@ -641,7 +688,7 @@ impl Predictor<'_> {
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
-        self.step_at(u, v, 0, scratch, out)
+        self.step_at(u, v, 0, None, scratch, out)
     }
 
     /// The step on the inputs `x = (u, v)` (`v` empty for the readouts of the
@@ -651,6 +698,7 @@ impl Predictor<'_> {
         u: &[f32],
         v: &[f64],
         a: usize,
+        winner: Option<usize>,
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
@@ -658,18 +706,19 @@ impl Predictor<'_> {
         x.clear();
         x.extend_from_slice(u);
         x.extend(v.iter().map(|&c| c as f32));
-        let known = self.step_on(u, &x, a, scratch, out);
+        let known = self.step_on(u, &x, a, winner, scratch, out);
         scratch.input = x;
         known
     }
 
-    /// `u' = u + D(x)` under action `a`, recognising `u` and reading the
-    /// maps at the inputs `x`.
+    /// `u' = u + D(x)` under action `a`, recognising `u` (its winner, when
+    /// not given) and reading the maps at the inputs `x`.
     fn step_on(
         &self,
         u: &[f32],
         x: &[f32],
         a: usize,
+        winner: Option<usize>,
         scratch: &mut PredictorScratch,
         out: &mut [f32],
     ) -> bool {
@@ -699,7 +748,7 @@ impl Predictor<'_> {
             }
             total > 0.0
         } else {
-            let s = self.som.winner(u, &mut scratch.distances);
+            let s = winner.unwrap_or_else(|| self.som.winner(u, &mut scratch.distances));
             self.maps.add_displacement(a, s, x, linear, 1.0, motion);
             self.maps.known(a, s)
         };

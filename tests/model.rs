@@ -836,10 +836,7 @@ fn control_is_deterministic_and_well_formed() {
 // -- planners on a learning model ------------------------------------------------
 
 fn value_planner() -> PlannerKind {
-    PlannerKind::Value {
-        discount: 0.95,
-        horizon: None,
-    }
+    PlannerKind::value(0.95, None)
 }
 
 #[test]

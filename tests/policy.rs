@@ -110,10 +110,7 @@ fn artifacts_decide_as_their_planners() {
         for kind in [
             PlannerKind::search(1),
             PlannerKind::search(3),
-            PlannerKind::Value {
-                discount: 0.95,
-                horizon: None,
-            },
+            PlannerKind::value(0.95, None),
         ] {
             let planner = model.planner(&goal, kind).expect("ok");
             check_planner(&model, &planner, &mut coin);

@@ -103,7 +103,7 @@ def test_control_with_learning_in_python_is_the_native_loop(trained: SapSomAgent
             python_model,
             env,
             env.reset(s),
-            _table_decision(python_model, BALANCE, VALUE.as_dict()),
+            _table_decision(python_model, BALANCE, VALUE.spec()),
             80,
         )
         for s in seeds

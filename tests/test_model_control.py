@@ -248,7 +248,7 @@ def test_mpc_decisions_are_repeatable_and_batched_as_single(model: SapSom) -> No
         (dict(planner="mpc", samples=0), "samples must be in"),
         (dict(planner="mpc", horizon=0), "horizon must be in"),
         (dict(planner="mpc", horizon=1000, samples=4096), "at most 1048576 rollout steps"),
-        (dict(planner="value", action_cost=0.1), "only the lqr and mpc"),
+        (dict(planner="value", action_cost=0.1), "only the lqr or mpc planner"),
         (dict(planner="lqr", samples=4), "only the mpc planner"),
         (dict(planner="lqr", terminal="value"), "only the mpc planner"),
         (dict(planner="mpc", terminal="chain"), 'terminal must be "lqr" or "value"'),

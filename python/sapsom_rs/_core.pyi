@@ -7,10 +7,11 @@ as float64 (gymnasium's precision).
 """
 
 from os import PathLike
-from typing import Any, Literal, final
+from typing import Any, Literal, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Unpack
 
 __all__ = [
     "MAX_HORIZON",
@@ -22,6 +23,7 @@ __all__ = [
     "ModelFileError",
     "Plan",
     "Planner",
+    "PlannerSpec",
     "SapSom",
     "SapSomError",
     "__version__",
@@ -50,6 +52,108 @@ _PlanReadoutName = Literal[
 
 #: Largest planning horizon ``act``/``plan`` accept.
 MAX_HORIZON: int
+
+class _PlannerOptions(TypedDict, total=False):
+    """The keywords of :class:`PlannerSpec` besides the planner's name, which
+    every planning verb of :class:`SapSom` also takes."""
+
+    horizon: int | None
+    discount: float | None
+    action_cost: float | None
+    samples: int | None
+    terminal: Literal["lqr", "value"] | None
+    readout: _PlanReadoutName | None
+    chain: Literal["counted", "readout"] | None
+    hold: int | None
+    max_hold: int | None
+    blend: float | None
+    seed: int | None
+    local: Literal["lqr"] | None
+
+@final
+class PlannerSpec:
+    """A planner, its parameters and the readout it plans on, checked once:
+    what :meth:`SapSom.planner`, ``act``, ``act_batch``, ``plan``,
+    ``control_cartpole`` and ``control_cartpole_online`` take (as a
+    ``PlannerSpec``, or as these keywords). ``None`` takes the planner's
+    default (see :class:`Planner` for the planners):
+
+    - ``horizon``, ``discount``: steps looked ahead (the search, the path
+      search, MPC; the value planner's finite horizon on the counted chain),
+      and ``beta``;
+    - ``action_cost``: ``rho`` of LQR and MPC, or of a value planner's local
+      LQR;
+    - ``samples``: sequences per round of MPC (default 32); points per unit of
+      a readout chain (default 16);
+    - ``terminal``: what MPC's horizon costs (``"lqr"`` or ``"value"``);
+    - ``readout``: ``"mode"`` (the mode walk's tables) or a continuous
+      readout; default ``"mode"``, or ``"local_linear"`` for LQR, MPC, a
+      readout chain and a local LQR;
+    - ``chain``: the value planner's ``T_a``: ``"counted"`` (the paper's,
+      learned from visits; the default) or ``"readout"``, synthesised from the
+      continuous readout (every unit's codebook vector and ``samples - 1``
+      draws from its data stepped under each action for at least ``hold``
+      steps, default 2, and on until it leaves its unit, at most ``max_hold``,
+      default ``hold``; see the method page), blended with the counted chain
+      by the support ``blend`` (``W / (W + blend)`` on the counted column of
+      ``W`` learned transitions; None: not blended), the draws seeded by
+      ``seed`` (default 0);
+    - ``local``: ``"lqr"`` holds the goal with LQR where the model says it
+      holds (:attr:`Planner.region`), the chain's plan elsewhere.
+    """
+
+    def __new__(
+        cls,
+        planner: _PlannerName = "search",
+        *,
+        horizon: int | None = None,
+        discount: float | None = None,
+        action_cost: float | None = None,
+        samples: int | None = None,
+        terminal: Literal["lqr", "value"] | None = None,
+        readout: _PlanReadoutName | None = None,
+        chain: Literal["counted", "readout"] | None = None,
+        hold: int | None = None,
+        max_hold: int | None = None,
+        blend: float | None = None,
+        seed: int | None = None,
+        local: Literal["lqr"] | None = None,
+    ) -> PlannerSpec: ...
+    @property
+    def planner(self) -> _PlannerName: ...
+    @property
+    def readout(self) -> _PlanReadoutName: ...
+    @property
+    def horizon(self) -> int | None: ...
+    @property
+    def discount(self) -> float | None: ...
+    @property
+    def action_cost(self) -> float | None: ...
+    @property
+    def samples(self) -> int | None: ...
+    @property
+    def terminal(self) -> Literal["lqr", "value"] | None: ...
+    @property
+    def chain(self) -> Literal["counted", "readout"] | None: ...
+    @property
+    def hold(self) -> int | None: ...
+    @property
+    def max_hold(self) -> int | None: ...
+    @property
+    def blend(self) -> float | None: ...
+    @property
+    def seed(self) -> int | None: ...
+    @property
+    def local(self) -> Literal["lqr"] | None: ...
+    def to_dict(self) -> dict[str, Any]:
+        """The keywords that build this spec again (those that apply to it)."""
+
+    def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, Any]]: ...
+    def __eq__(self, value: object, /) -> bool: ...
+    def __ne__(self, value: object, /) -> bool: ...
+
+#: What a planning verb takes as its planner: a name, or a checked spec.
+_Planning = _PlannerName | PlannerSpec
 
 class SapSomError(ValueError):
     """A value handed to sapsom_rs is invalid (shape, range, NaN, ...)."""
@@ -264,7 +368,27 @@ class Planner:
     @property
     def readout(self) -> _PlanReadoutName:
         """``"mode"`` for the table planners, the continuous readout a rollout,
-        LQR or model-predictive planner plans on."""
+        LQR or model-predictive planner plans on, or a readout chain was
+        synthesised from."""
+
+    @property
+    def spec(self) -> PlannerSpec:
+        """The planner, its parameters and its readout."""
+
+    @property
+    def readout_chain(self) -> dict[str, npt.NDArray[Any]] | None:
+        """A value planner on the readout chain: ``cost`` ``C_a(s)``
+        (n_actions, n_units), ``landing`` ``M_a(s', s)`` (n_actions, n_units,
+        n_units, indexed [action, next, current] as the transition matrices;
+        probability times discount, each column summing to at most
+        ``discount``), the ``points`` (P, dim) it was synthesised from and the
+        unit of each (``point_units``, (P,)); None for the other planners."""
+
+    @property
+    def region(self) -> float | None:
+        """A value planner with a local LQR: the level ``l`` of LQR's
+        cost-to-go below which it decides (the region where it holds the goal,
+        estimated on the model); None for the other planners."""
 
     @property
     def goal(self) -> Goal: ...
@@ -684,14 +808,8 @@ class SapSom:
     def planner(
         self,
         goal: Goal,
-        *,
-        planner: _PlannerName = "search",
-        horizon: int | None = None,
-        discount: float | None = None,
-        action_cost: float | None = None,
-        samples: int | None = None,
-        terminal: Literal["lqr", "value"] | None = None,
-        readout: _PlanReadoutName | None = None,
+        planner: _Planning = "search",
+        **options: Unpack[_PlannerOptions],
     ) -> Planner:
         """``goal`` compiled for ``planner`` (see :class:`Planner` for the
         planners and their defaults). The model keeps the last one, so that
@@ -707,14 +825,8 @@ class SapSom:
         self,
         state: npt.ArrayLike,
         goal: Goal,
-        *,
-        planner: _PlannerName = "search",
-        horizon: int | None = None,
-        discount: float | None = None,
-        action_cost: float | None = None,
-        samples: int | None = None,
-        terminal: Literal["lqr", "value"] | None = None,
-        readout: _PlanReadoutName | None = None,
+        planner: _Planning = "search",
+        **options: Unpack[_PlannerOptions],
     ) -> int:
         """The first action of the plan towards ``goal`` from ``state``; the
         defaults are the paper's one-step greedy search."""
@@ -723,28 +835,17 @@ class SapSom:
         self,
         states: npt.ArrayLike,
         goal: Goal,
-        *,
-        planner: _PlannerName = "search",
-        horizon: int | None = None,
-        discount: float | None = None,
-        action_cost: float | None = None,
-        samples: int | None = None,
-        terminal: Literal["lqr", "value"] | None = None,
-        readout: _PlanReadoutName | None = None,
+        planner: _Planning = "search",
+        **options: Unpack[_PlannerOptions],
     ) -> npt.NDArray[np.int64]: ...
     def plan(
         self,
         state: npt.ArrayLike,
         goal: Goal,
+        planner: _Planning = "search",
         *,
-        planner: _PlannerName = "search",
-        horizon: int | None = None,
-        discount: float | None = None,
-        action_cost: float | None = None,
-        samples: int | None = None,
-        terminal: Literal["lqr", "value"] | None = None,
-        readout: _PlanReadoutName | None = None,
         steps: int | None = None,
+        **options: Unpack[_PlannerOptions],
     ) -> Plan:
         """``self.planner(goal, ...).plan(state, steps=steps)``."""
 
@@ -752,16 +853,11 @@ class SapSom:
         self,
         goal: Goal,
         seeds: npt.ArrayLike,
+        planner: _Planning = "search",
         *,
-        planner: _PlannerName = "search",
-        horizon: int | None = None,
-        discount: float | None = None,
-        action_cost: float | None = None,
-        samples: int | None = None,
-        terminal: Literal["lqr", "value"] | None = None,
-        readout: _PlanReadoutName | None = None,
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
+        **options: Unpack[_PlannerOptions],
     ) -> ControlResult:
         """Control episodes on the native CartPole towards ``goal`` (compiled
         once for ``planner``), one per reset seed or start state, each capped
@@ -771,16 +867,11 @@ class SapSom:
         self,
         goal: Goal,
         seeds: npt.ArrayLike,
+        planner: _Planning = "search",
         *,
-        planner: _PlannerName = "search",
-        horizon: int | None = None,
-        discount: float | None = None,
-        action_cost: float | None = None,
-        samples: int | None = None,
-        terminal: Literal["lqr", "value"] | None = None,
-        readout: _PlanReadoutName | None = None,
         max_steps: int = 200,
         initial_states: npt.ArrayLike | None = None,
+        **options: Unpack[_PlannerOptions],
     ) -> ControlResult:
         """Control with learning on: the episodes of ``control_cartpole`` one
         after the other, each learned as it happens (the streaming form:

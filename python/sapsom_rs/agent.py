@@ -398,10 +398,10 @@ class SapSomAgent:
         max_steps = min(max_steps, MAX_EXPLORATION_STEPS)
         if (planning or self.planning).is_continuous:
             raise SapSomError("goal babbling plans with the table or model-based planners only")
-        settings = (planning or self.planning).as_dict()
+        spec = (planning or self.planning).spec()
         spent, k = 0, 0
         while spent < env_steps:
-            planner = self.model.planner(self.planned(goals(self._rng)), **settings)
+            planner = self.model.planner(self.planned(goals(self._rng)), spec)
 
             def choose(obs: npt.NDArray[np.float32], act: Callable[..., int] = planner.act) -> int:
                 if self._rng.random() < epsilon:
@@ -457,7 +457,7 @@ class SapSomAgent:
                 self.planned(goal), **planning.continuous_settings(self.env)
             )
             return planner.act(obs)
-        return self.model.act(obs, self.planned(goal), **planning.as_dict())
+        return self.model.act(obs, self.planned(goal), planning.spec())
 
     def imagine(
         self,

@@ -24,7 +24,7 @@ import gymnasium
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs._core import CartPole, Goal, SapSom, SapSomError
+from sapsom_rs._core import CartPole, Goal, PlannerSpec, SapSom, SapSomError
 
 Backend = Literal["gymnasium", "native"]
 BACKENDS: tuple[Backend, ...] = ("gymnasium", "native")
@@ -86,6 +86,25 @@ class Planning:
     continuous: bool = False
     #: Most iterations of ``"ilqr"`` (default 10).
     iterations: int | None = None
+    #: The value planner's chain: ``"counted"`` (the paper's ``T_a``, the
+    #: default) or ``"readout"`` (synthesised from the continuous readout;
+    #: :class:`sapsom_rs.PlannerSpec`).
+    chain: Literal["counted", "readout"] | None = None
+    #: A readout chain's least and longest hold, its blend with the counted
+    #: chain and the seed of its draws (:class:`sapsom_rs.PlannerSpec`).
+    hold: int | None = None
+    max_hold: int | None = None
+    blend: float | None = None
+    seed: int | None = None
+    #: ``"lqr"``: the value planner holds the goal with LQR where the model
+    #: says LQR holds it.
+    local: Literal["lqr"] | None = None
+
+    def __post_init__(self) -> None:
+        # Checked once, by the core (a continuous planning is checked when
+        # its planner is compiled).
+        if not self.is_continuous:
+            self.spec()
 
     @property
     def is_continuous(self) -> bool:
@@ -94,14 +113,20 @@ class Planning:
 
     def as_dict(self) -> dict[str, Any]:
         """The keywords of :meth:`sapsom_rs.SapSom.planner` (table and
-        model-based planners)."""
+        model-based planners): those given, the others left to their
+        defaults."""
         if self.is_continuous:
             raise SapSomError(
                 f"planner={self.planner!r} plans continuous actions: use continuous_settings()"
             )
-        settings = asdict(self)
-        del settings["continuous"], settings["iterations"]
+        settings = {k: v for k, v in asdict(self).items() if v is not None}
+        del settings["continuous"]
         return settings
+
+    def spec(self) -> PlannerSpec:
+        """The :class:`sapsom_rs.PlannerSpec` of a table or model-based
+        planning, checked by the core."""
+        return PlannerSpec(**self.as_dict())
 
     def continuous_settings(self, env: Environment | None = None) -> dict[str, Any]:
         """The keywords of :meth:`sapsom_rs.SapSom.continuous_planner`; with
@@ -556,12 +581,12 @@ def control_episodes(
         return _continuous_episodes(
             model, goal, seeds, backend, env_id, planning, max_steps, learn, env, gymnasium_options
         )
-    settings = planning.as_dict()
+    spec = planning.spec()
     if backend == "native" and env is None:
         if learn:
-            run = model.control_cartpole_online(goal, seeds, max_steps=max_steps, **settings)
+            run = model.control_cartpole_online(goal, seeds, spec, max_steps=max_steps)
         else:
-            run = model.planner(goal, **settings).control_cartpole(seeds, max_steps=max_steps)
+            run = model.planner(goal, spec).control_cartpole(seeds, max_steps=max_steps)
         return [
             Episode(
                 run.states[i, : steps + 1].astype(np.float32),
@@ -576,10 +601,10 @@ def control_episodes(
     for seed in seeds:
         first = env.reset(int(seed))
         if learn:
-            decide = _table_decision(model, goal, settings)
+            decide = _table_decision(model, goal, spec)
             episodes.append(_learning_rollout(model, env, first, decide, max_steps))
         else:
-            planner = model.planner(goal, **settings)
+            planner = model.planner(goal, spec)
             episodes.append(rollout(env, first, planner.act, max_steps))
     return episodes
 
@@ -625,12 +650,12 @@ Decision = tuple[int, npt.NDArray[np.float64] | None, int | npt.NDArray[np.float
 
 
 def _table_decision(
-    model: SapSom, goal: Goal, settings: dict[str, Any]
+    model: SapSom, goal: Goal, spec: PlannerSpec
 ) -> Callable[[npt.NDArray[np.float32]], Decision]:
     """Decisions by ``model.act``: the planner refreshed on the model as it is."""
 
     def decide(obs: npt.NDArray[np.float32]) -> Decision:
-        action = model.act(obs, goal, **settings)
+        action = model.act(obs, goal, spec)
         return action, None, action
 
     return decide

@@ -46,8 +46,10 @@
 
 use std::sync::Arc;
 
+pub mod chain;
 pub mod continuous;
 mod goal;
+mod hybrid;
 pub mod lqr;
 mod model_based;
 pub mod mpc;
@@ -56,12 +58,13 @@ pub mod rollout;
 mod search;
 mod value;
 
+pub use chain::{Chain, Synthesis};
 pub(crate) use goal::weighted_distance;
 pub use goal::{AtEnd, Goal};
 
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::linear::Linearisation;
-use crate::readout::{LocalMaps, Reading, Readout};
+use crate::readout::{LocalMaps, Predictor, Reading, Readout, ReadoutStats};
 use crate::som::Som;
 use crate::transitions::{MarkovChain, NextUnits};
 use lqr::LqrScratch;
@@ -69,11 +72,13 @@ use model_based::ModelControl;
 use rollout::Rollouts;
 
 /// What a rollout planner predicts with: the model's compiled local maps
-/// and how the readout is read.
+/// and how the readout is read, and the statistics they were compiled from
+/// (a readout chain draws each unit's points from them).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Prediction<'a> {
     pub(crate) maps: &'a LocalMaps,
     pub(crate) reading: Reading,
+    pub(crate) stats: &'a ReadoutStats,
 }
 
 /// Largest horizon accepted (the tables take `horizon * N` bytes).
@@ -144,6 +149,35 @@ impl Terminal {
     }
 }
 
+/// Where the value planner's chain comes from, by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ChainKind {
+    /// The learned `T_a` ([`Chain::Counted`]).
+    Counted,
+    /// Synthesised from the readouts ([`Chain::Readout`]).
+    Readout,
+}
+
+impl ChainKind {
+    /// `"counted"` or `"readout"`.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "counted" => Ok(Self::Counted),
+            "readout" => Ok(Self::Readout),
+            other => Err(value_error!(
+                "chain must be \"counted\" or \"readout\", got {other:?}"
+            )),
+        }
+    }
+}
+
+/// The local controller a value planner holds the goal with (the hybrid).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Local {
+    /// `rho > 0` of its LQR.
+    pub action_cost: f64,
+}
+
 /// A planner's parameters as a caller names them; `None` takes the
 /// planner's default (see [`PlannerKind::from_name`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -154,10 +188,23 @@ pub struct PlannerOptions {
     pub discount: Option<f64>,
     /// `rho` of the LQR relaxation.
     pub action_cost: Option<f64>,
-    /// Sequences per round of the model-predictive search.
+    /// Sequences per round of the model-predictive search; points per unit
+    /// of a readout chain.
     pub samples: Option<usize>,
     /// The model-predictive planner's terminal cost.
     pub terminal: Option<Terminal>,
+    /// Where the value planner's chain comes from (default counted).
+    pub chain: Option<ChainKind>,
+    /// A readout chain's least hold.
+    pub hold: Option<usize>,
+    /// A readout chain's longest hold (default: the hold).
+    pub max_hold: Option<usize>,
+    /// A readout chain's blend with the counted chain.
+    pub blend: Option<f64>,
+    /// The seed of a readout chain's draws (default 0).
+    pub seed: Option<u64>,
+    /// Whether the value planner holds the goal with LQR where it holds.
+    pub local: bool,
 }
 
 /// Which planner, with its parameters.
@@ -177,13 +224,19 @@ pub enum PlannerKind {
         discount: f64,
     },
     /// Expected discounted cost on the learned chain:
-    /// `Q(s, a) = sum_s' P_a(s' | s) (c(s') + beta V(s'))`.
+    /// `Q(s, a) = sum_s' P_a(s' | s) (c(s') + beta V(s'))`, on the counted
+    /// chain or one synthesised from the readouts ([`chain`]), optionally
+    /// with the goal held by LQR where it holds ([`hybrid`]).
     Value {
         /// `beta`: in (0, 1) without a horizon, (0, 1] with one.
         discount: f64,
         /// `None`: value iteration to convergence; `Some(H)`: H backups from
-        /// `V = 0` (finite-horizon dynamic programming).
+        /// `V = 0` (finite-horizon dynamic programming; counted chains only).
         horizon: Option<usize>,
+        /// Where `T_a` comes from.
+        chain: Chain,
+        /// The goal's LQR, switched in where it holds.
+        local: Option<Local>,
     },
     /// LQR on the local linear model at the goal: `argmin_a V(u'_a)` with
     /// `V(u) = z^T P z` the discounted quadratic cost-to-go ([`lqr`]).
@@ -220,11 +273,16 @@ impl PlannerKind {
     /// search looks 1 step ahead unless told otherwise, the path search needs
     /// a horizon and sums undiscounted costs by default, the value planner
     /// iterates to convergence with discount [`DEFAULT_VALUE_DISCOUNT`] by
-    /// default; LQR and MPC discount by [`DEFAULT_LQR_DISCOUNT`] with action
-    /// cost [`DEFAULT_ACTION_COST`], MPC looks [`DEFAULT_MPC_HORIZON`] steps
-    /// ahead with [`DEFAULT_MPC_SAMPLES`] samples. The search takes no
-    /// discount; only LQR and MPC take an action cost, only MPC samples,
-    /// and LQR no horizon.
+    /// default on the counted chain (a readout chain holds
+    /// [`chain::DEFAULT_HOLD`] steps and steps [`chain::DEFAULT_CHAIN_SAMPLES`]
+    /// points per unit by default); LQR and MPC discount by
+    /// [`DEFAULT_LQR_DISCOUNT`] with action cost [`DEFAULT_ACTION_COST`], MPC
+    /// looks [`DEFAULT_MPC_HORIZON`] steps ahead with [`DEFAULT_MPC_SAMPLES`]
+    /// samples. The search takes no discount; only LQR, MPC and a value
+    /// planner with a local LQR take an action cost; only MPC and a readout
+    /// chain take samples; only MPC a terminal cost; only the value planner a
+    /// chain or a local controller, and only a readout chain its hold,
+    /// blend and seed; LQR takes no horizon, nor does a readout chain.
     pub fn from_name(name: &str, options: PlannerOptions) -> Result<Self> {
         let PlannerOptions {
             horizon,
@@ -232,23 +290,49 @@ impl PlannerKind {
             action_cost,
             samples,
             terminal,
+            chain,
+            hold,
+            max_hold,
+            blend,
+            seed,
+            local,
         } = options;
-        let takes_action_cost = matches!(name, "lqr" | "mpc");
-        if action_cost.is_some() && !takes_action_cost {
-            return Err(value_error!(
-                "only the lqr and mpc planners take an action cost, not {name:?}"
-            ));
-        }
-        if samples.is_some() && name != "mpc" {
-            return Err(value_error!(
-                "only the mpc planner takes samples, not {name:?}"
-            ));
-        }
-        if terminal.is_some() && name != "mpc" {
-            return Err(value_error!(
-                "only the mpc planner takes a terminal cost, not {name:?}"
-            ));
-        }
+        let readout_chain = name == "value" && chain == Some(ChainKind::Readout);
+        let refuse = |given: bool, what: &str, who: &str| {
+            if given {
+                Err(value_error!(
+                    "only {who} takes {what}, not the {name:?} planner"
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        refuse(
+            action_cost.is_some() && !(matches!(name, "lqr" | "mpc") || (name == "value" && local)),
+            "an action cost",
+            "the lqr or mpc planner, or the value planner with a local lqr,",
+        )?;
+        refuse(
+            samples.is_some() && name != "mpc" && !readout_chain,
+            "samples",
+            "the mpc planner or a value planner on the readout chain",
+        )?;
+        refuse(
+            terminal.is_some() && name != "mpc",
+            "a terminal cost",
+            "the mpc planner",
+        )?;
+        refuse(
+            (chain.is_some() || local) && name != "value",
+            "a chain or a local controller",
+            "the value planner",
+        )?;
+        refuse(
+            (hold.is_some() || max_hold.is_some() || blend.is_some() || seed.is_some())
+                && !readout_chain,
+            "a hold, a blend or a seed",
+            "a value planner on the readout chain (chain=\"readout\")",
+        )?;
         let kind = match name {
             "search" => {
                 if let Some(discount) = discount {
@@ -267,10 +351,34 @@ impl PlannerKind {
                 })?,
                 discount: discount.unwrap_or(1.0),
             },
-            "value" => Self::Value {
-                discount: discount.unwrap_or(DEFAULT_VALUE_DISCOUNT),
-                horizon,
-            },
+            "value" => {
+                let chain = if readout_chain {
+                    if let Some(horizon) = horizon {
+                        return Err(value_error!(
+                            "a value planner on the readout chain iterates to its fixed point \
+                             and takes no horizon, got horizon={horizon}"
+                        ));
+                    }
+                    let hold = hold.unwrap_or(chain::DEFAULT_HOLD);
+                    Chain::Readout(Synthesis {
+                        hold,
+                        max_hold: max_hold.unwrap_or(hold),
+                        samples: samples.unwrap_or(chain::DEFAULT_CHAIN_SAMPLES),
+                        blend,
+                        seed: seed.unwrap_or(0),
+                    })
+                } else {
+                    Chain::Counted
+                };
+                Self::Value {
+                    discount: discount.unwrap_or(DEFAULT_VALUE_DISCOUNT),
+                    horizon,
+                    chain,
+                    local: local.then(|| Local {
+                        action_cost: action_cost.unwrap_or(DEFAULT_ACTION_COST),
+                    }),
+                }
+            }
             "lqr" => {
                 if let Some(horizon) = horizon {
                     return Err(value_error!(
@@ -301,6 +409,17 @@ impl PlannerKind {
         Ok(kind)
     }
 
+    /// A value planner on the counted chain (the paper's `T_a`), without a
+    /// local controller.
+    pub fn value(discount: f64, horizon: Option<usize>) -> Self {
+        Self::Value {
+            discount,
+            horizon,
+            chain: Chain::Counted,
+            local: None,
+        }
+    }
+
     /// The discount, for the planners that have one.
     pub fn discount(&self) -> Option<f64> {
         match *self {
@@ -316,14 +435,53 @@ impl PlannerKind {
     pub fn action_cost(&self) -> Option<f64> {
         match *self {
             Self::Lqr { action_cost, .. } | Self::Mpc { action_cost, .. } => Some(action_cost),
+            Self::Value {
+                local: Some(local), ..
+            } => Some(local.action_cost),
             _ => None,
         }
     }
 
-    /// Sequences per round of the model-predictive search.
-    pub fn samples(&self) -> Option<usize> {
+    /// Where the value planner's chain comes from.
+    pub fn chain(&self) -> Option<&Chain> {
+        match self {
+            Self::Value { chain, .. } => Some(chain),
+            _ => None,
+        }
+    }
+
+    /// The value planner's local controller.
+    pub fn local(&self) -> Option<Local> {
         match *self {
-            Self::Mpc { samples, .. } => Some(samples),
+            Self::Value { local, .. } => local,
+            _ => None,
+        }
+    }
+
+    /// Whether the planner needs a continuous readout: LQR and MPC plan on
+    /// the local linear model, a readout chain is synthesised from it and a
+    /// local LQR linearises it.
+    pub fn needs_readout(&self) -> bool {
+        self.is_model_based()
+            || matches!(
+                self,
+                Self::Value {
+                    chain: Chain::Readout(_),
+                    ..
+                }
+            )
+            || self.local().is_some()
+    }
+
+    /// Sequences per round of the model-predictive search; points per unit
+    /// of a readout chain.
+    pub fn samples(&self) -> Option<usize> {
+        match self {
+            Self::Mpc { samples, .. } => Some(*samples),
+            Self::Value {
+                chain: Chain::Readout(synthesis),
+                ..
+            } => Some(synthesis.samples),
             _ => None,
         }
     }
@@ -340,6 +498,19 @@ impl PlannerKind {
     /// so needs a continuous readout.
     pub fn is_model_based(&self) -> bool {
         matches!(self, Self::Lqr { .. } | Self::Mpc { .. })
+    }
+
+    /// What the planner is, for messages: its name, and a value planner's
+    /// chain or local controller.
+    pub fn description(&self) -> String {
+        match self {
+            Self::Value {
+                chain: Chain::Readout(_),
+                ..
+            } => "value planner on the readout chain".into(),
+            Self::Value { local: Some(_), .. } => "value planner with a local lqr".into(),
+            other => format!("{} planner", other.name()),
+        }
     }
 
     /// The planner's name, as Python spells it.
@@ -372,7 +543,24 @@ impl PlannerKind {
         match *self {
             Self::Search { .. } => Ok(()),
             Self::Path { discount, .. } => check_discount(discount, true),
-            Self::Value { discount, horizon } => check_discount(discount, horizon.is_some()),
+            Self::Value {
+                discount,
+                horizon,
+                chain,
+                local,
+            } => {
+                check_discount(discount, horizon.is_some())?;
+                if let Some(local) = local {
+                    check_action_cost(local.action_cost)?;
+                }
+                match chain {
+                    Chain::Counted => Ok(()),
+                    Chain::Readout(_) if horizon.is_some() => Err(value_error!(
+                        "a value planner on the readout chain takes no horizon"
+                    )),
+                    Chain::Readout(synthesis) => synthesis.check(),
+                }
+            }
             Self::Lqr {
                 discount,
                 action_cost,
@@ -415,6 +603,62 @@ fn check_action_cost(action_cost: f64) -> Result<()> {
         Err(value_error!(
             "action_cost must be positive and finite, got {action_cost}"
         ))
+    }
+}
+
+/// A planner with its parameters and the readout it plans on, checked
+/// together once: what the model's planning verbs take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannerSpec {
+    /// The planner and its parameters.
+    pub kind: PlannerKind,
+    /// `Readout::Mode` (the mode walk's tables) or a continuous readout:
+    /// rollouts for the searches, the local linear model for LQR and MPC,
+    /// the readout a chain is synthesised from or a local LQR linearises.
+    pub readout: Readout,
+}
+
+impl PlannerSpec {
+    /// `kind` on `readout`, by default the mode walk for the planners that
+    /// read the tables only and the local linear readout for those that need
+    /// a continuous one ([`PlannerKind::needs_readout`]). Fails for a kind
+    /// that is out of range or a readout it cannot plan on.
+    pub fn new(kind: PlannerKind, readout: Option<Readout>) -> Result<Self> {
+        kind.check()?;
+        let readout = readout.unwrap_or(if kind.needs_readout() {
+            Readout::LocalLinear
+        } else {
+            Readout::Mode
+        });
+        if readout == Readout::Expectation {
+            return Err(value_error!(
+                "planning reads the mode walk or a continuous readout, not \"expectation\""
+            ));
+        }
+        match (kind, readout.is_continuous()) {
+            (PlannerKind::Value { .. }, true) if !kind.needs_readout() => Err(value_error!(
+                "the {} readout plans with the search, path, lqr or mpc planner, or with a \
+                 value planner on the readout chain or with a local lqr, not the value planner \
+                 on the counted chain",
+                readout.name()
+            )),
+            (_, false) if kind.needs_readout() => Err(value_error!(
+                "the {} needs a continuous readout (\"local_linear\" or \
+                 \"local_linear_density\"), not the mode walk",
+                kind.description()
+            )),
+            _ => Ok(Self { kind, readout }),
+        }
+    }
+
+    /// The planner named `name` with `options` on `readout` (see
+    /// [`PlannerKind::from_name`] and [`Self::new`]).
+    pub fn from_name(
+        name: &str,
+        options: PlannerOptions,
+        readout: Option<Readout>,
+    ) -> Result<Self> {
+        Self::new(PlannerKind::from_name(name, options)?, readout)
     }
 }
 
@@ -490,11 +734,51 @@ pub struct Planner {
     /// (finite horizons; one row, the stationary policy, otherwise).
     choices: Vec<u8>,
     iterations: usize,
-    /// The continuous predictions a rollout, LQR or model-predictive planner
-    /// plans on.
+    /// The readout planned on ([`PlannerSpec::readout`]).
+    readout: Readout,
+    /// A readout chain and the points it was synthesised from.
+    synthesised: Option<Arc<Synthesised>>,
+    /// The continuous predictions a rollout, LQR, model-predictive or
+    /// hybrid planner decides on.
     rollouts: Option<Rollouts>,
-    /// What the LQR and model-predictive planners compiled.
+    /// What the LQR, model-predictive and hybrid planners compiled.
     model: Option<ModelControl>,
+}
+
+/// A readout chain as a planner keeps it: the chain and every unit's points
+/// (rows of D, flat), with the unit each point belongs to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Synthesised {
+    pub(crate) chain: chain::SemiChain,
+    /// Rows of D.
+    pub points: Vec<f32>,
+    /// The unit of each point.
+    pub point_units: Vec<usize>,
+}
+
+impl Synthesised {
+    /// `C_a(s)` at `[a * N + s]` (see [`chain`]).
+    pub fn costs(&self) -> Vec<f64> {
+        let n = self.chain.n_units();
+        (0..self.chain.n_actions() * n)
+            .map(|c| self.chain.cost(c / n, c % n))
+            .collect()
+    }
+
+    /// `M_a(s', s)` at `[(a * N + s') * N + s]` (K x N x N, `[action, next,
+    /// current]` as the transition matrices), dense.
+    pub fn landings(&self) -> Vec<f64> {
+        let (n, k) = (self.chain.n_units(), self.chain.n_actions());
+        let mut out = vec![0.0; k * n * n];
+        for a in 0..k {
+            for s in 0..n {
+                for (j, m) in self.chain.column(a, s).into_iter().enumerate() {
+                    out[(a * n + j) * n + s] = m;
+                }
+            }
+        }
+        out
+    }
 }
 
 /// What a planner's compilation produced (before it is wrapped in a
@@ -516,21 +800,22 @@ pub(crate) struct Scratch {
 }
 
 impl Planner {
-    /// Compiles `goal` for `kind` on `som`, its mode `table` and its learned
-    /// `chain` (asked for by [`PlannerKind::Value`] only, so that the other
-    /// planners never build it), with `ends`, the learned `tau_s` the
-    /// model-predictive planner weighs its rollouts by.
+    /// Compiles `goal` for `spec` on `som`, its mode `table` and its learned
+    /// `chain` (asked for by the value planner on the counted chain only, so
+    /// that the other planners never build it), with `prediction`, the
+    /// continuous readout of a spec that plans on one, and `ends`, the
+    /// learned `tau_s` the value and model-predictive planners weigh by.
     /// [`SapSom::planner`](crate::SapSom::planner) is the public way in.
     pub(crate) fn new(
         som: &Som,
         table: &NextUnits,
         chain: impl FnOnce() -> Arc<MarkovChain>,
         goal: &Goal,
-        kind: PlannerKind,
+        spec: PlannerSpec,
         prediction: Option<Prediction<'_>>,
         ends: Option<&[f32]>,
     ) -> Result<Self> {
-        kind.check()?;
+        let PlannerSpec { kind, readout } = PlannerSpec::new(spec.kind, Some(spec.readout))?;
         if goal.dim() != som.dim() {
             return Err(value_error!(
                 "the goal has dimension {}, the model {}",
@@ -538,25 +823,16 @@ impl Planner {
                 som.dim()
             ));
         }
-        match (kind, prediction) {
-            (PlannerKind::Value { .. }, Some(prediction)) => {
-                return Err(value_error!(
-                    "the {} readout plans with the search, path, lqr or mpc planner, not the \
-                     value planner",
-                    prediction.reading.readout.name()
-                ));
-            }
-            (PlannerKind::Lqr { .. } | PlannerKind::Mpc { .. }, None) => {
-                return Err(value_error!(
-                    "the {} planner plans on a continuous readout (\"local_linear\" or \
-                     \"local_linear_density\"), not on the mode walk",
-                    kind.name()
-                ));
-            }
-            (PlannerKind::Search { horizon } | PlannerKind::Path { horizon, .. }, Some(_)) => {
-                rollout::check_size(table.n_actions(), horizon)?;
-            }
-            _ => {}
+        if readout.is_continuous() != prediction.is_some() {
+            return Err(value_error!(
+                "the {} readout's predictions were not given",
+                readout.name()
+            ));
+        }
+        if let (PlannerKind::Search { horizon } | PlannerKind::Path { horizon, .. }, Some(_)) =
+            (kind, prediction)
+        {
+            rollout::check_size(table.n_actions(), horizon)?;
         }
         Self::build(som, table, chain, goal, kind, None, prediction, ends)
     }
@@ -572,15 +848,13 @@ impl Planner {
         som: &Som,
         table: &NextUnits,
         chain: impl FnOnce() -> Arc<MarkovChain>,
-        maps: impl FnOnce() -> Result<&'m LocalMaps>,
+        prediction: impl FnOnce(Readout) -> Result<Prediction<'m>>,
         ends: Option<&[f32]>,
     ) -> Result<Self> {
-        let prediction = match &self.rollouts {
-            None => None,
-            Some(r) => Some(Prediction {
-                maps: maps()?,
-                reading: r.reading,
-            }),
+        let prediction = if self.readout.is_continuous() {
+            Some(prediction(self.readout)?)
+        } else {
+            None
         };
         Self::build(
             som,
@@ -607,22 +881,53 @@ impl Planner {
         ends: Option<&[f32]>,
     ) -> Result<Self> {
         let (target, costs) = unit_costs(som, goal);
+        let n_actions = table.n_actions();
         // Asked for by the value planner, or by MPC's value terminal: once.
         let mut chain = Some(chain);
         let mut chain = || chain.take().expect("the chain is asked for once")();
-        let rollouts = prediction.map(|p| Rollouts {
+        let readout = prediction.map_or(Readout::Mode, |p| p.reading.readout);
+        // Every planner on a continuous readout decides on it, but for the
+        // value planner, whose readout chain leaves it a table.
+        let decides_on_readout = !matches!(kind, PlannerKind::Value { local: None, .. });
+        let rollouts = prediction.filter(|_| decides_on_readout).map(|p| Rollouts {
             maps: p.maps.clone(),
             reading: p.reading,
         });
-        let model = match (kind, &rollouts) {
-            (PlannerKind::Lqr { .. } | PlannerKind::Mpc { .. }, Some(rollouts)) => {
+        let imagined = prediction.map(|p| chain::Imagined {
+            predictor: Predictor {
+                som,
+                maps: p.maps,
+                reading: p.reading,
+            },
+            stats: p.stats,
+            n_actions,
+            target: &target,
+            precision: goal.precision(),
+            discount: kind.discount().unwrap_or(DEFAULT_VALUE_DISCOUNT),
+            at_end: goal.at_end(),
+            ends,
+        });
+        let mut synthesised = match (kind.chain(), &imagined) {
+            (Some(Chain::Readout(synthesis)), Some(on)) => Some(chain::synthesise(on, synthesis)),
+            _ => None,
+        };
+        let mut kept = None;
+        let model = match (kind, &imagined) {
+            (PlannerKind::Lqr { .. } | PlannerKind::Mpc { .. }, Some(on)) => {
                 let on = model_based::On {
-                    predictor: rollouts.predictor(som),
-                    n_actions: table.n_actions(),
+                    predictor: on.predictor.clone(),
+                    n_actions,
                     target: &target,
                     costs: &costs,
                 };
                 Some(ModelControl::compile(kind, goal, &on, ends, &mut chain)?)
+            }
+            (PlannerKind::Value { local: Some(_), .. }, Some(on)) => {
+                let starts = match &synthesised {
+                    Some((_, points, _)) => points.clone(),
+                    None => chain::unit_points(on).0,
+                };
+                Some(ModelControl::hybrid(kind, goal, on, &starts)?)
             }
             _ => None,
         };
@@ -631,12 +936,38 @@ impl Planner {
             (PlannerKind::Path { horizon, discount }, _) => {
                 search::path_cost(table, &costs, horizon, discount)
             }
-            (PlannerKind::Value { discount, horizon }, _) => {
-                value::expected_cost(&chain(), &costs, discount, horizon, goal.at_end(), start)
+            (
+                PlannerKind::Value {
+                    discount,
+                    chain: Chain::Readout(synthesis),
+                    ..
+                },
+                _,
+            ) => {
+                let (semi, points, point_units) = synthesised.take().expect("synthesised above");
+                let semi = match (synthesis.blend, &prediction) {
+                    (Some(support), Some(p)) => {
+                        semi.blend(&chain(), p.stats, &costs, discount, goal.at_end(), support)
+                    }
+                    _ => semi,
+                };
+                let tables = value::semi_fixed_point(&semi, discount, start);
+                kept = Some(Arc::new(Synthesised {
+                    chain: semi,
+                    points,
+                    point_units,
+                }));
+                tables
             }
+            (
+                PlannerKind::Value {
+                    discount, horizon, ..
+                },
+                _,
+            ) => value::expected_cost(&chain(), &costs, discount, horizon, goal.at_end(), start),
             (_, Some(model)) => {
                 let rollouts = rollouts.as_ref().expect("checked above");
-                model.lqr_tables(som, table.n_actions(), &rollouts.predictor(som))
+                model.lqr_tables(som, n_actions, &rollouts.predictor(som))
             }
             (_, None) => unreachable!("a model-based planner compiled its LQR"),
         };
@@ -652,22 +983,23 @@ impl Planner {
             values: tables.values,
             choices: tables.choices,
             iterations: tables.iterations,
+            readout,
+            synthesised: kept,
             rollouts,
             model,
         })
     }
 
     /// Whether this planner answers for `goal` with `kind` and `readout`.
-    pub fn serves(&self, goal: &Goal, kind: PlannerKind, readout: Readout) -> bool {
-        self.kind == kind && self.goal == *goal && self.readout() == readout
+    pub fn serves(&self, goal: &Goal, spec: PlannerSpec) -> bool {
+        self.kind == spec.kind && self.goal == *goal && self.readout == spec.readout
     }
 
-    /// The readout decisions are planned on: [`Readout::Mode`] for the
-    /// table planners, a continuous one for a rollout or model-based planner.
+    /// The readout planned on: [`Readout::Mode`] for the table planners, a
+    /// continuous one for a rollout or model-based planner, the one a readout
+    /// chain was synthesised from or a local LQR linearises.
     pub fn readout(&self) -> Readout {
-        self.rollouts
-            .as_ref()
-            .map_or(Readout::Mode, |r| r.reading.readout)
+        self.readout
     }
 
     /// Whether decisions come from the compiled tables (a winner search and
@@ -675,6 +1007,18 @@ impl Planner {
     /// the local linear model.
     pub fn is_tabular(&self) -> bool {
         self.rollouts.is_none()
+    }
+
+    /// The readout chain this value planner planned on, and its points.
+    pub fn synthesised(&self) -> Option<&Synthesised> {
+        self.synthesised.as_deref()
+    }
+
+    /// The hybrid's level `l`: decisions from states of LQR cost-to-go
+    /// `V(u) <= l` are LQR's, the others the chain's ([`hybrid`]); None for
+    /// the other planners.
+    pub fn region(&self) -> Option<f64> {
+        self.model.as_ref().and_then(|m| m.region)
     }
 
     /// The goal compiled.
@@ -770,6 +1114,13 @@ impl Planner {
         match (&self.rollouts, &self.model) {
             (None, _) => self.act_from_unit(self.som.winner(u, &mut scratch.distances)),
             (Some(rollouts), None) => self.search_rollouts(rollouts, u).actions[0],
+            (Some(_), Some(model))
+                if model
+                    .region
+                    .is_some_and(|level| outside(model.lqr.value_f32(u), level)) =>
+            {
+                self.act_from_unit(self.som.winner(u, &mut scratch.distances))
+            }
             (Some(rollouts), Some(model)) => {
                 let predictor = rollouts.predictor(&self.som);
                 let n_actions = self.table.n_actions();
@@ -913,6 +1264,12 @@ impl Planner {
     }
 }
 
+/// Whether a state of LQR cost-to-go `v` lies outside the hybrid's region of
+/// level `level` (a cost-to-go that is not a number is outside).
+fn outside(v: f64, level: f64) -> bool {
+    v > level || v.is_nan()
+}
+
 /// The target planned for and `c(s) = d(w_s, target)` for every unit.
 fn unit_costs(som: &Som, goal: &Goal) -> (Vec<f32>, Vec<f64>) {
     let n = som.grid().len();
@@ -962,7 +1319,7 @@ mod tests {
         assert!(path(1.0).check().is_ok() && path(0.5).check().is_ok());
         assert!(path(0.0).check().is_err() && path(1.5).check().is_err());
         assert!(path(f64::NAN).check().is_err());
-        let value = |discount, horizon| PlannerKind::Value { discount, horizon };
+        let value = PlannerKind::value;
         assert!(value(0.95, None).check().is_ok());
         let err = value(1.0, None).check().unwrap_err().to_string();
         assert!(err.contains("without a horizon"), "{err}");
@@ -997,10 +1354,7 @@ mod tests {
         );
         assert_eq!(
             by("value", None, None).unwrap(),
-            PlannerKind::Value {
-                discount: DEFAULT_VALUE_DISCOUNT,
-                horizon: None
-            }
+            PlannerKind::value(DEFAULT_VALUE_DISCOUNT, None)
         );
         assert!(by("value", None, Some(1.0)).is_err());
         assert!(by("value", Some(0), None).is_err());

@@ -6,12 +6,13 @@
 
 use std::sync::Arc;
 
+use super::chain::Imagined;
 use super::lqr::{Lqr, LqrScratch};
 use super::mpc::{self, Sampler};
 use super::rollout::{self, Rollouts};
-use super::{Goal, Planner, PlannerKind, Tables, Terminal, value};
+use super::{Goal, Planner, PlannerKind, Tables, Terminal, hybrid, value};
 use crate::error::Result;
-use crate::readout::Predictor;
+use crate::readout::{Predictor, PredictorScratch};
 use crate::som::Som;
 use crate::transitions::MarkovChain;
 
@@ -21,6 +22,9 @@ use crate::transitions::MarkovChain;
 pub(super) struct ModelControl {
     pub(super) lqr: Lqr,
     pub(super) sampler: Option<Sampler>,
+    /// The hybrid's level `l` ([`super::hybrid`]): LQR decides where
+    /// `V(u) <= l`, the chain elsewhere; None: LQR (or MPC) everywhere.
+    pub(super) region: Option<f64>,
 }
 
 /// What a model-based planner is compiled on: the readout, the number of
@@ -91,7 +95,39 @@ impl ModelControl {
             }),
             _ => None,
         };
-        Ok(Self { lqr, sampler })
+        Ok(Self {
+            lqr,
+            sampler,
+            region: None,
+        })
+    }
+
+    /// The value planner's local LQR (`kind` a value planner with one) on
+    /// `on`'s readout, and the region where it holds the goal, estimated
+    /// from `starts` (rows of D).
+    pub(super) fn hybrid(
+        kind: PlannerKind,
+        goal: &Goal,
+        on: &Imagined<'_>,
+        starts: &[f32],
+    ) -> Result<Self> {
+        let (PlannerKind::Value { discount, .. }, Some(local)) = (kind, kind.local()) else {
+            unreachable!("only a value planner with a local controller is a hybrid");
+        };
+        let lqr = Lqr::compile(
+            &on.predictor,
+            on.n_actions,
+            on.target,
+            goal.precision(),
+            discount,
+            local.action_cost,
+        )?;
+        let level = hybrid::region(&lqr, &on.predictor, on.n_actions, on.target, starts);
+        Ok(Self {
+            lqr,
+            sampler: None,
+            region: Some(level),
+        })
     }
 
     /// The LQR planner's tables: at each unit's codebook vector `w_s`,
@@ -143,8 +179,8 @@ impl Planner {
         }
     }
 
-    /// The LQR decisions from `u` for `steps` steps on the readout, and the
-    /// cost-to-go of the start.
+    /// The decisions (LQR's, or the hybrid's) from `u` for `steps` steps on
+    /// the readout, and LQR's cost-to-go of the start.
     pub(super) fn lqr_rollout(
         &self,
         rollouts: &Rollouts,
@@ -154,14 +190,14 @@ impl Planner {
     ) -> rollout::Best {
         let predictor = rollouts.predictor(&self.som);
         let d = self.som.dim();
-        let mut scratch = LqrScratch::new(&predictor, self.table.n_actions());
-        let mut q = vec![0.0; self.table.n_actions()];
+        let mut scratch = self.scratch();
+        let mut buffers = PredictorScratch::new(&self.som);
         let mut states = vec![0.0f32; steps * d];
         let mut actions = Vec::with_capacity(steps);
         let mut current = u.to_vec();
         for row in states.chunks_exact_mut(d) {
-            let a = lqr.choose(&predictor, &current, &mut scratch, &mut q).0;
-            predictor.step(&current, a, scratch.predictor_mut(), row);
+            let a = self.decide(&current, &mut scratch);
+            predictor.step(&current, a, &mut buffers, row);
             actions.push(a);
             current.copy_from_slice(row);
         }

@@ -46,6 +46,7 @@
 //! `beta~(s)` (and the contraction bound with `beta >= beta~`). Without ends
 //! `c~ = c` and `beta~ = beta`: the planner computes what it always did.
 
+use super::chain::SemiChain;
 use super::goal::AtEnd;
 use super::{MAX_VALUE_ITERATIONS, Tables, VALUE_TOLERANCE, greedy};
 use crate::kernels;
@@ -69,13 +70,13 @@ pub(super) fn expected_cost(
 
 /// What entering each unit costs with `steps` left (None: no horizon):
 /// `z(s) = cost[s] + discount[s] V(s)` (see the module).
-struct Entering {
-    cost: Vec<f64>,
-    discount: Vec<f64>,
+pub(super) struct Entering {
+    pub(super) cost: Vec<f64>,
+    pub(super) discount: Vec<f64>,
 }
 
 impl Entering {
-    fn new(
+    pub(super) fn new(
         chain: &MarkovChain,
         costs: &[f64],
         beta: f64,
@@ -192,6 +193,74 @@ fn fixed_point(
     }
     let mut q = vec![0.0; k * n];
     backup(chain, &z, &mut q);
+    let mut choices = vec![0u8; n];
+    greedy(&q, n, &mut choices, &mut values);
+    Tables {
+        q,
+        values,
+        choices,
+        iterations: sweeps,
+    }
+}
+
+/// The value planner's tables on a synthesised chain ([`super::chain`]): the
+/// fixed point of `V(s) = min_a C_a(s) + sum_s' M_a(s', s) V(s')` by the same
+/// Gauss-Seidel sweeps as [`fixed_point`], each unit's self-landing solved
+/// exactly, `V(s) = min_a (C_a(s) + r_a) / (1 - M_a(s, s))` with
+/// `r_a = sum_{s' != s} M_a(s', s) V(s')`. Every column sums to at most
+/// `discount`, so the contraction bound of [`fixed_point`] holds. Starts
+/// from `start` (a refresh) or `min_a C_a(s) / (1 - discount)`.
+pub(super) fn semi_fixed_point(chain: &SemiChain, discount: f64, start: Option<&[f64]>) -> Tables {
+    let (n, k) = (chain.n_units(), chain.n_actions());
+    let mut values = start.map_or_else(
+        || {
+            (0..n)
+                .map(|s| {
+                    (0..k)
+                        .map(|a| chain.cost(a, s))
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .map(|c| c / (1.0 - discount))
+                .collect()
+        },
+        <[f64]>::to_vec,
+    );
+    let mut sweeps = 0;
+    while sweeps < MAX_VALUE_ITERATIONS {
+        sweeps += 1;
+        let mut change = 0.0f64;
+        for s in 0..n {
+            let mut best = f64::INFINITY;
+            for a in 0..k {
+                let (mut stay, mut rest) = (0.0, chain.cost(a, s));
+                for &(j, m) in chain.landing(a, s) {
+                    if j as usize == s {
+                        stay = m;
+                    } else {
+                        rest += m * values[j as usize];
+                    }
+                }
+                best = best.min(rest / (1.0 - stay));
+            }
+            change = change.max((best - values[s]).abs());
+            values[s] = best;
+        }
+        let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if change * discount / (1.0 - discount) <= VALUE_TOLERANCE * scale {
+            break;
+        }
+    }
+    let mut q = vec![0.0; k * n];
+    for (a, row) in q.chunks_exact_mut(n).enumerate() {
+        for (s, q) in row.iter_mut().enumerate() {
+            *q = chain.cost(a, s)
+                + chain
+                    .landing(a, s)
+                    .iter()
+                    .map(|&(j, m)| m * values[j as usize])
+                    .sum::<f64>();
+        }
+    }
     let mut choices = vec![0u8; n];
     greedy(&q, n, &mut choices, &mut values);
     Tables {

@@ -18,6 +18,7 @@ mod errors;
 mod goal;
 mod plan;
 mod planner;
+mod planner_spec;
 mod sapsom;
 mod schedule;
 
@@ -29,6 +30,7 @@ use errors::{ModelFileError, SapSomError};
 use goal::PyGoal;
 use plan::PyPlan;
 use planner::PyPlanner;
+use planner_spec::PyPlannerSpec;
 use sapsom::PySapSom;
 use schedule::exponential_schedule;
 
@@ -43,6 +45,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyGoal>()?;
     m.add_class::<PyPlan>()?;
     m.add_class::<PyPlanner>()?;
+    m.add_class::<PyPlannerSpec>()?;
     m.add_class::<PyContinuousPlanner>()?;
     m.add_class::<PyEpisodeStats>()?;
     m.add_class::<PyControlResult>()?;

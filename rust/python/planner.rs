@@ -10,13 +10,14 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::planner::{Planner, Terminal};
+use crate::planner::{Planner, PlannerSpec, Terminal};
 
 use super::control_result::PyControlResult;
 use super::convert::{ControlArgs, Count, linearisation_dict, rows, usizes, vector};
 use super::errors::to_py;
 use super::goal::PyGoal;
 use super::plan::PyPlan;
+use super::planner_spec::PyPlannerSpec;
 
 /// A goal compiled for one planner: its tables, and the verbs that read them.
 #[pyclass(name = "Planner", module = "sapsom_rs._core", frozen)]
@@ -61,6 +62,40 @@ impl PyPlanner {
     #[getter]
     fn readout(&self) -> &'static str {
         self.0.readout().name()
+    }
+    #[getter]
+    fn spec(&self) -> PyPlannerSpec {
+        PyPlannerSpec(PlannerSpec {
+            kind: self.0.kind(),
+            readout: self.0.readout(),
+        })
+    }
+    #[getter]
+    fn region(&self) -> Option<f64> {
+        self.0.region()
+    }
+    #[getter]
+    fn readout_chain<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(chain) = self.0.synthesised() else {
+            return Ok(None);
+        };
+        let (n, d) = (self.0.costs().len(), self.0.som().dim());
+        let k = chain.costs().len() / n;
+        let out = PyDict::new(py);
+        out.set_item(
+            "cost",
+            PyArray1::from_vec(py, chain.costs()).reshape([k, n])?,
+        )?;
+        out.set_item(
+            "landing",
+            PyArray1::from_vec(py, chain.landings()).reshape([k, n, n])?,
+        )?;
+        out.set_item(
+            "points",
+            PyArray1::from_slice(py, &chain.points).reshape([chain.point_units.len(), d])?,
+        )?;
+        out.set_item("point_units", usizes(py, &chain.point_units))?;
+        Ok(Some(out))
     }
     #[getter]
     fn goal(&self) -> PyGoal {

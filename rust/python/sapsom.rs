@@ -15,10 +15,7 @@ use pyo3::types::{PyBytes, PyDict};
 use crate::model::{Ending, SapSom};
 use crate::params::{CheckedParams, Params};
 use crate::planner::continuous::{ContinuousKind, DEFAULT_ILQR_ITERATIONS};
-use crate::planner::{
-    DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON, PlannerKind, PlannerOptions,
-    Terminal,
-};
+use crate::planner::{DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON};
 use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
 use crate::transitions::Transitions;
 
@@ -33,6 +30,7 @@ use super::errors::{to_py, value_err};
 use super::goal::PyGoal;
 use super::plan::PyPlan;
 use super::planner::PyPlanner;
+use super::planner_spec::spec_of;
 
 fn readout(name: &str) -> PyResult<Readout> {
     Readout::from_name(name).map_err(to_py)
@@ -69,37 +67,6 @@ fn continuous_kind(
             "a continuous planner must be \"lqr\" or \"ilqr\", got {other:?}"
         ))),
     }
-}
-
-/// The planner named `name` with the parameters given, and the readout it
-/// plans on: `readout`, or by default the mode walk for the table planners
-/// and the local linear readout for LQR and MPC.
-fn planning(
-    name: &str,
-    horizon: Option<Count>,
-    discount: Option<f64>,
-    action_cost: Option<f64>,
-    samples: Option<Count>,
-    terminal: Option<&str>,
-    readout: Option<&str>,
-) -> PyResult<(PlannerKind, Readout)> {
-    let options = PlannerOptions {
-        horizon: horizon.map(|h| h.usize("horizon")).transpose()?,
-        discount,
-        action_cost,
-        samples: samples.map(|s| s.usize("samples")).transpose()?,
-        terminal: terminal
-            .map(Terminal::from_name)
-            .transpose()
-            .map_err(to_py)?,
-    };
-    let kind = PlannerKind::from_name(name, options).map_err(to_py)?;
-    let readout = match readout {
-        Some(name) => self::readout(name)?,
-        None if kind.is_model_based() => Readout::LocalLinear,
-        None => Readout::Mode,
-    };
-    Ok((kind, readout))
 }
 
 /// A state-action-prediction self-organizing map, shared by threads: calls
@@ -742,147 +709,81 @@ impl PySapSom {
     // -- planning -----------------------------------------------------------------
 
     #[pyo3(
-        signature = (goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None),
-        text_signature = "(self, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None)"
+        signature = (goal, planner = None, **options),
+        text_signature = "(self, goal, planner='search', **options)"
     )]
-    #[allow(clippy::too_many_arguments)]
     fn planner(
         &self,
         py: Python<'_>,
         goal: &Bound<'_, PyGoal>,
-        planner: &str,
-        horizon: Option<Count>,
-        discount: Option<f64>,
-        action_cost: Option<f64>,
-        samples: Option<Count>,
-        terminal: Option<&str>,
-        readout: Option<&str>,
+        planner: Option<&Bound<'_, PyAny>>,
+        options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<PyPlanner> {
-        let (kind, readout) = planning(
-            planner,
-            horizon,
-            discount,
-            action_cost,
-            samples,
-            terminal,
-            readout,
-        )?;
+        let spec = spec_of(py, planner, options)?;
         let model_guard = self.read(py);
         let (model, goal) = (&*model_guard, &goal.get().0);
         // Compiling walks the whole table (value iteration: many times).
-        py.detach(|| model.planner_for(goal, kind, readout))
+        py.detach(|| model.planner_with(goal, spec))
             .map(PyPlanner)
             .map_err(to_py)
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None)"
+        signature = (state, goal, planner = None, **options),
+        text_signature = "(self, state, goal, planner='search', **options)"
     )]
-    #[allow(clippy::too_many_arguments)]
     fn act(
         &self,
         py: Python<'_>,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
-        planner: &str,
-        horizon: Option<Count>,
-        discount: Option<f64>,
-        action_cost: Option<f64>,
-        samples: Option<Count>,
-        terminal: Option<&str>,
-        readout: Option<&str>,
+        planner: Option<&Bound<'_, PyAny>>,
+        options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<usize> {
         let u = vector(state, "state", self.params.dim())?;
-        let compiled = self.planner(
-            py,
-            goal,
-            planner,
-            horizon,
-            discount,
-            action_cost,
-            samples,
-            terminal,
-            readout,
-        )?;
+        let compiled = self.planner(py, goal, planner, options)?;
         compiled.0.act(&u).map_err(to_py)
     }
 
     #[pyo3(
-        signature = (states, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None),
-        text_signature = "(self, states, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None)"
+        signature = (states, goal, planner = None, **options),
+        text_signature = "(self, states, goal, planner='search', **options)"
     )]
-    #[allow(clippy::too_many_arguments)]
     fn act_batch<'py>(
         &self,
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
         goal: &Bound<'py, PyGoal>,
-        planner: &str,
-        horizon: Option<Count>,
-        discount: Option<f64>,
-        action_cost: Option<f64>,
-        samples: Option<Count>,
-        terminal: Option<&str>,
-        readout: Option<&str>,
+        planner: Option<&Bound<'py, PyAny>>,
+        options: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let states = rows(states, "states", self.params.dim())?;
-        let compiled = self.planner(
-            py,
-            goal,
-            planner,
-            horizon,
-            discount,
-            action_cost,
-            samples,
-            terminal,
-            readout,
-        )?;
+        let compiled = self.planner(py, goal, planner, options)?;
         let planner = &compiled.0;
         let actions = py.detach(|| planner.act_batch(&states)).map_err(to_py)?;
         Ok(usizes(py, &actions))
     }
 
     #[pyo3(
-        signature = (state, goal, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, steps = None),
-        text_signature = "(self, state, goal, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, steps=None)"
+        signature = (state, goal, planner = None, *, steps = None, **options),
+        text_signature = "(self, state, goal, planner='search', *, steps=None, **options)"
     )]
-    #[allow(clippy::too_many_arguments)]
     fn plan(
         &self,
         py: Python<'_>,
         state: &Bound<'_, PyAny>,
         goal: &Bound<'_, PyGoal>,
-        planner: &str,
-        horizon: Option<Count>,
-        discount: Option<f64>,
-        action_cost: Option<f64>,
-        samples: Option<Count>,
-        terminal: Option<&str>,
-        readout: Option<&str>,
+        planner: Option<&Bound<'_, PyAny>>,
         steps: Option<Count>,
+        options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<PyPlan> {
-        let compiled = self.planner(
-            py,
-            goal,
-            planner,
-            horizon,
-            discount,
-            action_cost,
-            samples,
-            terminal,
-            readout,
-        )?;
+        let compiled = self.planner(py, goal, planner, options)?;
         compiled.plan(state, steps)
     }
 
     #[pyo3(
-        signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None,
-            max_steps = Count::of(200), initial_states = None
-        ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, \
-                          max_steps=200, initial_states=None)"
+        signature = (goal, seeds, planner = None, *, max_steps = Count::of(200), initial_states = None, **options),
+        text_signature = "(self, goal, seeds, planner='search', *, max_steps=200, initial_states=None, **options)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn control_cartpole(
@@ -890,25 +791,12 @@ impl PySapSom {
         py: Python<'_>,
         goal: &Bound<'_, PyGoal>,
         seeds: &Bound<'_, PyAny>,
-        planner: &str,
-        horizon: Option<Count>,
-        discount: Option<f64>,
-        action_cost: Option<f64>,
-        samples: Option<Count>,
-        terminal: Option<&str>,
-        readout: Option<&str>,
+        planner: Option<&Bound<'_, PyAny>>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
+        options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<PyControlResult> {
-        let (kind, readout) = planning(
-            planner,
-            horizon,
-            discount,
-            action_cost,
-            samples,
-            terminal,
-            readout,
-        )?;
+        let spec = spec_of(py, planner, options)?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let model_guard = self.read(py);
         let (model, goal) = (&*model_guard, &goal.get().0);
@@ -918,8 +806,8 @@ impl PySapSom {
                     goal,
                     &args.seeds,
                     args.starts(),
-                    kind,
-                    readout,
+                    spec.kind,
+                    spec.readout,
                     args.max_steps,
                 )
             })
@@ -928,12 +816,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (
-            goal, seeds, *, planner = "search", horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None,
-            max_steps = Count::of(200), initial_states = None
-        ),
-        text_signature = "(self, goal, seeds, *, planner='search', horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, \
-                          max_steps=200, initial_states=None)"
+        signature = (goal, seeds, planner = None, *, max_steps = Count::of(200), initial_states = None, **options),
+        text_signature = "(self, goal, seeds, planner='search', *, max_steps=200, initial_states=None, **options)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn control_cartpole_online(
@@ -941,25 +825,12 @@ impl PySapSom {
         py: Python<'_>,
         goal: &Bound<'_, PyGoal>,
         seeds: &Bound<'_, PyAny>,
-        planner: &str,
-        horizon: Option<Count>,
-        discount: Option<f64>,
-        action_cost: Option<f64>,
-        samples: Option<Count>,
-        terminal: Option<&str>,
-        readout: Option<&str>,
+        planner: Option<&Bound<'_, PyAny>>,
         max_steps: Count,
         initial_states: Option<&Bound<'_, PyAny>>,
+        options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<PyControlResult> {
-        let (kind, readout) = planning(
-            planner,
-            horizon,
-            discount,
-            action_cost,
-            samples,
-            terminal,
-            readout,
-        )?;
+        let spec = spec_of(py, planner, options)?;
         let args = ControlArgs::new(seeds, max_steps, initial_states)?;
         let mut model_guard = self.write(py);
         let (model, goal) = (&mut *model_guard, &goal.get().0);
@@ -969,8 +840,8 @@ impl PySapSom {
                     goal,
                     &args.seeds,
                     args.starts(),
-                    kind,
-                    readout,
+                    spec.kind,
+                    spec.readout,
                     args.max_steps,
                 )
             })

@@ -101,7 +101,7 @@ def codebook(solved: Solved) -> Figure:
         )
         policy = np.array([continuous.act_discrete(w) for w in flat])
     else:
-        policy = model.planner(goal, **planning.as_dict()).policy
+        policy = model.planner(goal, planning.spec()).policy
     for a in range(model.n_actions):
         mine = policy == a
         ax.scatter(flat[mine, i], flat[mine, j], s=14, label=f"action {a}", zorder=3)

@@ -187,7 +187,7 @@ def run(
         tables: list[Planner] = []
 
         def table(goal: Goal) -> Policy:
-            tables.append(model.planner(agent.planned(goal), **planning.as_dict()))
+            tables.append(model.planner(agent.planned(goal), planning.spec()))
             return tables[-1].act
 
         ours = evaluate(task, table, seeds)
