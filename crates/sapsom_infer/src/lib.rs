@@ -46,25 +46,26 @@ extern crate std;
 
 pub mod format;
 pub mod kernels;
+pub mod local;
 
-pub use format::Error;
+pub use format::{Error, Kind, Sections};
 
-/// Bytes (or anything) at a 4-byte aligned address:
+/// Bytes (or anything) at an 8-byte aligned address (table artifacts need
+/// 4, the kinds with f64 data 8):
 /// `static POLICY: Aligned<[u8; LEN]> = Aligned(*include_bytes!("policy.bin"));`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(C, align(4))]
+#[repr(C, align(8))]
 pub struct Aligned<T: ?Sized>(pub T);
 
 /// A compiled policy, borrowed from its artifact's bytes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Policy<'a> {
+    kind: Kind,
     rows: usize,
     cols: usize,
     dim: usize,
     n_actions: usize,
-    codebook: &'a [f32],
-    weights: Option<&'a [f32]>,
-    table: &'a [u8],
+    sections: Sections<'a>,
     planner: &'a str,
 }
 
@@ -74,27 +75,48 @@ fn u32_at(bytes: &[u8], at: usize) -> u32 {
     u32::from_le_bytes(b)
 }
 
-/// `bytes` (a multiple of 4 long, at a 4-byte aligned address) as f32.
-fn as_f32(bytes: &[u8]) -> Result<&[f32], Error> {
+/// Fails on a big-endian target, which cannot read the little-endian data
+/// in place, or unless `bytes` (a multiple of `size` long) starts at an
+/// address aligned to `size`.
+fn check_view(bytes: &[u8], size: usize) -> Result<(), Error> {
     if cfg!(target_endian = "big") {
         return Err(Error::BigEndian);
     }
-    if bytes.as_ptr().align_offset(core::mem::align_of::<f32>()) != 0
-        || !bytes.len().is_multiple_of(4)
-    {
+    if bytes.as_ptr().align_offset(size) != 0 || !bytes.len().is_multiple_of(size) {
         return Err(Error::Misaligned);
     }
+    Ok(())
+}
+
+/// `bytes` (a multiple of 4 long, at a 4-byte aligned address) as f32.
+fn as_f32(bytes: &[u8]) -> Result<&[f32], Error> {
+    if bytes.is_empty() {
+        return Ok(&[]);
+    }
+    check_view(bytes, 4)?;
     // SAFETY: the pointer is aligned for f32 (checked above), the length
     // covers exactly `bytes.len() / 4` f32 inside `bytes`, every bit pattern
     // is a valid f32, and the lifetime is that of `bytes`, borrowed shared.
     Ok(unsafe { core::slice::from_raw_parts(bytes.as_ptr().cast::<f32>(), bytes.len() / 4) })
 }
 
+/// `bytes` (a multiple of 8 long, at an 8-byte aligned address) as f64.
+fn as_f64(bytes: &[u8]) -> Result<&[f64], Error> {
+    if bytes.is_empty() {
+        return Ok(&[]);
+    }
+    check_view(bytes, 8)?;
+    // SAFETY: as in `as_f32`, for f64.
+    Ok(unsafe { core::slice::from_raw_parts(bytes.as_ptr().cast::<f64>(), bytes.len() / 8) })
+}
+
 impl<'a> Policy<'a> {
     /// Checks an artifact (see [`format`]) and views it: the magic, version,
-    /// header fields, length, checksum, a finite codebook, valid weights, a
-    /// table of actions in range and the planner name. `bytes` must be
-    /// exactly the artifact and 4-byte aligned.
+    /// header fields, length, checksum, and every section of its kind (a
+    /// finite codebook, valid weights, a table of actions in range, finite
+    /// maps and cost-to-go, a valid box) and the planner name. `bytes` must
+    /// be exactly the artifact and 4-byte aligned (8-byte for the kinds with
+    /// f64 data: `lqr`, `continuous_lqr`).
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self, Error> {
         use format::*;
         if bytes.len() < HEADER_LEN {
@@ -108,7 +130,7 @@ impl<'a> Policy<'a> {
             return Err(Error::BadMagic);
         }
         let version = u32_at(bytes, 8);
-        if version != VERSION {
+        if !(1..=VERSION).contains(&version) {
             return Err(Error::UnsupportedVersion(version));
         }
         let field = |k: usize| u32_at(bytes, 12 + 4 * k) as usize;
@@ -122,17 +144,28 @@ impl<'a> Policy<'a> {
             field(6),
             field(7) as u32,
         );
-        let n = rows.checked_mul(cols).ok_or(Error::BadHeader)?;
-        let ok = header == HEADER_LEN
-            && n > 0
-            && dim > 0
-            && (1..=MAX_ACTIONS).contains(&n_actions)
-            && flags & !FLAG_WEIGHTS == 0;
-        if !ok {
+        let code = (flags >> KIND_SHIFT) & 0xff;
+        let kind = Kind::ALL
+            .into_iter()
+            .find(|k| k.code() == code)
+            .ok_or(Error::BadHeader)?;
+        let known_flags = FLAG_WEIGHTS | 0xff << KIND_SHIFT;
+        if header != HEADER_LEN
+            || flags & !known_flags != 0
+            || (version == TABLE_VERSION && kind != Kind::Table)
+        {
             return Err(Error::BadHeader);
         }
-        let has_weights = flags & FLAG_WEIGHTS != 0;
-        let expected = encoded_len(n, dim, has_weights).ok_or(Error::BadHeader)?;
+        let shape = Shape {
+            kind,
+            units: rows.checked_mul(cols).ok_or(Error::BadHeader)?,
+            dim,
+            actions: n_actions,
+            weights: flags & FLAG_WEIGHTS != 0,
+        };
+        check_shape(&shape, rows, cols)?;
+        let layout = Layout::of(&shape).ok_or(Error::BadHeader)?;
+        let expected = layout.total;
         if total != expected {
             return Err(Error::BadHeader);
         }
@@ -156,48 +189,151 @@ impl<'a> Policy<'a> {
         if checksum(bytes) != sum {
             return Err(Error::ChecksumMismatch);
         }
-        let floats = n * dim + if has_weights { dim } else { 0 };
-        let data = as_f32(&bytes[HEADER_LEN..HEADER_LEN + 4 * floats])?;
-        let (codebook, weights) = data.split_at(n * dim);
-        if codebook.iter().any(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteCodebook);
-        }
-        let weights = if has_weights {
-            check_weights(weights.iter().copied())?;
-            Some(weights)
-        } else {
-            None
+        let f32s = |at: &core::ops::Range<usize>| as_f32(&bytes[at.clone()]);
+        let f64s = |at: &core::ops::Range<usize>| as_f64(&bytes[at.clone()]);
+        let lookahead = kind == Kind::Lookahead;
+        let sections = Sections {
+            codebook: f32s(&layout.codebook)?,
+            weights: if shape.weights {
+                Some(f32s(&layout.weights)?)
+            } else {
+                None
+            },
+            table: &bytes[layout.table.clone()],
+            maps: f32s(&layout.maps)?,
+            known: &bytes[layout.known.clone()],
+            target: if lookahead {
+                &[]
+            } else {
+                f64s(&layout.target)?
+            },
+            target_f32: if lookahead {
+                f32s(&layout.target)?
+            } else {
+                &[]
+            },
+            precision: f32s(&layout.precision)?,
+            cost_to_go: f64s(&layout.cost_to_go)?,
+            goal_maps: f64s(&layout.goal_maps)?,
+            centre: f64s(&layout.centre)?,
+            low: f64s(&layout.low)?,
+            high: f64s(&layout.high)?,
+            gain: f64s(&layout.gain)?,
         };
-        let at = HEADER_LEN + 4 * floats;
-        let table = &bytes[at..at + n];
-        if table.iter().any(|&a| usize::from(a) >= n_actions)
-            || bytes[at + n..].iter().any(|&b| b != 0)
-        {
-            return Err(Error::BadTable);
+        sections.check(&shape, &layout)?;
+        if !layout.padding_is_zero(bytes) {
+            return Err(if kind == Kind::Table {
+                Error::BadTable
+            } else {
+                Error::BadValues
+            });
         }
         Ok(Self {
+            kind,
             rows,
             cols,
             dim,
             n_actions,
-            codebook,
-            weights,
-            table,
+            sections,
             planner,
         })
     }
 
-    /// The action for state `u` (D finite entries): `pi(s*(u))`. Allocates
-    /// nothing.
+    /// The action for state `u` (D finite entries) of a discrete policy,
+    /// allocating nothing:
+    ///
+    /// - `table`: `pi(s*(u))`;
+    /// - `lqr`: `argmin_a V(A_a u + c_a)` with the maps of the winner
+    ///   `s*(u)` (the goal's for an action the winner has no data for) and
+    ///   `V(u) = z^T P z`;
+    /// - `lookahead`: `argmin_a d(u'_a, g)` with `u'_a` the local linear
+    ///   readout's prediction by the winner's maps;
+    ///
+    /// ties to the lowest action ([`local`] has the arithmetic). A
+    /// `continuous_lqr` policy is an [`Error::WrongKind`].
     #[inline]
     pub fn decide(&self, u: &[f32]) -> Result<usize, Error> {
-        let unit = self.winner(u)?;
-        Ok(usize::from(self.table[unit]))
+        let s = self.winner(u)?;
+        let sections = &self.sections;
+        let (d, k) = (self.dim, self.n_actions);
+        Ok(match self.kind {
+            Kind::Table => usize::from(sections.table[s]),
+            Kind::Lqr => {
+                let mut state = [0.0f64; format::MAX_LOCAL_DIM];
+                let mut next = [0.0f64; format::MAX_LOCAL_DIM];
+                for (x, &v) in state.iter_mut().zip(u) {
+                    *x = f64::from(v);
+                }
+                let goal = d * (d + 1);
+                let map = |a: usize| {
+                    if sections.known[a * self.n_units() + s] == 1 {
+                        local::Affine::Unit(self.unit_map(a, s))
+                    } else {
+                        let at = &sections.goal_maps[a * goal..(a + 1) * goal];
+                        let (a, c) = at.split_at(d * d);
+                        local::Affine::Dense { a, c }
+                    }
+                };
+                let (p, g) = (sections.cost_to_go, sections.target);
+                local::lqr_choose(k, map, p, g, &state[..d], &mut next[..d], |_, _| {}).0
+            }
+            Kind::Lookahead => {
+                let mut next = [0.0f32; format::MAX_LOCAL_DIM];
+                let (g, pi) = (sections.target_f32, sections.precision);
+                let map = |a: usize| self.unit_map(a, s);
+                local::lookahead_choose(k, map, u, g, pi, &mut next[..d]).0
+            }
+            Kind::ContinuousLqr => unreachable!("winner refuses continuous policies"),
+        })
     }
 
-    /// The winner `s*(u)` for state `u` (D finite entries).
+    /// The action of a `continuous_lqr` policy for state `u` (D finite
+    /// entries) into `out` (M entries, as f32): `clip(v_bar - K z, low,
+    /// high)` with `z = (u - g, 1)`, computed in f64. Allocates nothing; a
+    /// discrete policy is an [`Error::WrongKind`].
     #[inline]
-    pub fn winner(&self, u: &[f32]) -> Result<usize, Error> {
+    pub fn decide_continuous(&self, u: &[f32], out: &mut [f32]) -> Result<(), Error> {
+        if self.kind != Kind::ContinuousLqr {
+            return Err(Error::WrongKind(self.kind));
+        }
+        self.check_state(u)?;
+        if out.len() != self.n_actions {
+            return Err(Error::WrongDimension {
+                expected: self.n_actions,
+                got: out.len(),
+            });
+        }
+        let s = &self.sections;
+        local::continuous_lqr(
+            s.gain,
+            s.target,
+            s.centre,
+            (s.low, s.high),
+            |k| f64::from(u[k]),
+            |j, v| out[j] = v as f32,
+        );
+        Ok(())
+    }
+
+    /// The local linear map of unit `s` for action `a`.
+    #[inline]
+    fn unit_map(&self, a: usize, s: usize) -> local::UnitMap<'a> {
+        let d = self.dim;
+        let len = d * d + 2 * d;
+        let cell = a * self.n_units() + s;
+        let map = &self.sections.maps[cell * len..(cell + 1) * len];
+        let (jacobian, rest) = map.split_at(d * d);
+        let (anchor, offset) = rest.split_at(d);
+        local::UnitMap {
+            jacobian,
+            anchor,
+            offset,
+        }
+    }
+
+    /// Fails unless `u` has D finite entries.
+    #[inline]
+    fn check_state(&self, u: &[f32]) -> Result<(), Error> {
         if u.len() != self.dim {
             return Err(Error::WrongDimension {
                 expected: self.dim,
@@ -207,24 +343,40 @@ impl<'a> Policy<'a> {
         if u.iter().any(|v| !v.is_finite()) {
             return Err(Error::NonFiniteState);
         }
-        let n = self.table.len();
-        let unit = kernels::winner(self.codebook, n, self.weights, u);
+        Ok(())
+    }
+
+    /// The winner `s*(u)` for state `u` (D finite entries); a
+    /// `continuous_lqr` policy, which has no map, is an [`Error::WrongKind`].
+    #[inline]
+    pub fn winner(&self, u: &[f32]) -> Result<usize, Error> {
+        if self.kind == Kind::ContinuousLqr {
+            return Err(Error::WrongKind(self.kind));
+        }
+        self.check_state(u)?;
+        let n = self.n_units();
+        let unit = kernels::winner(self.sections.codebook, n, self.sections.weights, u);
         Ok(unit.min(n - 1))
     }
 
-    /// Rows of the lattice.
+    /// What the policy decides with.
+    pub fn kind(&self) -> Kind {
+        self.kind
+    }
+
+    /// Rows of the lattice (0 for `continuous_lqr`).
     pub fn rows(&self) -> usize {
         self.rows
     }
 
-    /// Columns of the lattice.
+    /// Columns of the lattice (0 for `continuous_lqr`).
     pub fn cols(&self) -> usize {
         self.cols
     }
 
     /// Units N = rows * cols.
     pub fn n_units(&self) -> usize {
-        self.table.len()
+        self.rows * self.cols
     }
 
     /// State dimension D.
@@ -232,29 +384,36 @@ impl<'a> Policy<'a> {
         self.dim
     }
 
-    /// Actions the table chooses from.
+    /// Actions a discrete policy chooses from (K), or the components of a
+    /// continuous policy's action (M).
     pub fn n_actions(&self) -> usize {
         self.n_actions
     }
 
-    /// The planner that compiled the table.
+    /// The planner that compiled the policy.
     pub fn planner(&self) -> &'a str {
         self.planner
     }
 
     /// The codebook, feature-major: `codebook()[i * N + j]` is feature i of
-    /// unit j.
+    /// unit j (empty for `continuous_lqr`).
     pub fn codebook(&self) -> &'a [f32] {
-        self.codebook
+        self.sections.codebook
     }
 
     /// The recognition weights `lambda`, `None` for the Euclidean metric.
     pub fn weights(&self) -> Option<&'a [f32]> {
-        self.weights
+        self.sections.weights
     }
 
-    /// The decision table: the action of each unit.
+    /// The decision table: the action of each unit (empty for the other
+    /// kinds).
     pub fn table(&self) -> &'a [u8] {
-        self.table
+        self.sections.table
+    }
+
+    /// Every section, as the artifact holds it.
+    pub fn sections(&self) -> &Sections<'a> {
+        &self.sections
     }
 }

@@ -174,9 +174,20 @@ fn every_damage_is_an_error() {
     }
     let u32le = |v: u32| v.to_le_bytes();
     assert_eq!(check(&patched(bytes, 0, b"SAPSOMPX")), Err(Error::BadMagic));
+    // A later version is refused by number, with its reason; version 2 reads
+    // a table too (the same layout), but version 1 holds no other kind.
+    for version in [0, format::VERSION + 1, u32::MAX] {
+        assert_eq!(
+            check(&patched(bytes, 8, &u32le(version))),
+            Err(Error::UnsupportedVersion(version))
+        );
+    }
+    let newer = Error::UnsupportedVersion(format::VERSION + 1).to_string();
+    assert!(newer.contains("newer than this reader"), "{newer}");
+    assert!(check(&patched(bytes, 8, &u32le(2))).is_ok());
     assert_eq!(
-        check(&patched(bytes, 8, &u32le(2))),
-        Err(Error::UnsupportedVersion(2))
+        check(&patched(bytes, 32, &u32le(1 | 1 << 8))),
+        Err(Error::BadHeader)
     );
     for (at, value) in [
         (12, 32),
