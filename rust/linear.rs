@@ -25,6 +25,8 @@
 //! u' = A u + B v + c,    A = I + J_u,    B = J_v,    c = mu_d - J_u mu_u - J_v mu_v
 //! ```
 
+use sapsom_infer::local::Affine;
+
 use crate::readout::{Predictor, PredictorScratch};
 
 /// Per action, the affine map `u' = A_a u + c_a` of a continuous readout at
@@ -116,14 +118,17 @@ impl Linearisation {
         self.known[action]
     }
 
+    /// Action `action`'s map as the decision kernels step it.
+    pub(crate) fn affine(&self, action: usize) -> Affine<'_> {
+        Affine::Dense {
+            a: self.a(action),
+            c: self.c(action),
+        }
+    }
+
     /// `A_a u + c_a` into `out` (both of D entries).
     pub fn step(&self, action: usize, u: &[f64], out: &mut [f64]) {
-        let d = self.dim;
-        let (a, c) = (self.a(action), self.c(action));
-        for i in 0..d {
-            let row = &a[i * d..(i + 1) * d];
-            out[i] = c[i] + row.iter().zip(u).map(|(&aik, &uk)| aik * uk).sum::<f64>();
-        }
+        self.affine(action).step(u, out);
     }
 
     /// Adds `weight * (J_u, J_v, mu_d - J mu_x)` of unit `s` for action `a`.
@@ -133,23 +138,24 @@ impl Linearisation {
         let maps = predictor.maps;
         debug_assert_eq!(maps.inputs(), p);
         let linear = predictor.reading.readout.is_linear();
-        let (anchor, offset, jac) = (maps.anchor(a, s), maps.offset(a, s), maps.jacobian(a, s));
+        let unit = maps.unit(a, s);
         let block = &mut self.a[a * d * d..(a + 1) * d * d];
         let input = &mut self.b[a * d * m..(a + 1) * d * m];
         let c = &mut self.c[a * d..(a + 1) * d];
         for i in 0..d {
-            let mut ci = f64::from(offset[i]);
-            if linear {
-                for k in 0..p {
-                    let jik = f64::from(jac[i * p + k]);
+            let ci = if linear {
+                for (k, &jik) in unit.jacobian[i * p..(i + 1) * p].iter().enumerate() {
+                    let jik = f64::from(jik);
                     if k < d {
                         block[i * d + k] += weight * jik;
                     } else {
                         input[i * m + k - d] += weight * jik;
                     }
-                    ci -= jik * f64::from(anchor[k]);
                 }
-            }
+                unit.affine_offset(i)
+            } else {
+                f64::from(unit.offset[i])
+            };
             c[i] += weight * ci;
         }
     }

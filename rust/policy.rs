@@ -1,19 +1,25 @@
-//! Policy artifacts: a compiled [`Planner`] as the small file that the no_std
-//! crate [`sapsom_infer`] (and the C ABI above it) decides from.
-//!
-//! An artifact holds what a decision reads and nothing else: the map's
-//! codebook `w_j` (N x D f32, feature-major), its recognition weights
-//! `lambda` (or none, for the Euclidean metric), the planner's first action
-//! `pi(j) = argmin_a Q(j, a)` for every unit, and the lattice, the number of
-//! actions and the planner's name. Deciding from it,
-//!
-//! ```text
-//! a(u) = pi(s*(u)),   s*(u) = argmin_j sum_i lambda_i (u_i - w_j,i)^2
-//! ```
-//!
-//! gives exactly [`Planner::act`]: both run the winner search of
-//! [`sapsom_infer::kernels::winner`]. The byte layout is documented in
+//! Policy artifacts: a compiled [`Planner`] (or [`ContinuousPlanner`]) as
+//! the small file that the no_std crate [`sapsom_infer`] (and the C ABI
+//! above it) decides from. The byte layout is documented in
 //! [`sapsom_infer::format`]; [`sapsom_infer::Policy::from_bytes`] checks it.
+//! Each planner that has a fixed, allocation-free decision writes one kind:
+//!
+//! | planner | kind | a decision |
+//! |---|---|---|
+//! | the table planners (`search`, `path`, `value` on the mode walk) | `table` | `pi(s*(u))` |
+//! | `lqr` on the `local_linear` readout | `lqr` | `argmin_a V(A_a u + c_a)`, the winner's maps |
+//! | `search` with horizon 1 on the `local_linear` readout | `lookahead` | `argmin_a d(u'_a, g)` |
+//! | [`ContinuousPlanner`] of kind `lqr` | `continuous_lqr` | `clip(v_bar - K z)` |
+//!
+//! with `s*(u) = argmin_j sum_i lambda_i (u_i - w_j,i)^2`. A decision from
+//! the artifact is exactly [`Planner::act`] (and [`ContinuousPlanner::decide`]
+//! to f32 rounding): both run the winner search of
+//! [`sapsom_infer::kernels::winner`] and the arithmetic of
+//! [`sapsom_infer::local`]. The other planners refuse, and say why: the
+//! model-predictive search samples sequences at each decision, longer rollout
+//! searches enumerate `K^H` sequences, the density readouts average their
+//! maps under the recognition density, and iLQR optimises a whole horizon
+//! of actions at each decision.
 //!
 //! ```
 //! use sapsom_rs::{Goal, Params, PlannerKind, SapSom};
@@ -22,71 +28,148 @@
 //! let goal = Goal::new(vec![0.0; 4], vec![0.0, 0.0, 1.0, 1.0], true)?;
 //! let planner = model.planner(&goal, PlannerKind::search(1))?;
 //! let bytes = planner.policy_bytes()?;
-//! // The no_std reader views the bytes in place; they must be 4-byte aligned.
-//! let aligned: Vec<u32> = bytes.chunks(4).map(|c| {
-//!     let mut w = [0u8; 4];
-//!     w[..c.len()].copy_from_slice(c);
-//!     u32::from_ne_bytes(w)
-//! }).collect();
-//! // SAFETY: `aligned` holds at least `bytes.len()` bytes.
-//! let view = unsafe { std::slice::from_raw_parts(aligned.as_ptr().cast::<u8>(), bytes.len()) };
-//! let policy = sapsom_infer::Policy::from_bytes(view).expect("valid");
+//! // The reader views the bytes in place; `OwnedPolicy` copies them to an
+//! // aligned block first.
+//! let owned = sapsom_infer::OwnedPolicy::from_bytes(&bytes).expect("valid");
 //! let u = [0.01, 0.1, -0.02, -0.15];
-//! assert_eq!(policy.decide(&u).expect("ok"), planner.act(&u)?);
+//! assert_eq!(owned.policy().decide(&u).expect("ok"), planner.act(&u)?);
 //! # Ok::<(), sapsom_rs::Error>(())
 //! ```
 
 use std::path::Path;
 
-use sapsom_infer::format;
+use sapsom_infer::format::{self, Kind, Sections};
 
 use crate::error::{Result, value_error};
 use crate::file::write_atomically;
-use crate::planner::Planner;
+use crate::planner::continuous::{ContinuousKind, ContinuousPlanner};
+use crate::planner::{Planner, PlannerKind};
+use crate::readout::Readout;
 
 impl Planner {
     /// The policy artifact of this planner (see the [module](crate::policy)
-    /// docs): fails for a rollout planner (its decisions are searched, not
-    /// looked up: there is no table to write), a map too large for the format
-    /// (more than 4 GiB of data) or more than 256 actions.
+    /// docs for the kind each planner writes): fails, saying why, for a
+    /// planner with no artifact form, a map too large for the format (more
+    /// than 4 GiB of data), more than 256 actions, or (for `lqr` and
+    /// `lookahead`) more than [`format::MAX_LOCAL_DIM`] dimensions.
     pub fn policy_bytes(&self) -> Result<Vec<u8>> {
-        if !self.is_tabular() {
+        if self.is_tabular() {
+            return self.table_bytes();
+        }
+        let readout = self.readout();
+        let kind = match self.kind() {
+            PlannerKind::Lqr { .. } => Kind::Lqr,
+            PlannerKind::Search { horizon: 1 } => Kind::Lookahead,
+            PlannerKind::Mpc { .. } => {
+                return Err(value_error!(
+                    "the mpc planner samples action sequences at each decision and has no \
+                     policy artifact; its goal compiled with planner \"lqr\" exports as one"
+                ));
+            }
+            other => {
+                return Err(value_error!(
+                    "a lookahead policy artifact looks one step ahead; the {} planner with \
+                     horizon {} on the {} readout searches every action sequence at each \
+                     decision (compile it with planner \"search\" and horizon 1)",
+                    other.name(),
+                    other.horizon().unwrap_or(1),
+                    readout.name()
+                ));
+            }
+        };
+        if readout != Readout::LocalLinear {
             return Err(value_error!(
-                "a policy artifact holds a table of decisions; the {} readout's rollout \
-                 planner searches each decision and has none (compile it with readout \"mode\")",
-                self.readout().name()
+                "a {} policy artifact holds the local_linear readout's maps; the {} readout \
+                 {} (compile the planner with readout \"local_linear\")",
+                kind.name(),
+                readout.name(),
+                if readout.is_density() {
+                    "averages its maps under the recognition density"
+                } else {
+                    "predicts by the displacement alone"
+                }
             ));
         }
+        let maps = self
+            .local_maps()
+            .expect("a planner on a continuous readout has its maps");
         let som = self.som();
-        let grid = som.grid();
-        let n = grid.len();
+        let (n, d, k) = (som.grid().len(), som.dim(), self.next_units().n_actions());
+        if d > format::MAX_LOCAL_DIM {
+            return Err(value_error!(
+                "a {} policy artifact holds states of at most {} dimensions, got {d}",
+                kind.name(),
+                format::MAX_LOCAL_DIM
+            ));
+        }
+        let cells = (0..k).flat_map(|a| (0..n).map(move |s| (a, s)));
+        let mut unit_maps = Vec::with_capacity(k * n * (d * d + 2 * d));
+        for (a, s) in cells.clone() {
+            let unit = maps.unit(a, s);
+            unit_maps.extend_from_slice(unit.jacobian);
+            unit_maps.extend_from_slice(unit.anchor);
+            unit_maps.extend_from_slice(unit.offset);
+        }
+        let known: Vec<u8> = cells.map(|(a, s)| u8::from(maps.known(a, s))).collect();
+        let target: Vec<f64> = self.target().iter().map(|&v| f64::from(v)).collect();
+        let mut goal_maps = Vec::new();
+        let mut sections = Sections {
+            codebook: som.codebook().as_slice(),
+            weights: som.weights(),
+            maps: &unit_maps,
+            ..Sections::default()
+        };
+        match self.cost_to_go() {
+            Some((p, at_goal)) if kind == Kind::Lqr => {
+                for a in 0..k {
+                    goal_maps.extend_from_slice(at_goal.a(a));
+                    goal_maps.extend_from_slice(at_goal.c(a));
+                }
+                sections.known = &known;
+                sections.target = &target;
+                sections.cost_to_go = p;
+                sections.goal_maps = &goal_maps;
+            }
+            _ => {
+                sections.target_f32 = self.target();
+                sections.precision = self.goal().precision();
+            }
+        }
+        let meta = self.meta(k)?;
+        encode(kind, |out| {
+            format::encode_local(out, kind, &meta, &sections)
+        })
+    }
+
+    /// The `table` artifact: the first action at every unit.
+    fn table_bytes(&self) -> Result<Vec<u8>> {
+        let som = self.som();
+        let n = som.grid().len();
         let table: Vec<u8> = (0..n)
             .map(|s| u8::try_from(self.act_from_unit(s)))
             .collect::<std::result::Result<_, _>>()
             .map_err(|_| value_error!("a policy artifact holds at most 256 actions"))?;
-        let weights = som.weights();
-        let len = format::encoded_len(n, som.dim(), weights.is_some()).ok_or_else(|| {
-            value_error!(
-                "a {n}-unit map of dimension {} is too large for a policy artifact",
-                som.dim()
-            )
-        })?;
-        let meta = format::Meta {
+        let meta = self.meta(self.next_units().n_actions())?;
+        encode(Kind::Table, |out| {
+            format::encode(out, &meta, som.codebook().as_slice(), som.weights(), &table)
+        })
+    }
+
+    /// The header's description of this planner with `k` actions.
+    fn meta(&self, k: usize) -> Result<format::Meta<'static>> {
+        if k > format::MAX_ACTIONS {
+            return Err(value_error!(
+                "a policy artifact holds at most {} actions, got {k}",
+                format::MAX_ACTIONS
+            ));
+        }
+        let grid = self.som().grid();
+        Ok(format::Meta {
             rows: grid.rows(),
             cols: grid.cols(),
-            n_actions: self.next_units().n_actions(),
+            n_actions: k,
             planner: self.kind().name(),
-        };
-        let mut bytes = vec![0u8; len];
-        format::encode(
-            &mut bytes,
-            &meta,
-            som.codebook().as_slice(),
-            weights,
-            &table,
-        )
-        .map_err(|e| value_error!("cannot write the policy artifact: {e}"))?;
-        Ok(bytes)
+        })
     }
 
     /// Writes [`Self::policy_bytes`] to `path` atomically (a temporary file
@@ -94,4 +177,57 @@ impl Planner {
     pub fn save_policy(&self, path: impl AsRef<Path>) -> Result<()> {
         write_atomically(path.as_ref(), &self.policy_bytes()?)
     }
+}
+
+impl ContinuousPlanner {
+    /// The `continuous_lqr` policy artifact of this planner (see the
+    /// [module](crate::policy) docs): the goal `g`, the nominal action
+    /// `v_bar`, the box and the gain `K`. Fails for iLQR, which optimises
+    /// `H` actions at each decision (its working memory grows with the
+    /// horizon, which an allocation-free decision cannot hold).
+    pub fn policy_bytes(&self) -> Result<Vec<u8>> {
+        if let ContinuousKind::Ilqr { horizon, .. } = self.kind() {
+            return Err(value_error!(
+                "the ilqr planner optimises {horizon} actions at each decision and has no \
+                 policy artifact; its goal compiled with kind \"lqr\" exports as one"
+            ));
+        }
+        let (low, high) = self.bounds();
+        let gain = self.gain();
+        let sections = Sections {
+            target: self.target(),
+            centre: self.centre(),
+            low,
+            high,
+            gain: &gain,
+            ..Sections::default()
+        };
+        encode(Kind::ContinuousLqr, |out| {
+            format::encode_continuous(out, "lqr", &sections)
+        })
+    }
+
+    /// Writes [`Self::policy_bytes`] to `path` atomically, as model files
+    /// are.
+    pub fn save_policy(&self, path: impl AsRef<Path>) -> Result<()> {
+        write_atomically(path.as_ref(), &self.policy_bytes()?)
+    }
+}
+
+/// The artifact `write` makes, in a buffer of the length it asks for.
+fn encode(
+    kind: Kind,
+    write: impl Fn(&mut [u8]) -> std::result::Result<usize, format::Error>,
+) -> Result<Vec<u8>> {
+    let describe =
+        |e: format::Error| value_error!("cannot write the {} policy artifact: {e}", kind.name());
+    let needed = match write(&mut []) {
+        Err(format::Error::BufferTooSmall { needed }) => needed,
+        Err(e) => return Err(describe(e)),
+        Ok(len) => len,
+    };
+    let mut bytes = vec![0u8; needed];
+    let len = write(&mut bytes).map_err(describe)?;
+    bytes.truncate(len);
+    Ok(bytes)
 }

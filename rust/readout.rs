@@ -53,6 +53,8 @@
 //! `S_xx`, `S_dx`), so that a planner reads the input matrix `B = J_v`
 //! straight from the model ([`crate::linear`]).
 
+use sapsom_infer::local::UnitMap;
+
 use crate::error::{Result, value_error};
 use crate::grid::Grid;
 use crate::som::{Recognition, Som, Width};
@@ -522,6 +524,15 @@ impl LocalMaps {
         &self.jacobian[cell * dp..(cell + 1) * dp]
     }
 
+    /// The map of unit `s` for action `a`, as the decision kernels read it.
+    pub fn unit(&self, a: usize, s: usize) -> UnitMap<'_> {
+        UnitMap {
+            jacobian: self.jacobian(a, s),
+            anchor: self.anchor(a, s),
+            offset: self.offset(a, s),
+        }
+    }
+
     /// Adds `weight * D_s(x)` to `out`: the displacement `mu_d`, plus
     /// `J (x - mu_x)` when `linear` (`x` of `P` inputs).
     fn add_displacement(
@@ -533,17 +544,14 @@ impl LocalMaps {
         weight: f64,
         out: &mut [f64],
     ) {
-        let p = self.inputs;
-        let (anchor, offset) = (self.anchor(a, s), self.offset(a, s));
-        let jac = self.jacobian(a, s);
-        for i in 0..self.dim {
-            let mut v = f64::from(offset[i]);
-            if linear {
-                for k in 0..p {
-                    v += f64::from(jac[i * p + k]) * (f64::from(x[k]) - f64::from(anchor[k]));
-                }
-            }
-            out[i] += weight * v;
+        let unit = self.unit(a, s);
+        for (i, o) in out.iter_mut().enumerate().take(self.dim) {
+            let v = if linear {
+                unit.motion(i, x)
+            } else {
+                f64::from(unit.offset[i])
+            };
+            *o += weight * v;
         }
     }
 }
@@ -700,6 +708,11 @@ impl Predictor<'_> {
             total > 0.0
         } else {
             let s = self.som.winner(u, &mut scratch.distances);
+            if linear {
+                // The prediction the exported lookahead policy makes.
+                self.maps.unit(a, s).predict(u, x, out);
+                return self.maps.known(a, s);
+            }
             self.maps.add_displacement(a, s, x, linear, 1.0, motion);
             self.maps.known(a, s)
         };

@@ -99,8 +99,8 @@ pub struct ContinuousPlanner {
     high: DVector<f64>,
     /// `P` on `z = (e, 1)`.
     cost_to_go: DMatrix<f64>,
-    /// `K` of `w = -K z`.
-    gain: DMatrix<f64>,
+    /// `K` of `w = -K z`, M x (D + 1) row-major.
+    gain: Vec<f64>,
     at_goal: Linearisation,
 }
 
@@ -190,7 +190,7 @@ impl ContinuousPlanner {
             low,
             high,
             cost_to_go,
-            gain,
+            gain: gain.transpose().as_slice().to_vec(),
             at_goal,
         })
     }
@@ -251,7 +251,17 @@ impl ContinuousPlanner {
 
     /// `K` of `v = clip(v_bar - K z)`, M x (D + 1) row-major.
     pub fn gain(&self) -> Vec<f64> {
-        self.gain.transpose().as_slice().to_vec()
+        self.gain.clone()
+    }
+
+    /// The goal `g` the gain acts on, `z = (u - g, 1)`.
+    pub fn target(&self) -> &[f64] {
+        self.target.as_slice()
+    }
+
+    /// The nominal action `v_bar` (the mean of the action values).
+    pub fn centre(&self) -> &[f64] {
+        self.centre.as_slice()
     }
 
     /// The linearisation at the goal (`A`, `B`, `c`).
@@ -283,9 +293,18 @@ impl ContinuousPlanner {
     }
 
     /// LQR's action at `u`: `clip(v_bar - K z)`.
+    /// The kernel an exported `continuous_lqr` policy runs too
+    /// ([`sapsom_infer::local::continuous_lqr`]).
     fn lqr_action(&self, u: &DVector<f64>) -> DVector<f64> {
-        let mut v = &self.centre - &self.gain * self.affine(u);
-        self.clamp(&mut v);
+        let mut v = DVector::<f64>::zeros(self.centre.len());
+        sapsom_infer::local::continuous_lqr(
+            &self.gain,
+            self.target.as_slice(),
+            self.centre.as_slice(),
+            (self.low.as_slice(), self.high.as_slice()),
+            |k| u[k],
+            |j, x| v[j] = x,
+        );
         v
     }
 
@@ -620,8 +639,9 @@ mod tests {
         let compile = |kind| to_origin(&model, kind);
         let far = [0.9f32, 0.9];
         let narrow = compile(ContinuousKind::Lqr);
+        let gain = DMatrix::from_row_slice(1, 3, &narrow.gain);
         let unclamped =
-            (&narrow.centre - &narrow.gain * narrow.affine(&DVector::from_vec(vec![0.9, 0.9])))[0];
+            (&narrow.centre - gain * narrow.affine(&DVector::from_vec(vec![0.9, 0.9])))[0];
         assert!(unclamped.abs() > 1.0, "{unclamped}");
         let wide = narrow.clone().with_bounds(&[-10.0], &[10.0]).unwrap();
         assert_eq!(wide.bounds(), (&[-10.0][..], &[10.0][..]));

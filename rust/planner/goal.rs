@@ -181,11 +181,7 @@ impl Goal {
 
 /// `sum_i pi_i (u_i - g_i)^2`, in f64.
 pub(crate) fn weighted_distance(u: &[f32], target: &[f32], precision: &[f32]) -> f64 {
-    u.iter()
-        .zip(target)
-        .zip(precision)
-        .map(|((&u, &g), &pi)| f64::from(pi) * (f64::from(u) - f64::from(g)).powi(2))
-        .sum()
+    sapsom_infer::local::goal_distance(u, target, precision)
 }
 
 #[cfg(test)]

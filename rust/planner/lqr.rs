@@ -32,11 +32,12 @@
 //! small quadratic forms.
 
 use nalgebra::{DMatrix, DVector};
+use sapsom_infer::local;
 
 use super::riccati;
 use crate::error::{Result, value_error};
 use crate::linear::Linearisation;
-use crate::readout::{Predictor, PredictorScratch};
+use crate::readout::{Predictor, PredictorScratch, Readout};
 
 /// A goal compiled for LQR: the target, the cost-to-go `P` on `z = (u - g, 1)`
 /// and the linearisation at the goal.
@@ -112,31 +113,17 @@ impl Lqr {
         &self.at_goal
     }
 
-    /// `V(u) = z^T P z` with `z = (u - g, 1)`.
-    pub(super) fn value(&self, u: &[f64]) -> f64 {
-        self.quadratic(|i| u[i])
-    }
-
-    /// [`Self::value`] of an f32 state.
+    /// `V(u) = z^T P z` with `z = (u - g, 1)`, of an f32 state.
     pub(super) fn value_f32(&self, u: &[f32]) -> f64 {
-        self.quadratic(|i| f64::from(u[i]))
-    }
-
-    /// `z^T P z` with `z_i = u(i) - g_i` and `z_D = 1`.
-    fn quadratic(&self, u: impl Fn(usize) -> f64) -> f64 {
-        let d = self.target.len();
-        let n = d + 1;
-        let z = |i: usize| if i == d { 1.0 } else { u(i) - self.target[i] };
-        (0..n)
-            .map(|i| {
-                let row = &self.cost_to_go[i * n..(i + 1) * n];
-                z(i) * row.iter().enumerate().map(|(k, &p)| p * z(k)).sum::<f64>()
-            })
-            .sum()
+        local::cost_to_go(&self.cost_to_go, &self.target, |i| f64::from(u[i]))
     }
 
     /// The best action from `u` and `V` of its prediction (ties to the
-    /// lowest action), with `q[a]` set to each action's `V`.
+    /// lowest action), with `q[a]` set to each action's `V`: the decision
+    /// kernel [`local::lqr_choose`] that an exported `lqr` policy runs too.
+    /// On the local linear readout each action's map is the winner's own
+    /// ([`local::Affine::Unit`]); on the other readouts it is their
+    /// linearisation at `u`.
     pub(super) fn choose(
         &self,
         predictor: &Predictor<'_>,
@@ -150,21 +137,35 @@ impl Lqr {
             state,
             next,
         } = scratch;
-        predictor.linearise_into(u, buffers, here);
         for (o, &v) in state.iter_mut().zip(u) {
             *o = f64::from(v);
         }
-        let mut best = (0, f64::INFINITY);
-        for (a, qa) in q.iter_mut().enumerate() {
-            let model = if here.known(a) { &*here } else { &self.at_goal };
-            model.step(a, state, next);
-            let v = self.value(next);
-            *qa = if v.is_finite() { v } else { f64::INFINITY };
-            if *qa < best.1 {
-                best = (a, *qa);
-            }
+        let (p, g) = (&self.cost_to_go[..], &self.target[..]);
+        let n_actions = q.len();
+        let record = |a: usize, v: f64| q[a] = v;
+        if predictor.reading.readout == Readout::LocalLinear {
+            let s = predictor.som.winner(u, &mut buffers.distances);
+            let maps = predictor.maps;
+            let map = |a: usize| {
+                if maps.known(a, s) {
+                    local::Affine::Unit(maps.unit(a, s))
+                } else {
+                    self.at_goal.affine(a)
+                }
+            };
+            local::lqr_choose(n_actions, map, p, g, state, next, record)
+        } else {
+            predictor.linearise_into(u, buffers, here);
+            let here = &*here;
+            let map = |a: usize| {
+                if here.known(a) {
+                    here.affine(a)
+                } else {
+                    self.at_goal.affine(a)
+                }
+            };
+            local::lqr_choose(n_actions, map, p, g, state, next, record)
         }
-        best
     }
 }
 

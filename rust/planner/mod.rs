@@ -911,6 +911,12 @@ impl Planner {
             cost: best.cost,
         })
     }
+
+    /// The compiled local maps a rollout or model-based planner predicts
+    /// with (what its policy artifact holds).
+    pub(crate) fn local_maps(&self) -> Option<&LocalMaps> {
+        self.rollouts.as_ref().map(|r| &r.maps)
+    }
 }
 
 /// The target planned for and `c(s) = d(w_s, target)` for every unit.

@@ -352,9 +352,8 @@ impl Layout {
                 out.gain = at.take(k.checked_mul(z)?, 8)?;
             }
         }
-        out.total = at
-            .0
-            .checked_next_multiple_of(if kind == Kind::Table { 4 } else { 8 })?;
+        out.total =
+            at.0.checked_next_multiple_of(if kind == Kind::Table { 4 } else { 8 })?;
         u32::try_from(out.total).ok()?;
         Some(out)
     }
@@ -493,8 +492,7 @@ impl Sections<'_> {
             });
         }
         let f32_target = shape.kind == Kind::Lookahead;
-        if (f32_target && !self.target.is_empty()) || (!f32_target && !self.target_f32.is_empty())
-        {
+        if (f32_target && !self.target.is_empty()) || (!f32_target && !self.target_f32.is_empty()) {
             return Err(Error::BadValues);
         }
         if !all_finite(self.codebook) {
@@ -675,7 +673,12 @@ fn write(
         out[8 + 4 * k..12 + 4 * k].copy_from_slice(&v.to_le_bytes());
     }
     out[44..44 + meta.planner.len()].copy_from_slice(meta.planner.as_bytes());
-    fn put<const B: usize, T: Copy>(out: &mut [u8], at: &Range<usize>, v: &[T], le: fn(T) -> [u8; B]) {
+    fn put<const B: usize, T: Copy>(
+        out: &mut [u8],
+        at: &Range<usize>,
+        v: &[T],
+        le: fn(T) -> [u8; B],
+    ) {
         for (chunk, &x) in out[at.clone()].chunks_exact_mut(B).zip(v) {
             chunk.copy_from_slice(&le(x));
         }

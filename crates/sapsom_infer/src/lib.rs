@@ -417,3 +417,43 @@ impl<'a> Policy<'a> {
         &self.sections
     }
 }
+
+/// A policy that owns a copy of its artifact's bytes (with the `std`
+/// feature): the C ABI's and the Python reader's, which load from buffers
+/// and files of any alignment.
+#[cfg(feature = "std")]
+#[derive(Debug)]
+pub struct OwnedPolicy {
+    // Declared first, dropped first: it borrows `_words`' heap block.
+    policy: Policy<'static>,
+    _words: std::boxed::Box<[u64]>,
+}
+
+#[cfg(feature = "std")]
+impl OwnedPolicy {
+    /// Copies `bytes` (the whole artifact) into an 8-byte aligned block of
+    /// its own and checks it ([`Policy::from_bytes`]).
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, Error> {
+        let len = bytes.len();
+        let mut words = std::vec![0u64; len.div_ceil(8)].into_boxed_slice();
+        // SAFETY: `words` holds `8 * words.len() >= len` bytes, borrowed
+        // exclusively, and any bytes are valid u64.
+        let block =
+            unsafe { core::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), len) };
+        block.copy_from_slice(bytes);
+        // SAFETY: the view borrows the heap block of `words`, which this
+        // value owns, never mutates, and frees only after the view (which
+        // [`Self::policy`] hands out for no longer than `&self`).
+        let view: &'static [u8] =
+            unsafe { core::slice::from_raw_parts(words.as_ptr().cast::<u8>(), len) };
+        Ok(Self {
+            policy: Policy::from_bytes(view)?,
+            _words: words,
+        })
+    }
+
+    /// The policy, borrowed from this value.
+    pub fn policy(&self) -> &Policy<'_> {
+        &self.policy
+    }
+}
