@@ -54,6 +54,27 @@
 // A panic was stopped at the boundary (a bug: please report it).
 #define SAPSOM_PANIC 15
 
+// The artifact's maps, goal, cost-to-go, gain or action box are not finite
+// or out of range.
+#define SAPSOM_BAD_VALUES 16
+
+// A discrete decision asked of a continuous policy, or the other way round
+// (see `sapsom_policy_kind`).
+#define SAPSOM_WRONG_KIND 17
+
+// `sapsom_policy_kind`: one action per unit (`sapsom_policy_decide`).
+#define SAPSOM_KIND_TABLE 0
+
+// `sapsom_policy_kind`: LQR on the local linear readout (`sapsom_policy_decide`).
+#define SAPSOM_KIND_LQR 1
+
+// `sapsom_policy_kind`: the one-step lookahead on the local linear readout
+// (`sapsom_policy_decide`).
+#define SAPSOM_KIND_LOOKAHEAD 2
+
+// `sapsom_policy_kind`: continuous LQR (`sapsom_policy_decide_continuous`).
+#define SAPSOM_KIND_CONTINUOUS_LQR 3
+
 // A loaded policy (opaque): made by `sapsom_policy_load`, released by
 // `sapsom_policy_free`.
 typedef struct SapsomPolicy SapsomPolicy;
@@ -71,8 +92,12 @@ extern "C" {
 // `bytes` must point to `len` readable bytes; `out` to a writable pointer.
 int32_t sapsom_policy_load(const uint8_t *bytes, size_t len, struct SapsomPolicy **out);
 
-// The action for the state at `state` (`dim` floats): the winner unit's
-// entry of the decision table, written to `*out_action`. Allocates nothing.
+// The action of a discrete policy (kind table, lqr or lookahead) for the
+// state at `state` (`dim` floats), written to `*out_action`: the winner
+// unit's entry of the table; LQR's `argmin_a V(A_a u + c_a)` on the
+// winner's local linear maps; or the one-step lookahead's `argmin_a d(u'_a,
+// g)` (ties to the lowest action). A continuous policy returns
+// `SAPSOM_WRONG_KIND`. Allocates nothing.
 //
 // # Safety
 // `policy` must come from `sapsom_policy_load` and not be freed; `state`
@@ -81,6 +106,29 @@ int32_t sapsom_policy_decide(const struct SapsomPolicy *policy,
                              const float *state,
                              size_t dim,
                              uint32_t *out_action);
+
+// The action of a continuous policy (kind continuous_lqr) for the state
+// at `state` (`dim` floats), written to `out` (`m` floats, the action's
+// components: see `sapsom_policy_n_actions`): `clip(v_bar - K z, low,
+// high)` with `z = (u - g, 1)`. A discrete policy returns
+// `SAPSOM_WRONG_KIND`; `m` other than the policy's, `SAPSOM_WRONG_DIMENSION`.
+// Allocates nothing.
+//
+// # Safety
+// `policy` must come from `sapsom_policy_load` and not be freed; `state`
+// must point to `dim` readable floats; `out` to `m` writable floats.
+int32_t sapsom_policy_decide_continuous(const struct SapsomPolicy *policy,
+                                        const float *state,
+                                        size_t dim,
+                                        float *out,
+                                        size_t m);
+
+// What the policy decides with: `SAPSOM_KIND_TABLE`, `SAPSOM_KIND_LQR`,
+// `SAPSOM_KIND_LOOKAHEAD` or `SAPSOM_KIND_CONTINUOUS_LQR`; -1 for NULL.
+//
+// # Safety
+// `policy` must come from `sapsom_policy_load` (or be NULL).
+int32_t sapsom_policy_kind(const struct SapsomPolicy *policy);
 
 // Releases a policy; NULL is ignored.
 //
@@ -95,13 +143,15 @@ void sapsom_policy_free(struct SapsomPolicy *policy);
 // `policy` must come from `sapsom_policy_load` (or be NULL).
 size_t sapsom_policy_dim(const struct SapsomPolicy *policy);
 
-// Units of the map (N = rows x cols); 0 for NULL.
+// Units of the map (N = rows x cols; 0 for a continuous policy, which has
+// none); 0 for NULL.
 //
 // # Safety
 // `policy` must come from `sapsom_policy_load` (or be NULL).
 size_t sapsom_policy_n_units(const struct SapsomPolicy *policy);
 
-// Actions the policy chooses from; 0 for NULL.
+// Actions a discrete policy chooses from (K), or the components of a
+// continuous policy's action (M); 0 for NULL.
 //
 // # Safety
 // `policy` must come from `sapsom_policy_load` (or be NULL).

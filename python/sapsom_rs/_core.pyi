@@ -22,6 +22,8 @@ __all__ = [
     "ModelFileError",
     "Plan",
     "Planner",
+    "Policy",
+    "PolicyFileError",
     "SapSom",
     "SapSomError",
     "__version__",
@@ -56,6 +58,9 @@ class SapSomError(ValueError):
 
 class ModelFileError(OSError):
     """A model file (or byte string) is not a valid sapsom_rs model."""
+
+class PolicyFileError(OSError):
+    """A policy artifact (file or byte string) is damaged, not a policy artifact, or of a newer version."""
 
 @final
 class EpisodeStats:
@@ -298,11 +303,16 @@ class Planner:
 
     def act_batch(self, states: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
     def save_policy(self, path: str | PathLike[str]) -> None:
-        """Writes the policy artifact (codebook, recognition weights, the table
-        of first actions; the layout is ``sapsom_infer::format``) that the
-        no_std crate and the C ABI decide from, atomically: its decisions are
-        ``act``'s. A rollout planner (a continuous ``readout``) has no table
-        and is refused."""
+        """Writes the policy artifact (the layout is ``sapsom_infer::format``)
+        that the no_std crate, the C ABI and :class:`Policy` decide from,
+        atomically: its decisions are ``act``'s, bit for bit. The table
+        planners write the kind ``"table"`` (codebook, recognition weights,
+        the first action at every unit); ``"lqr"`` on the ``local_linear``
+        readout writes ``"lqr"`` (the readout's maps, the goal's
+        linearisation and the cost-to-go ``P``); ``"search"`` with horizon 1
+        on it writes ``"lookahead"`` (the maps and the goal's cost). The
+        other planners have no fixed, allocation-free decision and are
+        refused with the reason (:class:`SapSomError`)."""
 
     def plan(self, state: npt.ArrayLike, *, steps: int | None = None) -> Plan:
         """The planner's actions from ``state`` walked on the mode table for
@@ -386,6 +396,57 @@ class ContinuousPlanner:
         """The action sequence a decision plans from ``state`` (``steps``,
         default the horizon, or 10 for LQR, whose sequence is its policy's
         rollout), shape (steps, M), and its cost ``J``."""
+
+    def save_policy(self, path: str | PathLike[str]) -> None:
+        """Writes the ``"continuous_lqr"`` policy artifact (the goal, the
+        nominal action ``v_bar``, the box and the gain ``K``) that the no_std
+        crate, the C ABI and :class:`Policy` decide from, atomically: its
+        decisions are ``act``'s to float32 rounding. ``"ilqr"`` optimises a
+        whole horizon at each decision and is refused (:class:`SapSomError`)."""
+
+@final
+class Policy:
+    """A policy artifact (written by ``save_policy``), checked once and
+    decided by the no_std crate's own code, as a microcontroller or the C
+    ABI would: test an artifact here before you flash it.
+
+    ``kind`` is what it decides with: ``"table"`` (``pi(s*(u))``),
+    ``"lqr"`` (``argmin_a V(A_a u + c_a)`` on the winner's local linear
+    maps), ``"lookahead"`` (``argmin_a d(u'_a, g)``) or
+    ``"continuous_lqr"`` (``clip(v_bar - K z)``). A damaged file, or one of a
+    newer format version, raises :class:`PolicyFileError`.
+    """
+
+    @staticmethod
+    def load(path: str | PathLike[str]) -> Policy:
+        """Reads and checks the artifact at ``path``."""
+
+    @staticmethod
+    def from_bytes(data: bytes) -> Policy:
+        """Checks the artifact ``data``."""
+
+    @property
+    def kind(self) -> Literal["table", "lqr", "lookahead", "continuous_lqr"]: ...
+    @property
+    def planner(self) -> str:
+        """The planner that wrote it (``"value"``, ``"lqr"``, ...)."""
+
+    @property
+    def dim(self) -> int:
+        """Entries of a state (D)."""
+
+    @property
+    def n_units(self) -> int:
+        """Units of the map (0 for ``"continuous_lqr"``, which has none)."""
+
+    @property
+    def n_actions(self) -> int:
+        """Actions a discrete kind chooses from, or the components of a
+        continuous action."""
+
+    def decide(self, state: npt.ArrayLike) -> int | npt.NDArray[np.float32]:
+        """The action for ``state``: an ``int`` for the discrete kinds, a
+        float32 array of shape (M,) for ``"continuous_lqr"``."""
 
 @final
 class ControlResult:

@@ -1,6 +1,8 @@
 //! `ContinuousPlanner`: a goal compiled for continuous actions (LQR or iLQR
 //! on the readout that takes the action as an input), and its decisions.
 
+use std::path::PathBuf;
+
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -119,6 +121,13 @@ impl PyContinuousPlanner {
         let m = actions.len() / steps;
         Ok((PyArray1::from_vec(py, actions).reshape([steps, m])?, cost))
     }
+    /// Writes the continuous_lqr policy artifact (goal, nominal action, box,
+    /// gain) that the no_std crate and the C ABI decide from, atomically.
+    fn save_policy(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let planner = &self.0;
+        py.detach(|| planner.save_policy(&path)).map_err(to_py)
+    }
+
     fn __repr__(&self) -> String {
         match self.0.kind() {
             ContinuousKind::Lqr => format!(

@@ -19,6 +19,12 @@ create_exception!(
     PyOSError,
     "A model file (or byte string) is not a valid sapsom_rs model."
 );
+create_exception!(
+    sapsom_rs._core,
+    PolicyFileError,
+    PyOSError,
+    "A policy artifact (file or byte string) is damaged, not a policy artifact, or of a newer version."
+);
 
 pub(super) fn to_py(error: Error) -> PyErr {
     match error {

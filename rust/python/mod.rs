@@ -18,6 +18,7 @@ mod errors;
 mod goal;
 mod plan;
 mod planner;
+mod policy;
 mod sapsom;
 mod schedule;
 
@@ -25,10 +26,11 @@ use cartpole::PyCartPole;
 use continuous_planner::PyContinuousPlanner;
 use control_result::PyControlResult;
 use episode_stats::PyEpisodeStats;
-use errors::{ModelFileError, SapSomError};
+use errors::{ModelFileError, PolicyFileError, SapSomError};
 use goal::PyGoal;
 use plan::PyPlan;
 use planner::PyPlanner;
+use policy::PyPolicy;
 use sapsom::PySapSom;
 use schedule::exponential_schedule;
 
@@ -39,11 +41,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_HORIZON", MAX_HORIZON)?;
     m.add("SapSomError", py.get_type::<SapSomError>())?;
     m.add("ModelFileError", py.get_type::<ModelFileError>())?;
+    m.add("PolicyFileError", py.get_type::<PolicyFileError>())?;
     m.add_class::<PySapSom>()?;
     m.add_class::<PyGoal>()?;
     m.add_class::<PyPlan>()?;
     m.add_class::<PyPlanner>()?;
     m.add_class::<PyContinuousPlanner>()?;
+    m.add_class::<PyPolicy>()?;
     m.add_class::<PyEpisodeStats>()?;
     m.add_class::<PyControlResult>()?;
     m.add_class::<PyCartPole>()?;

@@ -13,9 +13,13 @@
 //! sapsom_policy_free(policy);
 //! ```
 //!
-//! A decision is `a(u) = pi(s*(u))` with `s*(u) = argmin_j sum_i lambda_i
-//! (u_i - w_j,i)^2` (ties to the lowest unit), exactly `sapsom_rs`'s
-//! `Planner.act`. Every function returns [`SAPSOM_OK`] or an error code
+//! A discrete decision (`sapsom_policy_decide`) is that of the artifact's
+//! kind: the table's `pi(s*(u))`, LQR's `argmin_a V(A_a u + c_a)` or the
+//! one-step lookahead's `argmin_a d(u'_a, g)` on the local linear maps of
+//! the winner `s*(u) = argmin_j sum_i lambda_i (u_i - w_j,i)^2` (ties to the
+//! lowest unit, then the lowest action), exactly `sapsom_rs`'s
+//! `Planner.act`; a continuous one (`sapsom_policy_decide_continuous`) is
+//! `clip(v_bar - K z)`, `ContinuousPlanner.decide` to f32 rounding. Every function returns [`SAPSOM_OK`] or an error code
 //! ([`sapsom_error_message`] explains it), checks its pointers for NULL, and
 //! stops any panic at the boundary ([`SAPSOM_PANIC`]; none is expected: the
 //! code paths are checked). A loaded policy is immutable: any number of
@@ -24,7 +28,7 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-use sapsom_infer::{Error, Policy};
+use sapsom_infer::{Error, Kind, OwnedPolicy};
 
 /// Success.
 pub const SAPSOM_OK: i32 = 0;
@@ -58,14 +62,26 @@ pub const SAPSOM_NON_FINITE_STATE: i32 = 13;
 pub const SAPSOM_UNSUPPORTED_PLATFORM: i32 = 14;
 /// A panic was stopped at the boundary (a bug: please report it).
 pub const SAPSOM_PANIC: i32 = 15;
+/// The artifact's maps, goal, cost-to-go, gain or action box are not finite
+/// or out of range.
+pub const SAPSOM_BAD_VALUES: i32 = 16;
+/// A discrete decision asked of a continuous policy, or the other way round
+/// (see `sapsom_policy_kind`).
+pub const SAPSOM_WRONG_KIND: i32 = 17;
+
+/// `sapsom_policy_kind`: one action per unit (`sapsom_policy_decide`).
+pub const SAPSOM_KIND_TABLE: i32 = 0;
+/// `sapsom_policy_kind`: LQR on the local linear readout (`sapsom_policy_decide`).
+pub const SAPSOM_KIND_LQR: i32 = 1;
+/// `sapsom_policy_kind`: the one-step lookahead on the local linear readout
+/// (`sapsom_policy_decide`).
+pub const SAPSOM_KIND_LOOKAHEAD: i32 = 2;
+/// `sapsom_policy_kind`: continuous LQR (`sapsom_policy_decide_continuous`).
+pub const SAPSOM_KIND_CONTINUOUS_LQR: i32 = 3;
 
 /// A loaded policy (opaque): made by `sapsom_policy_load`, released by
 /// `sapsom_policy_free`.
-pub struct SapsomPolicy {
-    // Declared first, dropped first: it borrows `_words`' heap block.
-    policy: Policy<'static>,
-    _words: Box<[u32]>,
-}
+pub struct SapsomPolicy(OwnedPolicy);
 
 fn code(e: Error) -> i32 {
     match e {
@@ -82,6 +98,8 @@ fn code(e: Error) -> i32 {
         Error::WrongDimension { .. } => SAPSOM_WRONG_DIMENSION,
         Error::NonFiniteState => SAPSOM_NON_FINITE_STATE,
         Error::Misaligned | Error::BigEndian => SAPSOM_UNSUPPORTED_PLATFORM,
+        Error::BadValues => SAPSOM_BAD_VALUES,
+        Error::WrongKind(_) => SAPSOM_WRONG_KIND,
         _ => SAPSOM_PANIC,
     }
 }
@@ -115,24 +133,10 @@ pub unsafe extern "C" fn sapsom_policy_load(
         }
         // SAFETY: the caller says `bytes` points to `len` readable bytes.
         let given = unsafe { std::slice::from_raw_parts(bytes, len) };
-        let mut words = vec![0u32; len.div_ceil(4)].into_boxed_slice();
-        // SAFETY: `words` holds `4 * words.len() >= len` bytes, and any
-        // bytes are valid u32.
-        let aligned =
-            unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), len) };
-        aligned.copy_from_slice(given);
-        // SAFETY: the view borrows the heap block of `words`, which the
-        // policy owns, never mutates, and frees only after the view.
-        let view: &'static [u8] =
-            unsafe { std::slice::from_raw_parts(words.as_ptr().cast::<u8>(), len) };
-        match Policy::from_bytes(view) {
+        match OwnedPolicy::from_bytes(given) {
             Ok(policy) => {
-                let boxed = Box::new(SapsomPolicy {
-                    policy,
-                    _words: words,
-                });
                 // SAFETY: `out` is not NULL and writable.
-                unsafe { *out = Box::into_raw(boxed) };
+                unsafe { *out = Box::into_raw(Box::new(SapsomPolicy(policy))) };
                 SAPSOM_OK
             }
             Err(e) => code(e),
@@ -140,8 +144,12 @@ pub unsafe extern "C" fn sapsom_policy_load(
     })
 }
 
-/// The action for the state at `state` (`dim` floats): the winner unit's
-/// entry of the decision table, written to `*out_action`. Allocates nothing.
+/// The action of a discrete policy (kind table, lqr or lookahead) for the
+/// state at `state` (`dim` floats), written to `*out_action`: the winner
+/// unit's entry of the table; LQR's `argmin_a V(A_a u + c_a)` on the
+/// winner's local linear maps; or the one-step lookahead's `argmin_a d(u'_a,
+/// g)` (ties to the lowest action). A continuous policy returns
+/// `SAPSOM_WRONG_KIND`. Allocates nothing.
 ///
 /// # Safety
 /// `policy` must come from `sapsom_policy_load` and not be freed; `state`
@@ -158,7 +166,7 @@ pub unsafe extern "C" fn sapsom_policy_decide(
             return SAPSOM_NULL_ARGUMENT;
         }
         // SAFETY: the caller's contract above.
-        let (policy, u) = unsafe { (&(*policy).policy, std::slice::from_raw_parts(state, dim)) };
+        let (policy, u) = unsafe { ((*policy).0.policy(), std::slice::from_raw_parts(state, dim)) };
         match policy.decide(u) {
             Ok(action) => {
                 // SAFETY: `out_action` is not NULL and writable.
@@ -167,6 +175,59 @@ pub unsafe extern "C" fn sapsom_policy_decide(
             }
             Err(e) => code(e),
         }
+    })
+}
+
+/// The action of a continuous policy (kind continuous_lqr) for the state
+/// at `state` (`dim` floats), written to `out` (`m` floats, the action's
+/// components: see `sapsom_policy_n_actions`): `clip(v_bar - K z, low,
+/// high)` with `z = (u - g, 1)`. A discrete policy returns
+/// `SAPSOM_WRONG_KIND`; `m` other than the policy's, `SAPSOM_WRONG_DIMENSION`.
+/// Allocates nothing.
+///
+/// # Safety
+/// `policy` must come from `sapsom_policy_load` and not be freed; `state`
+/// must point to `dim` readable floats; `out` to `m` writable floats.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sapsom_policy_decide_continuous(
+    policy: *const SapsomPolicy,
+    state: *const f32,
+    dim: usize,
+    out: *mut f32,
+    m: usize,
+) -> i32 {
+    guarded(|| {
+        if policy.is_null() || state.is_null() || out.is_null() {
+            return SAPSOM_NULL_ARGUMENT;
+        }
+        // SAFETY: the caller's contract above.
+        let (policy, u, v) = unsafe {
+            (
+                (*policy).0.policy(),
+                std::slice::from_raw_parts(state, dim),
+                std::slice::from_raw_parts_mut(out, m),
+            )
+        };
+        match policy.decide_continuous(u, v) {
+            Ok(()) => SAPSOM_OK,
+            Err(e) => code(e),
+        }
+    })
+}
+
+/// What the policy decides with: `SAPSOM_KIND_TABLE`, `SAPSOM_KIND_LQR`,
+/// `SAPSOM_KIND_LOOKAHEAD` or `SAPSOM_KIND_CONTINUOUS_LQR`; -1 for NULL.
+///
+/// # Safety
+/// `policy` must come from `sapsom_policy_load` (or be NULL).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sapsom_policy_kind(policy: *const SapsomPolicy) -> i32 {
+    // SAFETY: the caller's contract.
+    unsafe { policy.as_ref() }.map_or(-1, |p| match p.0.policy().kind() {
+        Kind::Table => SAPSOM_KIND_TABLE,
+        Kind::Lqr => SAPSOM_KIND_LQR,
+        Kind::Lookahead => SAPSOM_KIND_LOOKAHEAD,
+        Kind::ContinuousLqr => SAPSOM_KIND_CONTINUOUS_LQR,
     })
 }
 
@@ -190,27 +251,29 @@ pub unsafe extern "C" fn sapsom_policy_free(policy: *mut SapsomPolicy) {
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sapsom_policy_dim(policy: *const SapsomPolicy) -> usize {
     // SAFETY: the caller's contract.
-    unsafe { policy.as_ref() }.map_or(0, |p| p.policy.dim())
+    unsafe { policy.as_ref() }.map_or(0, |p| p.0.policy().dim())
 }
 
-/// Units of the map (N = rows x cols); 0 for NULL.
+/// Units of the map (N = rows x cols; 0 for a continuous policy, which has
+/// none); 0 for NULL.
 ///
 /// # Safety
 /// `policy` must come from `sapsom_policy_load` (or be NULL).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sapsom_policy_n_units(policy: *const SapsomPolicy) -> usize {
     // SAFETY: the caller's contract.
-    unsafe { policy.as_ref() }.map_or(0, |p| p.policy.n_units())
+    unsafe { policy.as_ref() }.map_or(0, |p| p.0.policy().n_units())
 }
 
-/// Actions the policy chooses from; 0 for NULL.
+/// Actions a discrete policy chooses from (K), or the components of a
+/// continuous policy's action (M); 0 for NULL.
 ///
 /// # Safety
 /// `policy` must come from `sapsom_policy_load` (or be NULL).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sapsom_policy_n_actions(policy: *const SapsomPolicy) -> usize {
     // SAFETY: the caller's contract.
-    unsafe { policy.as_ref() }.map_or(0, |p| p.policy.n_actions())
+    unsafe { policy.as_ref() }.map_or(0, |p| p.0.policy().n_actions())
 }
 
 /// A static, NUL-terminated English sentence for a code returned by this
@@ -222,7 +285,9 @@ pub extern "C" fn sapsom_error_message(code: i32) -> *const std::ffi::c_char {
         SAPSOM_NULL_ARGUMENT => c"a pointer argument is NULL",
         SAPSOM_TRUNCATED => c"the policy artifact is truncated",
         SAPSOM_BAD_MAGIC => c"not a SapSom policy artifact (bad magic)",
-        SAPSOM_UNSUPPORTED_VERSION => c"the policy artifact's version is not supported",
+        SAPSOM_UNSUPPORTED_VERSION => {
+            c"the policy artifact's version is not supported (a newer one needs a newer library)"
+        }
         SAPSOM_BAD_HEADER => c"the policy artifact's header is out of range",
         SAPSOM_LENGTH_MISMATCH => c"the policy artifact is longer than its header says",
         SAPSOM_CHECKSUM_MISMATCH => c"the policy artifact's checksum does not match (damaged)",
@@ -236,6 +301,12 @@ pub extern "C" fn sapsom_error_message(code: i32) -> *const std::ffi::c_char {
         SAPSOM_NON_FINITE_STATE => c"the state must be finite",
         SAPSOM_UNSUPPORTED_PLATFORM => c"policy artifacts need a little-endian CPU",
         SAPSOM_PANIC => c"internal error: a panic was stopped at the C boundary",
+        SAPSOM_BAD_VALUES => {
+            c"the policy artifact's maps, goal, cost-to-go, gain or action box are not finite or out of range"
+        }
+        SAPSOM_WRONG_KIND => {
+            c"the policy decides the other kind of action (see sapsom_policy_kind)"
+        }
         _ => c"unknown sapsom error code",
     };
     message.as_ptr()

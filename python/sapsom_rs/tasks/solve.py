@@ -32,6 +32,7 @@ from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import BACKENDS, Backend, Episode, rollout, seeds_for
 from sapsom_rs.paper.reproduce import write_results
 from sapsom_rs.recipes import Recipe, train_agent
+from sapsom_rs.tasks.export import describe, export_policy
 from sapsom_rs.tasks.registry import Task, get
 from sapsom_rs.tasks.tabular import QTable, learn_q
 
@@ -323,6 +324,8 @@ def report(results: dict[str, Any]) -> str:
         targets.append(f"success >= {task['target_success']:g}: {'met' if met else 'not met'}")
     if targets:
         out += ["", "Targets: " + "; ".join(targets) + "."]
+    if "policy" in results:
+        out += ["", describe(results["policy"])]
     out += [
         "",
         "The SapSom agent never sees a reward: its return is summed only to compare it. "
@@ -336,6 +339,8 @@ def write_outputs(results: dict[str, Any], solved: Solved | None, out: Path) -> 
     """Writes ``results.json`` (atomically), ``report.md`` and the trained
     model (``model.safetensors``) into ``out``; returns the paths written
     (:func:`sapsom_rs.tasks.figures.save_all` draws the figures)."""
+    if solved is not None:
+        results["policy"] = export_policy(solved, out)
     written = [write_results(results, out), out / "report.md"]
     written[1].write_text(report(results))
     if solved is not None:
