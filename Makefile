@@ -51,6 +51,7 @@ rust-test:
 py-test: install wheel sdist c-example
 	SAPSOM_WHEEL="$$(ls $(DIST)/sapsom_rs-*-cp310-abi3-*.whl)" \
 	SAPSOM_SDIST=$(DIST)/sapsom_rs-0.1.0.tar.gz SAPSOM_C_DECIDE=$(TARGET)/c/decide \
+	SAPSOM_C_CARTPOLE=$(TARGET)/c/cartpole \
 	$(BIN)/python -m pytest -n auto --dist loadfile
 
 # The abi3 wheel (CPython >= 3.10; maturin's auditwheel check picks the manylinux
@@ -63,12 +64,16 @@ sdist: $(BIN)/maturin
 	rm -f $(DIST)/sapsom_rs-*.tar.gz
 	$(BIN)/maturin sdist --out $(DIST)
 
-# The C example (examples/c/decide.c) against the C ABI's static library.
+# The C examples (examples/c/decide.c, examples/c/cartpole.c) against the C
+# ABI's static library.
 c-example:
 	cargo build --release -p sapsom_capi
 	mkdir -p $(TARGET)/c
-	gcc -O2 -std=c11 -Wall -Wextra -Werror -Iinclude examples/c/decide.c \
-		$(TARGET)/release/libsapsom_capi.a -lpthread -ldl -lm -o $(TARGET)/c/decide
+	for example in decide cartpole; do \
+		gcc -O2 -std=c11 -Wall -Wextra -Werror -Iinclude examples/c/$$example.c \
+			$(TARGET)/release/libsapsom_capi.a -lpthread -ldl -lm -o $(TARGET)/c/$$example \
+			|| exit 1; \
+	done
 
 # The documentation site into site/ (mkdocs.yml, docs/); the API reference is read from
 # the sources and the extension's stub, _core.pyi. Warnings fail it.

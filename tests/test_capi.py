@@ -22,8 +22,8 @@ from test_planners import train
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def build_decide(out: Path) -> Path:
-    """`cargo build --release -p sapsom_capi`, then gcc on the example."""
+def build_decide(out: Path, example: str = "decide") -> Path:
+    """`cargo build --release -p sapsom_capi`, then gcc on ``examples/c/{example}.c``."""
     cargo = subprocess.run(
         ["cargo", "build", "--release", "-p", "sapsom_capi", "--message-format=json"],
         cwd=ROOT, check=True, capture_output=True, text=True,
@@ -37,11 +37,11 @@ def build_decide(out: Path) -> Path:
         ):
             staticlib = next(f for f in message["filenames"] if f.endswith(".a"))
     assert staticlib is not None, "cargo built no libsapsom_capi.a"
-    binary = out / "decide"
+    binary = out / example
     subprocess.run(
         [
             "gcc", "-O2", "-std=c11", "-Wall", "-Wextra", "-Werror", f"-I{ROOT / 'include'}",
-            str(ROOT / "examples" / "c" / "decide.c"), staticlib,
+            str(ROOT / "examples" / "c" / f"{example}.c"), staticlib,
             "-lpthread", "-ldl", "-lm", "-o", str(binary),
         ],
         check=True,

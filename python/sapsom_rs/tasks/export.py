@@ -27,7 +27,10 @@ def export_policy(solved: Solved, out: Path) -> dict[str, Any]:
     controller has no artifact form (and nothing is written)."""
     task, agent = solved.task, solved.agent
     if task.goal_of is not None:
-        return {"file": None, "reason": "the task draws its goal each episode; an artifact holds one"}
+        return {
+            "file": None,
+            "reason": "the task draws its goal each episode; an artifact holds one",
+        }
     model, planning = agent.model, agent.planning
     goal = agent.planned(task.goal())
     out.mkdir(parents=True, exist_ok=True)
