@@ -29,6 +29,13 @@
 //! (and has the default ridge) still gives the bytes earlier readers load;
 //! this library reads all five (an earlier file's model has learned no
 //! readout, no ends and has no action values).
+//!
+//! Every file this library writes carries the metadata key `checksum`: 16
+//! hex digits of the 64-bit FNV-1a hash ([`model_checksum`]) of the other
+//! metadata (each key and value, in key order) and of the tensors' bytes. A
+//! file whose checksum does not match is refused, naming the file and the
+//! check; a file without the key (written before it existed) loads as
+//! before. Readers that predate it ignore the key.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
@@ -76,6 +83,30 @@ const ACTION_READOUT_TENSORS: [&str; 5] = [
 /// No model header is longer (ours take about 1 KiB).
 const MAX_HEADER_BYTES: u64 = 1 << 20;
 
+/// The metadata key of the checksum.
+const CHECKSUM_KEY: &str = "checksum";
+
+/// The 64-bit FNV-1a hash (`h = (h ^ b) * 1099511628211` from
+/// `h = 14695981039346656037`) of `meta` (each key, a 0 byte, its value, a 0
+/// byte, in key order, the checksum's own key left out) and then of `data`,
+/// the tensors' bytes as the file stores them.
+pub fn model_checksum<'a>(meta: impl IntoIterator<Item = (&'a str, &'a str)>, data: &[u8]) -> u64 {
+    let mut pairs: Vec<_> = meta
+        .into_iter()
+        .filter(|(k, _)| *k != CHECKSUM_KEY)
+        .collect();
+    pairs.sort_unstable();
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let bytes = pairs
+        .iter()
+        .flat_map(|(k, v)| k.bytes().chain([0]).chain(v.bytes()).chain([0]))
+        .chain(data.iter().copied());
+    for b in bytes {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
 fn format_error(message: impl Into<String>) -> Error {
     Error::Format(message.into())
 }
@@ -88,6 +119,10 @@ type TensorBytes<'a> = (&'a str, &'static str, Vec<usize>, Vec<u8>);
 /// little-endian header length, the JSON header (sorted keys, padded with
 /// spaces to a multiple of 8) and the data.
 fn safetensors_bytes(tensors: &[TensorBytes<'_>], meta: &BTreeMap<&str, String>) -> Vec<u8> {
+    let data: Vec<u8> = tensors.iter().flat_map(|t| t.3.iter().copied()).collect();
+    let sum = model_checksum(meta.iter().map(|(k, v)| (*k, v.as_str())), &data);
+    let mut meta = meta.clone();
+    meta.insert(CHECKSUM_KEY, format!("{sum:016x}"));
     let mut header = serde_json::Map::new();
     header.insert("__metadata__".into(), serde_json::json!(meta));
     let mut offset = 0;
@@ -103,9 +138,7 @@ fn safetensors_bytes(tensors: &[TensorBytes<'_>], meta: &BTreeMap<&str, String>)
     let mut bytes = Vec::with_capacity(8 + text.len() + offset);
     bytes.extend((text.len() as u64).to_le_bytes());
     bytes.extend(text);
-    for (_, _, _, data) in tensors {
-        bytes.extend_from_slice(data);
-    }
+    bytes.extend(data);
     bytes
 }
 
@@ -481,12 +514,13 @@ impl SapSom {
 
     /// A model from the bytes of a model file, checked throughout.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
-        let (_, header) = SafeTensors::read_metadata(bytes)
+        let (header_len, header) = SafeTensors::read_metadata(bytes)
             .map_err(|e| format_error(format!("not a safetensors file ({e})")))?;
         let meta = header
             .metadata()
             .as_ref()
             .ok_or_else(|| format_error("the safetensors header has no metadata"))?;
+        check_checksum(meta, &bytes[8 + header_len..])?;
         let Header {
             version,
             params,
@@ -601,6 +635,22 @@ impl SapSom {
         let bytes = read_model_bytes(path).map_err(in_file)?;
         Self::from_bytes(&bytes).map_err(in_file)
     }
+}
+
+/// Fails unless the metadata's `checksum` (where there is one) is that of
+/// `meta` and `data` ([`model_checksum`]).
+fn check_checksum(meta: &HashMap<String, String>, data: &[u8]) -> Result<()> {
+    let Some(stored) = meta.get(CHECKSUM_KEY) else {
+        return Ok(());
+    };
+    let computed = model_checksum(meta.iter().map(|(k, v)| (k.as_str(), v.as_str())), data);
+    if u64::from_str_radix(stored, 16).ok() != Some(computed) || stored.len() != 16 {
+        return Err(format_error(format!(
+            "the checksum of the metadata and tensors does not match (stored {stored:?}, \
+             computed \"{computed:016x}\"): the file is damaged"
+        )));
+    }
+    Ok(())
 }
 
 /// Writes `bytes` to `path` atomically: they go to a temporary file beside

@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use sapsom_rs::file::model_checksum;
 use sapsom_rs::{CartPole, Ending, Error, Goal, Params, PlannerKind, Readout, Result, SapSom};
 
 /// A fresh directory under the system temp dir, removed on drop.
@@ -207,7 +208,8 @@ fn header_len(bytes: &[u8]) -> usize {
 }
 
 /// The model's file with its metadata edited by `edit` and its tensors as given
-/// by `tensors` (name, dtype, shape, data), re-serialized with safetensors.
+/// by `tensors` (name, dtype, shape, data), re-serialized with safetensors,
+/// with its checksum made right again (unless `edit` removed it).
 fn rewrite(
     bytes: &[u8],
     edit: impl FnOnce(&mut HashMap<String, String>),
@@ -233,16 +235,25 @@ fn rewrite(
         })
         .collect();
     let owned = tensors(original);
-    let views: Vec<(String, TensorView<'_>)> = owned
-        .iter()
-        .map(|(name, dtype, shape, data)| {
-            (
-                name.clone(),
-                TensorView::new(*dtype, shape.clone(), data).unwrap(),
-            )
-        })
-        .collect();
-    safetensors::serialize(views, Some(meta)).unwrap()
+    let views = || -> Vec<(String, TensorView<'_>)> {
+        owned
+            .iter()
+            .map(|(name, dtype, shape, data)| {
+                (
+                    name.clone(),
+                    TensorView::new(*dtype, shape.clone(), data).unwrap(),
+                )
+            })
+            .collect()
+    };
+    let first = safetensors::serialize(views(), Some(meta.clone())).unwrap();
+    if !meta.contains_key("checksum") {
+        return first;
+    }
+    let data = &first[8 + header_len(&first)..];
+    let sum = model_checksum(meta.iter().map(|(k, v)| (k.as_str(), v.as_str())), data);
+    meta.insert("checksum".into(), format!("{sum:016x}"));
+    safetensors::serialize(views(), Some(meta)).unwrap()
 }
 
 fn with_metadata(bytes: &[u8], edit: impl FnOnce(&mut HashMap<String, String>)) -> Vec<u8> {
@@ -392,6 +403,53 @@ fn the_rewrite_helper_itself_keeps_a_valid_model() {
 }
 
 // -- refused input ---------------------------------------------------------------
+
+#[test]
+fn one_changed_byte_in_any_tensor_or_the_metadata_fails_the_checksum() {
+    let dir = TempDir::new("checksum");
+    let model = trained_model();
+    let bytes = model.to_bytes();
+    let start = 8 + header_len(&bytes);
+    let file = SafeTensors::deserialize(&bytes).unwrap();
+    let mut changed = Vec::new();
+    for (name, view) in file.tensors() {
+        // The middle byte of the tensor's data: another finite value for f32.
+        let offset = view.data().as_ptr() as usize - bytes.as_ptr() as usize;
+        let at = offset + view.data().len() / 2 / 4 * 4;
+        let mut b = bytes.clone();
+        b[at] ^= 1;
+        changed.push((name, b));
+    }
+    assert!(
+        changed.len() >= 2,
+        "the codebook and the transitions at least"
+    );
+    // One byte of the metadata: a digit of the seed (still a valid seed).
+    let header = std::str::from_utf8(&bytes[8..start]).unwrap();
+    let seed = header.find("\"seed\":\"").unwrap() + "\"seed\":\"".len();
+    let mut b = bytes.clone();
+    b[8 + seed] = if b[8 + seed] == b'3' { b'4' } else { b'3' };
+    changed.push(("metadata".into(), b));
+    for (what, b) in &changed {
+        let path = dir.join("damaged.safetensors");
+        fs::write(&path, b).unwrap();
+        match SapSom::load(&path) {
+            Err(Error::Format(message)) => {
+                assert!(
+                    message.contains(&*path.to_string_lossy()),
+                    "{what}: {message}"
+                );
+                assert!(message.contains("checksum"), "{what}: {message}");
+            }
+            other => panic!("{what}: expected the checksum to fail, got {other:?}"),
+        }
+    }
+    // A file without a checksum (written before it existed) still loads.
+    let older = with_metadata(&bytes, |m| {
+        m.remove("checksum").expect("written with a checksum");
+    });
+    assert_same_model(&model, &SapSom::from_bytes(&older).unwrap());
+}
 
 #[test]
 fn missing_files_and_directories_are_io_errors() {
