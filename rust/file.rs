@@ -520,13 +520,13 @@ impl SapSom {
             .metadata()
             .as_ref()
             .ok_or_else(|| format_error("the safetensors header has no metadata"))?;
-        check_checksum(meta, &bytes[8 + header_len..])?;
         let Header {
             version,
             params,
             action_inputs,
             counters,
         } = header_params(meta)?;
+        check_checksum(meta, &bytes[8 + header_len..])?;
         let tensors = SafeTensors::deserialize(bytes)
             .map_err(|e| format_error(format!("not a safetensors file ({e})")))?;
         let mut names = tensors.names();

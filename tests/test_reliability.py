@@ -1636,8 +1636,12 @@ def load_or_refuse(blob: bytes) -> SapSom | None:
 
 
 def edited(fn: Callable[[dict[str, Any], bytes], tuple[object, bytes]]) -> Callable[[], bytes]:
+    """The file edited by ``fn``, without its checksum (as files written before
+    it existed are), so that the check the edit aims at is the one that fails."""
+
     def make() -> bytes:
         header, data = split_file(WITHOUT_READOUTS)
+        del header["__metadata__"]["checksum"]
         return join_file(*fn(header, data))
 
     return make
