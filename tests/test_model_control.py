@@ -305,9 +305,10 @@ def test_an_action_unknown_at_the_goal_is_linearised_at_the_nearest_unit_with_da
     assert at_goal["known"].all()
 
 
-def test_model_based_planners_refuse_policy_files(model: SapSom, tmp_path) -> None:
-    with pytest.raises(SapSomError):
-        model.planner(UPRIGHT, planner="lqr").save_policy(tmp_path / "p.sapsom-policy")
+def test_the_sampling_planner_refuses_a_policy_file(model: SapSom, tmp_path) -> None:
+    with pytest.raises(SapSomError, match="samples action sequences"):
+        model.planner(UPRIGHT, planner="mpc").save_policy(tmp_path / "p.sapsom-policy")
+    assert not (tmp_path / "p.sapsom-policy").exists()
 
 
 def test_a_loaded_model_plans_as_the_saved_one(model: SapSom, tmp_path) -> None:

@@ -8,6 +8,7 @@ state, and the planner specification those options travel in.
 from __future__ import annotations
 
 import pickle
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -282,3 +283,13 @@ def test_a_spec_refuses_what_its_planner_does_not_take(
 ) -> None:
     with pytest.raises(ValueError, match=match):
         PlannerSpec(name, **options)  # type: ignore[arg-type]
+
+
+def test_a_hybrid_says_why_it_has_no_policy_artifact(cartpole: SapSom, tmp_path: Path) -> None:
+    planner = cartpole.planner(UPRIGHT, "value", chain="readout", local="lqr")
+    with pytest.raises(ValueError, match="switches between its table and LQR"):
+        planner.save_policy(tmp_path / "policy.bin")
+    assert not (tmp_path / "policy.bin").exists()
+    # The table alone exports.
+    cartpole.planner(UPRIGHT, "value", chain="readout").save_policy(tmp_path / "policy.bin")
+    assert (tmp_path / "policy.bin").stat().st_size > 0

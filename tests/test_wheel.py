@@ -10,6 +10,7 @@ level), since what it checks is that the sources build, not their speed."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import subprocess
@@ -131,7 +132,16 @@ def test_wheel_installs_and_runs_without_a_rust_toolchain(wheel: Path, tmp_path:
 def test_sdist_builds_and_runs(sdist: Path, tmp_path: Path) -> None:
     assert sdist.name == "sapsom_rs-0.1.0.tar.gz", sdist.name
     bin_dir = fresh_venv(tmp_path / "venv")
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "sdist-check"
+    # A build directory of this sdist's own: maturin writes an sdist's files
+    # with one fixed time stamp, so cargo would take an older sdist's build as
+    # fresh.
+    checks = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "sdist-check"
+    digest = hashlib.sha256(sdist.read_bytes()).hexdigest()[:16]
+    if checks.is_dir():
+        for old in checks.iterdir():
+            if old.name != digest:
+                shutil.rmtree(old, ignore_errors=True)
+    target = checks / digest
     env = {
         **os.environ,
         "PATH": os.pathsep.join([str(bin_dir), os.environ["PATH"]]),

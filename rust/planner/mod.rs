@@ -1262,6 +1262,12 @@ impl Planner {
             cost: best.cost,
         })
     }
+
+    /// The compiled local maps a rollout or model-based planner predicts
+    /// with (what its policy artifact holds).
+    pub(crate) fn local_maps(&self) -> Option<&LocalMaps> {
+        self.rollouts.as_ref().map(|r| &r.maps)
+    }
 }
 
 /// Whether a state of LQR cost-to-go `v` lies outside the hybrid's region of

@@ -19,6 +19,7 @@ mod goal;
 mod plan;
 mod planner;
 mod planner_spec;
+mod policy;
 mod sapsom;
 mod schedule;
 
@@ -26,11 +27,12 @@ use cartpole::PyCartPole;
 use continuous_planner::PyContinuousPlanner;
 use control_result::PyControlResult;
 use episode_stats::PyEpisodeStats;
-use errors::{ModelFileError, SapSomError};
+use errors::{ModelFileError, PolicyFileError, SapSomError};
 use goal::PyGoal;
 use plan::PyPlan;
 use planner::PyPlanner;
 use planner_spec::PyPlannerSpec;
+use policy::PyPolicy;
 use sapsom::PySapSom;
 use schedule::exponential_schedule;
 
@@ -41,12 +43,14 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_HORIZON", MAX_HORIZON)?;
     m.add("SapSomError", py.get_type::<SapSomError>())?;
     m.add("ModelFileError", py.get_type::<ModelFileError>())?;
+    m.add("PolicyFileError", py.get_type::<PolicyFileError>())?;
     m.add_class::<PySapSom>()?;
     m.add_class::<PyGoal>()?;
     m.add_class::<PyPlan>()?;
     m.add_class::<PyPlanner>()?;
     m.add_class::<PyPlannerSpec>()?;
     m.add_class::<PyContinuousPlanner>()?;
+    m.add_class::<PyPolicy>()?;
     m.add_class::<PyEpisodeStats>()?;
     m.add_class::<PyControlResult>()?;
     m.add_class::<PyCartPole>()?;
