@@ -49,6 +49,10 @@ __all__ = [
     "GENERIC",
     "LANDING",
     "REACHING",
+    "SWING_UP",
+    "SWING_UP_ACROBOT",
+    "SWING_UP_MOUNTAIN_CAR",
+    "SWING_UP_PENDULUM",
     "TASKS",
     "GoalOf",
     "Reference",
@@ -262,6 +266,63 @@ GENERIC = replace(
     planning=Planning("value", discount=0.99),
 )
 
+#: The swing-up recipes: :data:`GENERIC`'s exploration, the raw goal (not
+#: read in the metric), and the value planner on a chain synthesised from the
+#: local linear readouts (:class:`sapsom_rs.PlannerSpec`'s ``chain="readout"``):
+#: every unit's codebook vector and draws from its data stepped by the readout
+#: under each action, held ``hold`` steps and on until the state leaves its
+#: unit (at most ``max_hold``). The counted chain needs every column visited
+#: many times; the readouts pool each unit's data, so the chain is known from a
+#: fifth to a seventh of the steps. Tuned on seeds 100..109 only
+#: (BENCHMARKS.md, the swing-ups).
+SWING_UP = replace(
+    GENERIC,
+    goals_in_metric=False,
+    planning=Planning("value", discount=0.99, chain="readout", hold=1, max_hold=4, samples=32),
+)
+
+#: MountainCar-v0: 40 exploration episodes of at most 250 decisions on a
+#: 24 x 24 map (about 22,000 environment steps; the flag ends an episode early).
+SWING_UP_MOUNTAIN_CAR = replace(
+    SWING_UP,
+    name="mountain car",
+    rows=24,
+    cols=24,
+    pretrain_episodes=10,
+    train_episodes=30,
+    exploration_steps=250,
+)
+
+#: Acrobot-v1: 60 exploration episodes on a 20 x 20 map (larger maps leave
+#: some seeds' units too few samples at this budget), discount 0.995.
+SWING_UP_ACROBOT = replace(
+    SWING_UP,
+    name="acrobot",
+    rows=20,
+    cols=20,
+    pretrain_episodes=10,
+    train_episodes=50,
+    exploration_steps=250,
+    transition_learning_rate=0.1,
+    planning=replace(SWING_UP.planning, discount=0.995),
+)
+
+#: Pendulum-v1: 100 exploration episodes of 200 environment steps on a
+#: 24 x 24 map, two replays, the chain held 2 steps, and the goal held by LQR
+#: where the model says LQR holds it (``local="lqr"``: the chain's units are
+#: too coarse to balance on).
+SWING_UP_PENDULUM = replace(
+    SWING_UP,
+    name="pendulum",
+    rows=24,
+    cols=24,
+    pretrain_episodes=20,
+    train_episodes=80,
+    exploration_steps=100,
+    replays=2,
+    planning=Planning("value", discount=0.99, chain="readout", hold=2, local="lqr"),
+)
+
 register(
     Task(
         env_id="CartPole-v1",
@@ -284,15 +345,7 @@ register(
         precision=(1.0, 0.0),
         max_steps=200,
         success=terminates,
-        recipe=replace(
-            GENERIC,
-            name="mountain car",
-            rows=24,
-            cols=24,
-            pretrain_episodes=40,
-            train_episodes=220,
-            exploration_steps=250,
-        ),
+        recipe=SWING_UP_MOUNTAIN_CAR,
         action_repeat=4,
         at_end="stop",
         description="reach the flag (position 0.5) within 200 steps",
@@ -314,17 +367,7 @@ register(
         precision=(1.0, 0.0, 1.0, 0.0, 0.0, 0.0),
         max_steps=500,
         success=terminates,
-        recipe=replace(
-            GENERIC,
-            name="acrobot",
-            rows=32,
-            cols=32,
-            pretrain_episodes=60,
-            train_episodes=240,
-            exploration_steps=250,
-            transition_learning_rate=0.1,
-            planning=Planning("value", discount=0.995),
-        ),
+        recipe=SWING_UP_ACROBOT,
         action_repeat=2,
         at_end="stop",
         description="swing the tip above the line within 500 steps",
@@ -467,16 +510,7 @@ register(
         precision=(1.0, 1.0, 0.1),
         max_steps=200,
         success=upright_at_end,
-        recipe=replace(
-            GENERIC,
-            name="pendulum",
-            rows=32,
-            cols=32,
-            pretrain_episodes=100,
-            train_episodes=650,
-            exploration_steps=100,
-            replays=1,
-        ),
+        recipe=SWING_UP_PENDULUM,
         action_repeat=2,
         description="swing up and hold upright, torques -2, 0, 2",
         observation_names=("cos(theta)", "sin(theta)", "theta_dot"),
