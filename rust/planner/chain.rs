@@ -19,7 +19,7 @@
 //! the discounted goal cost paid on the way (`c(x) = sum_i pi_i (x_i - g_i)^2`
 //! of the state itself, so a chain step sees more than its units' codebook
 //! vectors; `tau_j` the learned chance that entering `j` ends the episode and
-//! `S` what an end costs, as in [`super::value`]), and the landing `j_k` with
+//! `S` what an end costs, as in the value planner (`planner/value.rs`)), and the landing `j_k` with
 //! the discounted surviving mass `beta^k m_k`. Averaged over `X_s`:
 //!
 //! ```text
@@ -29,7 +29,7 @@
 //!
 //! a discounted semi-Markov decision process whose columns sum to at most
 //! `beta` (one step of the counted chain is the case `k = 1`), solved by the
-//! value iteration of [`super::value`]. Holding until the state leaves its
+//! value iteration of the value planner (`planner/value.rs`). Holding until the state leaves its
 //! unit keeps a slow state (a pendulum at rest) from looking like a fixed
 //! point: a column stays at `s` only if no held action moves any of its
 //! points out within `H` steps.

@@ -226,7 +226,7 @@ pub enum PlannerKind {
     /// Expected discounted cost on the learned chain:
     /// `Q(s, a) = sum_s' P_a(s' | s) (c(s') + beta V(s'))`, on the counted
     /// chain or one synthesised from the readouts ([`chain`]), optionally
-    /// with the goal held by LQR where it holds ([`hybrid`]).
+    /// with the goal held by LQR where it holds (`planner/hybrid.rs`).
     Value {
         /// `beta`: in (0, 1) without a horizon, (0, 1] with one.
         discount: f64,
@@ -1015,7 +1015,7 @@ impl Planner {
     }
 
     /// The hybrid's level `l`: decisions from states of LQR cost-to-go
-    /// `V(u) <= l` are LQR's, the others the chain's ([`hybrid`]); None for
+    /// `V(u) <= l` are LQR's, the others the chain's (`planner/hybrid.rs`); None for
     /// the other planners.
     pub fn region(&self) -> Option<f64> {
         self.model.as_ref().and_then(|m| m.region)
