@@ -52,6 +52,7 @@ py-test: install wheel sdist c-example
 	SAPSOM_WHEEL="$$(ls $(DIST)/sapsom_rs-*-cp310-abi3-*.whl)" \
 	SAPSOM_SDIST=$(DIST)/sapsom_rs-0.1.0.tar.gz SAPSOM_C_DECIDE=$(TARGET)/c/decide \
 	SAPSOM_C_CARTPOLE=$(TARGET)/c/cartpole \
+	SAPSOM_NO_STD_CHECK=$(TARGET)/release/examples/check_decisions \
 	$(BIN)/python -m pytest -n auto --dist loadfile
 
 # The abi3 wheel (CPython >= 3.10; maturin's auditwheel check picks the manylinux
@@ -65,9 +66,11 @@ sdist: $(BIN)/maturin
 	$(BIN)/maturin sdist --out $(DIST)
 
 # The C examples (examples/c/decide.c, examples/c/cartpole.c) against the C
-# ABI's static library.
+# ABI's static library, and sapsom_infer's check_decisions example built with
+# the crate alone (its no_std code, as a firmware runs it).
 c-example:
 	cargo build --release -p sapsom_capi
+	cargo build --release -p sapsom_infer --example check_decisions
 	mkdir -p $(TARGET)/c
 	for example in decide cartpole; do \
 		gcc -O2 -std=c11 -Wall -Wextra -Werror -Iinclude examples/c/$$example.c \

@@ -6,10 +6,13 @@ planners do; damaged, truncated and newer-version artifacts of every kind are
 refused with a reason.
 
 The C binaries are ``$SAPSOM_C_DECIDE`` and ``$SAPSOM_C_CARTPOLE`` when set
-(``make c-example`` builds them); otherwise this module builds them."""
+(``make c-example`` builds them), and so is ``$SAPSOM_NO_STD_CHECK``, the
+no_std build's ``check_decisions`` example; otherwise this module builds
+them."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import struct
@@ -23,7 +26,7 @@ from sapsom_rs import ContinuousPlanner, Goal, Planner, Policy, PolicyFileError,
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.recipes import MODEL_PREDICTIVE, train_agent
 from sapsom_rs.tasks.registry import get
-from test_capi import build_decide, run
+from test_capi import ROOT, build_decide, run
 from test_continuous_actions import pendulum_step, trained
 
 #: The box around CartPole's goal the decisions are compared on.
@@ -47,6 +50,26 @@ def decide_binary(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def cartpole_binary(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return binary("cartpole", "SAPSOM_C_CARTPOLE", tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def no_std_binary() -> Path:
+    """``crates/sapsom_infer/examples/check_decisions.rs``, built with the
+    crate alone (no ``std`` feature: the code a firmware runs)."""
+    given = os.environ.get("SAPSOM_NO_STD_CHECK")
+    if given:
+        return Path(given)
+    assert shutil.which("cargo"), "the no_std check needs cargo"
+    built = subprocess.run(
+        ["cargo", "build", "--release", "-p", "sapsom_infer", "--example", "check_decisions",
+         "--message-format=json"],
+        cwd=ROOT, check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    for line in built.stdout.splitlines():
+        message = json.loads(line)
+        if message.get("reason") == "compiler-artifact" and message.get("executable"):
+            return Path(message["executable"])
+    raise AssertionError("cargo built no check_decisions")
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +101,11 @@ def states(seed: int, n: int = 2000) -> np.ndarray:
 
 @pytest.mark.parametrize("kind", ["lqr", "lookahead"])
 def test_exported_decisions_are_the_planners_bit_for_bit(
-    kind: str, planners: dict[str, Planner], decide_binary: Path, tmp_path: Path
+    kind: str,
+    planners: dict[str, Planner],
+    decide_binary: Path,
+    no_std_binary: Path,
+    tmp_path: Path,
 ) -> None:
     planner = planners[kind]
     path = tmp_path / "policy.bin"
@@ -93,9 +120,10 @@ def test_exported_decisions_are_the_planners_bit_for_bit(
     assert isinstance(policy.decide(u[0]), int)
     (tmp_path / "states.f32").write_bytes(u.tobytes())
     (tmp_path / "expected.u8").write_bytes(expected.astype(np.uint8).tobytes())
-    done = run(decide_binary, path, tmp_path / "states.f32", tmp_path / "expected.u8", 0)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert f"decisions {len(u)}, matching {len(u)}" in done.stdout
+    for binary in [decide_binary, no_std_binary]:
+        done = run(binary, path, tmp_path / "states.f32", tmp_path / "expected.u8", 0)
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert f"decisions {len(u)}, matching {len(u)}" in done.stdout
     with pytest.raises(SapSomError, match="4 numbers"):
         policy.decide([0.0, 0.0, 0.0])
     with pytest.raises(SapSomError, match="finite"):
@@ -103,7 +131,7 @@ def test_exported_decisions_are_the_planners_bit_for_bit(
 
 
 def test_continuous_lqr_decides_what_the_planner_acts(
-    continuous: ContinuousPlanner, tmp_path: Path
+    continuous: ContinuousPlanner, decide_binary: Path, no_std_binary: Path, tmp_path: Path
 ) -> None:
     path = tmp_path / "policy.bin"
     continuous.save_policy(path)
@@ -123,6 +151,19 @@ def test_continuous_lqr_decides_what_the_planner_acts(
     assert np.abs(theirs).max() > 0.1, "not clamped everywhere"
     assert (np.abs(theirs) == 1.5).any(), "clamped somewhere"
     np.testing.assert_allclose(ours, theirs, rtol=1e-6, atol=1e-30)
+    # The C ABI and the no_std build against the planner's actions, to 1e-6
+    # relative; a component moved by 1e-5 relative is found.
+    (tmp_path / "states.f32").write_bytes(u.astype("<f4").tobytes())
+    expected = theirs.astype("<f4")
+    wrong = expected.copy()
+    k = int(np.argmax((np.abs(expected[:, 0]) > 0.1) & (np.abs(expected[:, 0]) < 1.5)))
+    wrong[k, 0] *= 1.0 + 1e-5
+    for binary in [decide_binary, no_std_binary]:
+        for given, returncode, matching in [(expected, 0, 2000), (wrong, 1, 1999)]:
+            (tmp_path / "expected.f32").write_bytes(given.tobytes())
+            done = run(binary, path, tmp_path / "states.f32", tmp_path / "expected.f32", 0)
+            assert done.returncode == returncode, done.stdout + done.stderr
+            assert f"decisions 2000, matching {matching}" in done.stdout
 
 
 def test_planners_without_an_artifact_form_say_why(agent: SapSomAgent, tmp_path: Path) -> None:
