@@ -169,32 +169,54 @@ fn fixed_point(
     let entering = Entering::new(chain, costs, discount, None, at_end);
     let mut z = vec![0.0f32; n];
     entering.lookahead(&values, &mut z);
+    let sweeps = gauss_seidel(&mut values, discount, |s, _| {
+        let mut best = f64::INFINITY;
+        for a in 0..k {
+            let column = chain.column(a, s);
+            let stay = f64::from(column[s]);
+            let rest = f64::from(kernels::dot(column, &z)) - stay * f64::from(z[s]);
+            best = best.min((stay * entering.cost[s] + rest) / (1.0 - entering.discount[s] * stay));
+        }
+        z[s] = (entering.cost[s] + entering.discount[s] * best) as f32;
+        best
+    });
+    let mut q = vec![0.0; k * n];
+    backup(chain, &z, &mut q);
+    greedy_tables(q, values, sweeps)
+}
+
+/// Gauss-Seidel sweeps over the units, `V(s) <- best_at(s, V)` in order with
+/// the values already updated, until the contraction bound
+/// `beta / (1 - beta) * (change of the last sweep)` puts every value within
+/// [`VALUE_TOLERANCE`] of the largest (or [`MAX_VALUE_ITERATIONS`] sweeps);
+/// returns the sweeps made.
+fn gauss_seidel(
+    values: &mut [f64],
+    discount: f64,
+    mut best_at: impl FnMut(usize, &[f64]) -> f64,
+) -> usize {
     let mut sweeps = 0;
     while sweeps < MAX_VALUE_ITERATIONS {
         sweeps += 1;
         let mut change = 0.0f64;
-        for s in 0..n {
-            let mut best = f64::INFINITY;
-            for a in 0..k {
-                let column = chain.column(a, s);
-                let stay = f64::from(column[s]);
-                let rest = f64::from(kernels::dot(column, &z)) - stay * f64::from(z[s]);
-                best = best
-                    .min((stay * entering.cost[s] + rest) / (1.0 - entering.discount[s] * stay));
-            }
+        for s in 0..values.len() {
+            let best = best_at(s, values);
             change = change.max((best - values[s]).abs());
             values[s] = best;
-            z[s] = (entering.cost[s] + entering.discount[s] * best) as f32;
         }
         let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if change * discount / (1.0 - discount) <= VALUE_TOLERANCE * scale {
             break;
         }
     }
-    let mut q = vec![0.0; k * n];
-    backup(chain, &z, &mut q);
-    let mut choices = vec![0u8; n];
-    greedy(&q, n, &mut choices, &mut values);
+    sweeps
+}
+
+/// The tables of the action values `q` (K x N): the greedy choices, `values`
+/// set to `min_a Q(s, a)`, after `sweeps` sweeps.
+fn greedy_tables(q: Vec<f64>, mut values: Vec<f64>, sweeps: usize) -> Tables {
+    let mut choices = vec![0u8; values.len()];
+    greedy(&q, values.len(), &mut choices, &mut values);
     Tables {
         q,
         values,
@@ -225,31 +247,21 @@ pub(super) fn semi_fixed_point(chain: &SemiChain, discount: f64, start: Option<&
         },
         <[f64]>::to_vec,
     );
-    let mut sweeps = 0;
-    while sweeps < MAX_VALUE_ITERATIONS {
-        sweeps += 1;
-        let mut change = 0.0f64;
-        for s in 0..n {
-            let mut best = f64::INFINITY;
-            for a in 0..k {
-                let (mut stay, mut rest) = (0.0, chain.cost(a, s));
-                for &(j, m) in chain.landing(a, s) {
-                    if j as usize == s {
-                        stay = m;
-                    } else {
-                        rest += m * values[j as usize];
-                    }
+    let sweeps = gauss_seidel(&mut values, discount, |s, values| {
+        let mut best = f64::INFINITY;
+        for a in 0..k {
+            let (mut stay, mut rest) = (0.0, chain.cost(a, s));
+            for &(j, m) in chain.landing(a, s) {
+                if j as usize == s {
+                    stay = m;
+                } else {
+                    rest += m * values[j as usize];
                 }
-                best = best.min(rest / (1.0 - stay));
             }
-            change = change.max((best - values[s]).abs());
-            values[s] = best;
+            best = best.min(rest / (1.0 - stay));
         }
-        let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if change * discount / (1.0 - discount) <= VALUE_TOLERANCE * scale {
-            break;
-        }
-    }
+        best
+    });
     let mut q = vec![0.0; k * n];
     for (a, row) in q.chunks_exact_mut(n).enumerate() {
         for (s, q) in row.iter_mut().enumerate() {
@@ -261,14 +273,7 @@ pub(super) fn semi_fixed_point(chain: &SemiChain, discount: f64, start: Option<&
                     .sum::<f64>();
         }
     }
-    let mut choices = vec![0u8; n];
-    greedy(&q, n, &mut choices, &mut values);
-    Tables {
-        q,
-        values,
-        choices,
-        iterations: sweeps,
-    }
+    greedy_tables(q, values, sweeps)
 }
 
 #[cfg(test)]
