@@ -9,13 +9,14 @@ ported bit for bit, see ``tests/test_cartpole_parity.py``):
 - ``"native"`` drives the Rust :class:`sapsom_rs.CartPole` (its own random
   reset streams; greedy control runs entirely in Rust, parallel across cores).
 
-Exploration episodes run on the unwrapped environment and end by termination
-(as the paper trained on CartPole) or at a step cap; evaluation episodes are
-capped (200 steps, the paper's ``CartPole-v0`` setting).
+Exploration episodes run without gymnasium's time limit and end by
+termination (as the paper trained on CartPole) or at a step cap; evaluation
+episodes are capped (200 steps, the paper's ``CartPole-v0`` setting).
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Literal, Protocol
@@ -33,11 +34,45 @@ BACKENDS: tuple[Backend, ...] = ("gymnasium", "native")
 #: CartPole episode lasts about 22 steps).
 MAX_EXPLORATION_STEPS = 100_000
 
+#: The packages that register a namespace of gymnasium environments when
+#: imported, by namespace (gymnasium does not import them itself):
+#: ``dm_control/...`` is shimmy's (the ``tasks`` extra).
+REGISTERING_PACKAGES = {"dm_control": "shimmy"}
+
+
+def register_namespace(env_id: str) -> None:
+    """Imports the package that registers ``env_id``'s namespace with
+    gymnasium (:data:`REGISTERING_PACKAGES`), unless gymnasium knows the id;
+    nothing for the other ids."""
+    package = REGISTERING_PACKAGES.get(env_id.partition("/")[0]) if "/" in env_id else None
+    if package is None or env_id in gymnasium.registry:
+        return
+    try:
+        importlib.import_module(package)
+    except ImportError as err:
+        raise SapSomError(
+            f"{env_id} is registered by the {package} package, which failed to import "
+            f"({err}): pip install 'sapsom_rs[tasks]'"
+        ) from err
+
+
+#: The wrappers ``gymnasium.make`` puts on the outside of every environment,
+#: which :class:`GymnasiumEnvironment` drives without: the time limit (the
+#: loops cap episodes themselves) and the order and API checks (a loop may set
+#: a state and step from it without a reset).
+MAKE_WRAPPERS: tuple[type[gymnasium.Wrapper[Any, Any, Any, Any]], ...] = (
+    gymnasium.wrappers.TimeLimit,
+    gymnasium.wrappers.OrderEnforcing,
+    gymnasium.wrappers.PassiveEnvChecker,
+)
+
 
 #: Maps an environment's observation, and the state it mapped the previous
 #: one to (None at a reset), to the model's state: a feature map, which may
-#: carry what the observation forgets (an angle unwrapped across steps).
-Observation = Callable[[npt.NDArray[np.float32], npt.NDArray[np.float32] | None], npt.ArrayLike]
+#: carry what the observation forgets (an angle unwrapped across steps). The
+#: observation of a flat ``Box`` space comes as a float32 array, any other as
+#: the environment gives it (a dict of arrays for a ``Dict`` space).
+Observation = Callable[[Any, npt.NDArray[np.float32] | None], npt.ArrayLike]
 
 PlannerName = Literal["search", "path", "value", "lqr", "mpc", "ilqr"]
 #: Every readout :meth:`sapsom_rs.SapSom.predict` knows.
@@ -225,22 +260,29 @@ class GymnasiumEnvironment:
     """A gymnasium environment behind the verbs the loops use.
 
     ``env_id`` is made with ``gymnasium.make`` (or ``env``, an environment
-    object, is used as it is). Its observation space must be a ``Box``; its
-    action space ``Discrete`` (the model's actions are its actions) or a
-    ``Box``, whose model actions are the entries of ``actions`` (the
-    discretization, one value or one vector each: for example Pendulum's
-    torques ``[-2, 0, 2]``). ``action_repeat`` k holds each action for k
-    environment steps (the model sees every k-th observation; k = 1 is the
-    paper's). Without ``max_steps`` the loops drive the unwrapped environment
-    (termination only; step caps are applied by the loops, so one
-    environment serves exploration and evaluation alike); with it they drive
-    gymnasium's ``TimeLimit`` of that many environment steps, whose
-    truncation ends an evaluation episode as gymnasium's own loop does.
-    ``observation`` maps each observation the environment gives, with the
-    state it mapped the previous one to (None at a reset), to the state the
-    model sees (a feature map: for example Reacher's joint angles, unwrapped);
-    the environment's own is kept in :attr:`observation_given`. Default: the
-    observation as it is.
+    object, is used with the wrappers it has, such as ``FlattenObservation``).
+    Its observation space must be a flat ``Box`` unless ``observation`` maps
+    its observations; its action space ``Discrete`` (the model's actions are
+    its actions) or a ``Box``, whose model actions are the entries of
+    ``actions`` (the discretization, one value or one vector each: for
+    example Pendulum's torques ``[-2, 0, 2]``). ``action_repeat`` k holds
+    each action for k environment steps (the model sees every k-th
+    observation; k = 1 is the paper's).
+
+    The loops drive the environment without the wrappers ``gymnasium.make``
+    puts on the outside of every environment (:data:`MAKE_WRAPPERS`: the
+    time limit and the order and API checks), so that episodes end by
+    termination only and the loops cap them (one environment serves
+    exploration and evaluation alike); every other wrapper stays, and so
+    does a time limit under one (its truncation ends episodes). With
+    ``max_steps`` a ``TimeLimit`` of that many environment steps is put back
+    on the outside, whose truncation ends an evaluation episode as
+    gymnasium's own loop does. ``observation`` maps each observation the
+    environment gives, with the state it mapped the previous one to (None
+    at a reset), to the state the model sees (a feature map: for example
+    Reacher's joint angles, unwrapped, or the state of a ``Dict``
+    observation); the environment's own, flattened (``gymnasium.spaces.flatten``),
+    is kept in :attr:`observation_given`. Default: the observation as it is.
     """
 
     def __init__(
@@ -257,25 +299,40 @@ class GymnasiumEnvironment:
         if action_repeat < 1:
             raise SapSomError(f"action_repeat must be >= 1, got {action_repeat}")
         if env is None:
+            register_namespace(env_id)
             kwargs: dict[str, Any] = {"render_mode": "rgb_array"} if render else {}
-            if max_steps is not None:
-                kwargs["max_episode_steps"] = max_steps
             env = gymnasium.make(env_id, **kwargs)
-        elif max_steps is not None:
-            env = gymnasium.wrappers.TimeLimit(env, max_steps)
         self.env_id = env_id if env.spec is None else env.spec.id
         self._wrapped = env
         # CartPoleEnv's state and steps_beyond_terminated are not on gymnasium's Env type.
         self._env: Any = env.unwrapped
-        self._driven: Any = env if max_steps is not None else env.unwrapped
-        self.dim = observation_dim(env.observation_space)
+        driven = env
+        while isinstance(driven, MAKE_WRAPPERS):
+            driven = driven.env
+        if max_steps is not None:
+            driven = gymnasium.wrappers.TimeLimit(driven, max_steps)
+        self._driven: Any = driven
+        space = env.observation_space
+        self._space = space
+        self._flat = _is_flat_box(space)
+        if not self._flat and observation is None:
+            raise SapSomError(
+                f"SapSom needs a flat Box observation space, {self.env_id} has {space}: wrap "
+                "the environment in gymnasium.wrappers.FlattenObservation, or give an "
+                "observation map (observation=...) that makes the model's state of its "
+                "observations"
+            )
         self._observation = observation
         self._state: npt.NDArray[np.float32] | None = None
-        #: The environment's own observation at the last reset or step
-        #: (before ``observation`` maps it to the model's state).
-        self.observation_given = np.zeros(self.dim, dtype=np.float32)
+        #: The environment's own observation at the last reset or step,
+        #: flattened (before ``observation`` maps it to the model's state).
+        self.observation_given = np.zeros(gymnasium.spaces.flatdim(space), dtype=np.float32)
+        self.dim = self.observation_given.size
         if observation is not None:
-            self.dim = _mapped_dim(observation, env.observation_space)
+            sample = space.sample()
+            self.dim = _mapped_dim(
+                observation, np.asarray(sample, dtype=np.float32) if self._flat else sample
+            )
         self._actions = discretization(env.action_space, actions)
         self.n_actions = len(self._actions)
         #: The continuous action of each model action, (n_actions, M), for a
@@ -306,10 +363,15 @@ class GymnasiumEnvironment:
 
     def _observe(self, obs: Any) -> npt.NDArray[np.float32]:
         """The model's state for the environment's observation ``obs``."""
-        self.observation_given = np.asarray(obs, dtype=np.float32)
+        if self._flat:
+            self.observation_given = np.asarray(obs, dtype=np.float32)
+        else:
+            flat = gymnasium.spaces.flatten(self._space, obs)
+            self.observation_given = np.asarray(flat, dtype=np.float32)
         if self._observation is None:
             return self.observation_given
-        state = np.asarray(self._observation(self.observation_given, self._state), np.float32)
+        given = self.observation_given if self._flat else obs
+        state = np.asarray(self._observation(given, self._state), np.float32)
         self._state = state
         return state
 
@@ -369,17 +431,16 @@ class GymnasiumEnvironment:
         self._wrapped.close()
 
 
-def observation_dim(space: gymnasium.Space[Any]) -> int:
-    """D of a flat ``Box`` observation space (what a map can recognise)."""
-    if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-        raise SapSomError(f"SapSom needs a flat Box observation space, got {space}")
-    return int(space.shape[0])
+def _is_flat_box(space: gymnasium.Space[Any]) -> bool:
+    """Whether ``space`` is a flat ``Box`` (observations a map recognises as they are)."""
+    return isinstance(space, gymnasium.spaces.Box) and len(space.shape) == 1
 
 
-def _mapped_dim(observation: Observation, space: gymnasium.Space[Any]) -> int:
-    """D of the states ``observation`` maps ``space``'s observations to (one
-    flat, non-empty array per observation, checked on a sample)."""
-    state = np.asarray(observation(np.asarray(space.sample(), dtype=np.float32), None))
+def _mapped_dim(observation: Observation, sample: Any) -> int:
+    """D of the states ``observation`` maps observations to (one flat,
+    non-empty array per observation, checked on ``sample``, one
+    observation as the map receives it)."""
+    state = np.asarray(observation(sample, None))
     if state.ndim != 1 or state.size == 0:
         raise SapSomError(
             f"an observation map must give a flat, non-empty state, got shape {state.shape}"

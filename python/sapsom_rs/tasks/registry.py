@@ -13,7 +13,8 @@ learns sees either.
 >>> from sapsom_rs import tasks
 >>> sorted(tasks.TASKS)  # doctest: +NORMALIZE_WHITESPACE
 ['Acrobot-v1', 'CartPole-v1', 'InvertedDoublePendulum-v5', 'InvertedPendulum-v5',
- 'LunarLander-v3', 'MountainCar-v0', 'Pendulum-v1', 'Reacher-v5']
+ 'LunarLander-v3', 'MountainCar-v0', 'MountainCarContinuous-v0', 'Pendulum-v1',
+ 'Reacher-v5', 'dm_control/cartpole-swingup-v0']
 >>> tasks.get("MountainCar-v0").max_steps
 200
 
@@ -35,6 +36,7 @@ from sapsom_rs.env import Episode, GymnasiumEnvironment, Observation, Planning
 from sapsom_rs.recipes import IMPROVED, MODEL_PREDICTIVE, Recipe
 from sapsom_rs.tasks.states import (
     acrobot_state,
+    cartpole_swingup_state,
     double_pendulum_state,
     lander_flight_state,
     observed_state,
@@ -45,9 +47,11 @@ from sapsom_rs.tasks.states import (
 
 __all__ = [
     "BALANCING",
+    "CAR_SWING_UP",
     "DOUBLE_BALANCING",
     "GENERIC",
     "LANDING",
+    "POLE_SWING_UP",
     "REACHING",
     "TASKS",
     "GoalOf",
@@ -55,6 +59,7 @@ __all__ = [
     "Task",
     "get",
     "lands",
+    "pole_upright_at_end",
     "reaches",
     "register",
     "survives",
@@ -82,11 +87,20 @@ def terminates(episode: Episode) -> bool:
     return episode.terminated
 
 
-def upright_at_end(episode: Episode, *, share: float = 0.25, cos_theta: float = 0.9) -> bool:
+def upright_at_end(
+    episode: Episode, *, share: float = 0.25, cos_theta: float = 0.9, component: int = 0
+) -> bool:
     """Pendulum's success: over the last ``share`` of the episode every
-    observation has ``cos(theta) >= cos_theta`` (swung up and held)."""
+    observation has ``cos(theta) >= cos_theta`` (swung up and held), where
+    ``cos(theta)`` is the state's component ``component``."""
     k = max(1, round(share * (len(episode.states) - 1)))
-    return bool(np.all(episode.states[-k:, 0] >= cos_theta))
+    return bool(np.all(episode.states[-k:, component] >= cos_theta))
+
+
+def pole_upright_at_end(episode: Episode) -> bool:
+    """dm_control cartpole's success: :func:`upright_at_end` on the pole's
+    ``cos(theta)``, the state's component 1."""
+    return upright_at_end(episode, component=1)
 
 
 def reaches(episode: Episode, *, within: float = 0.02) -> bool:
@@ -529,5 +543,86 @@ register(
         references=(Reference("DQN (LunarLander-v2)", 154.4, 79.2, 100_000),),
         target_return=200.0,
         target_success=0.9,
+    )
+)
+
+
+#: The recipe of MountainCarContinuous-v0: :data:`GENERIC`'s map and
+#: exploration on a 16 x 16 map, 50 episodes of at most 100 held pushes
+#: (about 13,000 environment steps), and the value planner on the chain synthesised from the local
+#: linear readout (each unit's points held 2 to 8 readout steps), the flag's
+#: units absorbing (learned ends). The counted chain on the same model never
+#: reaches the flag (return -59 on seed 100). Tuned on seeds 100..109 only.
+CAR_SWING_UP = replace(
+    GENERIC,
+    name="continuous mountain car",
+    rows=16,
+    cols=16,
+    pretrain_episodes=10,
+    train_episodes=40,
+    exploration_steps=100,
+    planning=Planning("value", discount=0.99, chain="readout", hold=2, max_hold=8, samples=16),
+)
+
+register(
+    Task(
+        env_id="MountainCarContinuous-v0",
+        target=(0.45, 0.0),
+        precision=(1.0, 0.0),
+        max_steps=999,
+        success=terminates,
+        recipe=CAR_SWING_UP,
+        action_repeat=4,
+        at_end="stop",
+        description="reach the flag (position 0.45) within 999 steps, forces -1, 0, 1 "
+        "(the reward: +100 at the flag, minus 0.1 per step of the squared force)",
+        observation_names=("position", "velocity"),
+        actions=(-1.0, 0.0, 1.0),
+        state_of=observed_state,
+        quick=(2, 4),
+        references=(Reference("SAC", 94.7, None, 50_000),),
+        target_return=90.0,
+        target_success=0.95,
+    )
+)
+
+#: The recipe of dm_control's cartpole swing-up: :data:`GENERIC`'s map and
+#: exploration on a 24 x 24 map, 30 episodes of 250 held pushes (the 30,000
+#: environment steps of the budget), and the value planner on the chain
+#: synthesised from the local linear readout, blended with the counted chain
+#: where a column has about 10 or more learned transitions. Tuned on seeds
+#: 100..109 only: random pushes rarely bring the pole to rest upright, so the
+#: map has few upright units; the plan swings the pole up but does not hold it
+#: there (a local LQR did no better on the tuning seeds).
+POLE_SWING_UP = replace(
+    GENERIC,
+    name="cartpole swing-up",
+    rows=24,
+    cols=24,
+    pretrain_episodes=6,
+    train_episodes=24,
+    exploration_steps=250,
+    learn_termination=False,
+    planning=Planning(
+        "value", discount=0.99, chain="readout", hold=2, max_hold=8, samples=16, blend=10.0
+    ),
+)
+
+register(
+    Task(
+        env_id="dm_control/cartpole-swingup-v0",
+        target=(0.0, 1.0, 0.0, 0.0, 0.0),
+        precision=(0.1, 1.0, 1.0, 0.01, 0.01),
+        max_steps=1000,
+        success=pole_upright_at_end,
+        recipe=POLE_SWING_UP,
+        action_repeat=4,
+        description="swing the pole up and hold it upright, the cart centred, for 1000 "
+        "steps, forces -1, 0, 1 (dm_control through shimmy; the tasks extra)",
+        observation_names=("x", "cos(theta)", "sin(theta)", "x_dot", "theta_dot"),
+        actions=(-1.0, 0.0, 1.0),
+        observation=cartpole_swingup_state,
+        quick=(1, 2),
+        target_return=800.0,
     )
 )

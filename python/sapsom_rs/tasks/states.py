@@ -3,11 +3,14 @@
 - states for rendering an imagined observation (``Task.state_of``):
   :func:`observed_state`, :func:`pendulum_state`, :func:`acrobot_state`;
 - observation maps, the model's state for an observation (``Task.observation``):
-  :func:`double_pendulum_state`, :func:`reacher_joints`, :func:`lander_flight_state`;
+  :func:`double_pendulum_state`, :func:`reacher_joints`, :func:`lander_flight_state`,
+  :func:`cartpole_swingup_state`;
 - goals the environment draws each episode (``Task.goal_of``): :func:`reacher_goal`.
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +18,7 @@ import numpy.typing as npt
 __all__ = [
     "REACHER_LINKS",
     "acrobot_state",
+    "cartpole_swingup_state",
     "double_pendulum_state",
     "lander_flight_state",
     "observed_state",
@@ -105,3 +109,13 @@ def lander_flight_state(
     velocity)``: its observation without the two leg contacts, which switch
     only at touchdown."""
     return np.asarray(obs[:6], dtype=np.float64)
+
+
+def cartpole_swingup_state(
+    obs: Mapping[str, npt.NDArray[np.float64]], _previous: npt.NDArray[np.float32] | None
+) -> npt.NDArray[np.float64]:
+    """dm_control cartpole's state ``(x, cos theta, sin theta, x_dot,
+    theta_dot)`` from its ``Dict`` observation (``position``: the cart's
+    position and the pole angle's cosine and sine, 1 and 0 upright;
+    ``velocity``: the cart's and the pole's)."""
+    return np.concatenate([obs["position"], obs["velocity"]]).astype(np.float64)
