@@ -61,7 +61,7 @@ import numpy as np  # noqa: E402
 import sapsom_rs  # noqa: E402
 import stable_baselines3 as sb3  # noqa: E402
 import torch  # noqa: E402
-from sapsom_rs.env import Episode, seeds_for  # noqa: E402
+from sapsom_rs.env import Episode, register_namespace, seeds_for  # noqa: E402
 from sapsom_rs.studies.grid import parse_seeds  # noqa: E402
 from sapsom_rs.tasks import TASKS, Task, get  # noqa: E402
 from sapsom_rs.tasks.solve import SolveConfig, run  # noqa: E402
@@ -89,6 +89,9 @@ class ZooSettings:
     algo: str
     key: str
     hyperparams: dict[str, Any] = field(default_factory=dict)
+    #: False for a task the zoo has no entry for: stable-baselines3's defaults
+    #: (``key`` names them), which ``--check-zoo`` does not compare.
+    zoo: bool = True
 
     @property
     def n_envs(self) -> int:
@@ -100,7 +103,12 @@ class ZooSettings:
 
     @property
     def label(self) -> str:
-        return f"{self.algo.upper()} (rl-zoo3)"
+        return f"{self.algo.upper()} ({'rl-zoo3' if self.zoo else 'stable-baselines3 defaults'})"
+
+    @property
+    def named(self) -> str:
+        """Where the settings come from, as the notes say it."""
+        return f"{self.algo}.yml's {self.key!r} settings" if self.zoo else self.key
 
 
 #: dqn.yml's settings for Acrobot-v1 and for LunarLander-v3: the same under both keys.
@@ -243,6 +251,34 @@ ZOO: dict[str, ZooSettings] = {
         "Pendulum-v1",
         {"n_timesteps": 20_000, "policy": "MlpPolicy", "learning_rate": 1e-3},
     ),
+    # sac.yml, key "MountainCarContinuous-v0"
+    "MountainCarContinuous-v0": ZooSettings(
+        "sac",
+        "MountainCarContinuous-v0",
+        {
+            "n_timesteps": 50_000,
+            "policy": "MlpPolicy",
+            "learning_rate": 3e-4,
+            "buffer_size": 50_000,
+            "batch_size": 512,
+            "ent_coef": 0.1,
+            "train_freq": 32,
+            "gradient_steps": 32,
+            "gamma": 0.9999,
+            "tau": 0.01,
+            "learning_starts": 0,
+            "use_sde": True,
+            "policy_kwargs": {"log_std_init": -3.67, "net_arch": [64, 64]},
+        },
+    ),
+    # The zoo has no dm_control entry: SAC with stable-baselines3's defaults, for the
+    # 500,000 steps after which published state-based agents score about 800 to 870.
+    "dm_control/cartpole-swingup-v0": ZooSettings(
+        "sac",
+        "stable-baselines3's SAC defaults",
+        {"n_timesteps": 500_000, "policy": "MlpPolicy"},
+        zoo=False,
+    ),
 }
 
 
@@ -264,6 +300,8 @@ def zoo_differences() -> list[str]:
     folder = Path(rl_zoo3.__file__).parent / "hyperparams"
     out = []
     for env_id, settings in ZOO.items():
+        if not settings.zoo:
+            continue
         with open(folder / f"{settings.algo}.yml") as f:
             entry = yaml.safe_load(f).get(settings.key)
         if entry is None:
@@ -281,6 +319,17 @@ def zoo_differences() -> list[str]:
                     f"{env_id}: {settings.algo}.yml {settings.key!r} {k}: {zoo!r}, ours {ours!r}"
                 )
     return out
+
+
+def flattened(env_id: str) -> type[gymnasium.wrappers.FlattenObservation] | None:
+    """``FlattenObservation`` for an environment whose observation is a dict
+    (dm_control's: the peers' MLPs take a vector; flattened, it is the task's
+    state, the dict's entries in the order of their keys), else None."""
+    register_namespace(env_id)
+    env = gymnasium.make(env_id)
+    structured = isinstance(env.observation_space, gymnasium.spaces.Dict)
+    env.close()
+    return gymnasium.wrappers.FlattenObservation if structured else None
 
 
 def budget(steps: str, settings: ZooSettings, sapsom_steps: int) -> int:
@@ -305,7 +354,9 @@ def build(
     for k, v in hp.items():
         if isinstance(v, str) and v.startswith("lin_"):
             hp[k] = Linear(float(v.removeprefix("lin_")))
-    env: VecEnv = make_vec_env(env_id, n_envs=settings.n_envs, seed=seed)
+    env: VecEnv = make_vec_env(
+        env_id, n_envs=settings.n_envs, seed=seed, wrapper_class=flattened(env_id)
+    )
     if "noise_type" in hp:
         if hp.pop("noise_type") != "normal":
             raise ValueError(f"{env_id}: only the zoo's normal action noise is implemented")
@@ -324,6 +375,9 @@ def evaluate_peer(
     """Deterministic episodes, one per reset seed, on the task's environment
     with its time limit (observations normalized by the training statistics, frozen)."""
     env = gymnasium.make(task.env_id, max_episode_steps=task.max_steps)
+    flatten = flattened(task.env_id)
+    if flatten is not None:
+        env = flatten(env)
     discrete = isinstance(env.action_space, gymnasium.spaces.Discrete)
     returns, successes = [], []
     for s in seeds:
@@ -380,7 +434,7 @@ def one_seed(task: Task, seed: int, episodes: int, steps: str) -> dict[str, Any]
     finished = time.perf_counter()
     peer = {
         "agent": settings.label,
-        "zoo": f"{settings.algo}.yml {settings.key}",
+        "zoo": f"{settings.algo}.yml {settings.key}" if settings.zoo else None,
         "budget": total,
         **scores,
         "env_steps": int(model.num_timesteps),
@@ -441,7 +495,7 @@ def table(rows: list[dict[str, Any]], steps: str) -> str:
         if task.action_repeat > 1:
             ours += f", each held {task.action_repeat} steps"
         notes.append(
-            f"- {env_id}: {zoo.label} has {zoo.algo}.yml's {zoo.key!r} settings; it acts on "
+            f"- {env_id}: {zoo.label} has {zoo.named}; it acts on "
             f"the environment's action space ({space}), SapSom on {ours}; "
             f"seeds {', '.join(str(r['seed']) for r in mine)}, "
             f"{task.max_steps}-step episodes."
@@ -474,6 +528,7 @@ def action_text(action: float | Sequence[float]) -> str:
 def makeable(env_id: str) -> bool:
     """Whether gymnasium makes ``env_id`` here (MuJoCo's need the ``tasks`` extra)."""
     try:
+        register_namespace(env_id)
         gymnasium.make(env_id).close()
     except Exception as err:  # a missing dependency shows as any of several errors
         print(f"skipping {env_id}: {type(err).__name__}: {err}", file=sys.stderr)
