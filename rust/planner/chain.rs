@@ -45,6 +45,7 @@
 //! the same whatever the number of threads that synthesise it.
 
 use super::goal::{AtEnd, weighted_distance};
+use super::{Tables, value};
 use crate::error::{Result, value_error};
 use crate::readout::{Predictor, PredictorScratch, ReadoutStats};
 use crate::rng::Random;
@@ -224,7 +225,7 @@ impl SemiChain {
         support: f64,
     ) -> Self {
         let n = self.n_units;
-        let entering = super::value::Entering::new(counted, costs, discount, None, at_end);
+        let entering = value::Entering::new(counted, costs, discount, None, at_end);
         let columns = (0..self.n_actions() * n).map(|cell| {
             let (a, s) = (cell / n, cell % n);
             let w = stats.weight(a, s);
@@ -523,6 +524,57 @@ fn cholesky(cov: &[f64], d: usize) -> Vec<f64> {
         }
     }
     l
+}
+
+/// The value planner's tables on a synthesised chain: the fixed point of
+/// `V(s) = min_a C_a(s) + sum_s' M_a(s', s) V(s')` by the Gauss-Seidel sweeps
+/// of the counted chain's value iteration, each unit's self-landing solved
+/// exactly, `V(s) = min_a (C_a(s) + r_a) / (1 - M_a(s, s))` with
+/// `r_a = sum_{s' != s} M_a(s', s) V(s')`. Every column sums to at most
+/// `discount`, so the same contraction bound holds. Starts from `start` (a
+/// refresh) or `min_a C_a(s) / (1 - discount)`.
+pub(super) fn semi_fixed_point(chain: &SemiChain, discount: f64, start: Option<&[f64]>) -> Tables {
+    let (n, k) = (chain.n_units(), chain.n_actions());
+    let mut values = start.map_or_else(
+        || {
+            (0..n)
+                .map(|s| {
+                    (0..k)
+                        .map(|a| chain.cost(a, s))
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .map(|c| c / (1.0 - discount))
+                .collect()
+        },
+        <[f64]>::to_vec,
+    );
+    let sweeps = value::gauss_seidel(&mut values, discount, |s, values| {
+        let mut best = f64::INFINITY;
+        for a in 0..k {
+            let (mut stay, mut rest) = (0.0, chain.cost(a, s));
+            for &(j, m) in chain.landing(a, s) {
+                if j as usize == s {
+                    stay = m;
+                } else {
+                    rest += m * values[j as usize];
+                }
+            }
+            best = best.min(rest / (1.0 - stay));
+        }
+        best
+    });
+    let mut q = vec![0.0; k * n];
+    for (a, row) in q.chunks_exact_mut(n).enumerate() {
+        for (s, q) in row.iter_mut().enumerate() {
+            *q = chain.cost(a, s)
+                + chain
+                    .landing(a, s)
+                    .iter()
+                    .map(|&(j, m)| m * values[j as usize])
+                    .sum::<f64>();
+        }
+    }
+    value::greedy_tables(q, values, sweeps)
 }
 
 #[cfg(test)]

@@ -951,7 +951,7 @@ impl Planner {
                     }
                     _ => semi,
                 };
-                let tables = value::semi_fixed_point(&semi, discount, start);
+                let tables = chain::semi_fixed_point(&semi, discount, start);
                 kept = Some(Arc::new(Synthesised {
                     chain: semi,
                     points,

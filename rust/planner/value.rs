@@ -46,7 +46,6 @@
 //! `beta~(s)` (and the contraction bound with `beta >= beta~`). Without ends
 //! `c~ = c` and `beta~ = beta`: the planner computes what it always did.
 
-use super::chain::SemiChain;
 use super::goal::AtEnd;
 use super::{MAX_VALUE_ITERATIONS, Tables, VALUE_TOLERANCE, greedy};
 use crate::kernels;
@@ -190,7 +189,7 @@ fn fixed_point(
 /// `beta / (1 - beta) * (change of the last sweep)` puts every value within
 /// [`VALUE_TOLERANCE`] of the largest (or [`MAX_VALUE_ITERATIONS`] sweeps);
 /// returns the sweeps made.
-fn gauss_seidel(
+pub(super) fn gauss_seidel(
     values: &mut [f64],
     discount: f64,
     mut best_at: impl FnMut(usize, &[f64]) -> f64,
@@ -214,7 +213,7 @@ fn gauss_seidel(
 
 /// The tables of the action values `q` (K x N): the greedy choices, `values`
 /// set to `min_a Q(s, a)`, after `sweeps` sweeps.
-fn greedy_tables(q: Vec<f64>, mut values: Vec<f64>, sweeps: usize) -> Tables {
+pub(super) fn greedy_tables(q: Vec<f64>, mut values: Vec<f64>, sweeps: usize) -> Tables {
     let mut choices = vec![0u8; values.len()];
     greedy(&q, values.len(), &mut choices, &mut values);
     Tables {
@@ -223,57 +222,6 @@ fn greedy_tables(q: Vec<f64>, mut values: Vec<f64>, sweeps: usize) -> Tables {
         choices,
         iterations: sweeps,
     }
-}
-
-/// The value planner's tables on a synthesised chain ([`super::chain`]): the
-/// fixed point of `V(s) = min_a C_a(s) + sum_s' M_a(s', s) V(s')` by the same
-/// Gauss-Seidel sweeps as [`fixed_point`], each unit's self-landing solved
-/// exactly, `V(s) = min_a (C_a(s) + r_a) / (1 - M_a(s, s))` with
-/// `r_a = sum_{s' != s} M_a(s', s) V(s')`. Every column sums to at most
-/// `discount`, so the contraction bound of [`fixed_point`] holds. Starts
-/// from `start` (a refresh) or `min_a C_a(s) / (1 - discount)`.
-pub(super) fn semi_fixed_point(chain: &SemiChain, discount: f64, start: Option<&[f64]>) -> Tables {
-    let (n, k) = (chain.n_units(), chain.n_actions());
-    let mut values = start.map_or_else(
-        || {
-            (0..n)
-                .map(|s| {
-                    (0..k)
-                        .map(|a| chain.cost(a, s))
-                        .fold(f64::INFINITY, f64::min)
-                })
-                .map(|c| c / (1.0 - discount))
-                .collect()
-        },
-        <[f64]>::to_vec,
-    );
-    let sweeps = gauss_seidel(&mut values, discount, |s, values| {
-        let mut best = f64::INFINITY;
-        for a in 0..k {
-            let (mut stay, mut rest) = (0.0, chain.cost(a, s));
-            for &(j, m) in chain.landing(a, s) {
-                if j as usize == s {
-                    stay = m;
-                } else {
-                    rest += m * values[j as usize];
-                }
-            }
-            best = best.min(rest / (1.0 - stay));
-        }
-        best
-    });
-    let mut q = vec![0.0; k * n];
-    for (a, row) in q.chunks_exact_mut(n).enumerate() {
-        for (s, q) in row.iter_mut().enumerate() {
-            *q = chain.cost(a, s)
-                + chain
-                    .landing(a, s)
-                    .iter()
-                    .map(|&(j, m)| m * values[j as usize])
-                    .sum::<f64>();
-        }
-    }
-    greedy_tables(q, values, sweeps)
 }
 
 #[cfg(test)]
