@@ -17,10 +17,9 @@ from sapsom_rs.env import (
     NativeEnvironment,
     Planning,
     Symmetry,
-    _learning_rollout,
-    _table_decision,
     control_episodes,
 )
+from sapsom_rs.loops import _learning_rollout, _table_decision
 from sapsom_rs.recipes import IMPROVED, PAPER, Babbling, ablations, train_agent
 
 BALANCE = Goal([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0], imprint=False)

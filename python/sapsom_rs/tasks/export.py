@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, Any
 from sapsom_rs._core import Policy, SapSomError
 
 if TYPE_CHECKING:
-    from sapsom_rs.tasks.solve import Solved
+    from sapsom_rs.agent import SapSomAgent
+    from sapsom_rs.tasks.registry import Task
 
 __all__ = ["export_policy"]
 
@@ -21,11 +22,11 @@ __all__ = ["export_policy"]
 POLICY_FILE = "policy.bin"
 
 
-def export_policy(solved: Solved, out: Path) -> dict[str, Any]:
-    """Writes ``out / "policy.bin"`` for the solved task's goal and returns
-    ``{"file", "kind", "bytes"}``, or ``{"file": None, "reason"}`` where the
-    controller has no artifact form (and nothing is written)."""
-    task, agent = solved.task, solved.agent
+def export_policy(task: Task, agent: SapSomAgent, out: Path) -> dict[str, Any]:
+    """Writes ``out / "policy.bin"`` for ``task``'s goal as ``agent`` controls
+    it and returns ``{"file", "kind", "bytes"}``, or ``{"file": None,
+    "reason"}`` where the controller has no artifact form (and nothing is
+    written)."""
     if task.goal_of is not None:
         return {
             "file": None,

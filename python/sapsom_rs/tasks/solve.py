@@ -340,7 +340,7 @@ def write_outputs(results: dict[str, Any], solved: Solved | None, out: Path) -> 
     model (``model.safetensors``) into ``out``; returns the paths written
     (:func:`sapsom_rs.tasks.figures.save_all` draws the figures)."""
     if solved is not None:
-        results["policy"] = export_policy(solved, out)
+        results["policy"] = export_policy(solved.task, solved.agent, out)
     written = [write_results(results, out), out / "report.md"]
     written[1].write_text(report(results))
     if solved is not None:
