@@ -29,6 +29,7 @@
 #include <stdlib.h>
 #include <time.h>
 
+#include "read_file.h"
 #include "sapsom.h"
 
 #define GRAVITY 9.8
@@ -74,36 +75,6 @@ static double seconds(void) {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-static unsigned char *read_file(const char *path, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (f == NULL) {
-        perror(path);
-        return NULL;
-    }
-    unsigned char *data = NULL;
-    size_t cap = 0;
-    *len = 0;
-    for (;;) {
-        if (*len == cap) {
-            cap = cap ? 2 * cap : 65536;
-            unsigned char *grown = realloc(data, cap);
-            if (grown == NULL) {
-                free(data);
-                fclose(f);
-                return NULL;
-            }
-            data = grown;
-        }
-        size_t got = fread(data + *len, 1, cap - *len, f);
-        *len += got;
-        if (got == 0) {
-            break;
-        }
-    }
-    fclose(f);
-    return data;
 }
 
 int main(int argc, char **argv) {

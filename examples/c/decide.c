@@ -23,38 +23,8 @@
 #include <stdlib.h>
 #include <time.h>
 
+#include "read_file.h"
 #include "sapsom.h"
-
-/* The whole file at `path` (its length in *len), or NULL. */
-static unsigned char *read_file(const char *path, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (f == NULL) {
-        perror(path);
-        return NULL;
-    }
-    unsigned char *data = NULL;
-    size_t cap = 0;
-    *len = 0;
-    for (;;) {
-        if (*len == cap) {
-            cap = cap ? 2 * cap : 4096;
-            unsigned char *grown = realloc(data, cap);
-            if (grown == NULL) {
-                free(data);
-                fclose(f);
-                return NULL;
-            }
-            data = grown;
-        }
-        size_t got = fread(data + *len, 1, cap - *len, f);
-        *len += got;
-        if (got == 0) {
-            break;
-        }
-    }
-    fclose(f);
-    return data;
-}
 
 /* Relative tolerance of a continuous component. */
 #define RELATIVE 1e-6f
