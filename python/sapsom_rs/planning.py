@@ -4,6 +4,7 @@ names of planners and readouts."""
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from typing import Any, Literal
 
 from sapsom_rs._core import PlannerSpec, SapSomError
@@ -74,7 +75,7 @@ class Planning:
         # Checked once, by the core (a continuous planning is checked when
         # its planner is compiled).
         if not self.is_continuous:
-            self.spec()
+            _ = self._checked_spec
 
     @property
     def is_continuous(self) -> bool:
@@ -96,6 +97,12 @@ class Planning:
     def spec(self) -> PlannerSpec:
         """The :class:`sapsom_rs.PlannerSpec` of a table or model-based
         planning, checked by the core."""
+        return self._checked_spec
+
+    @cached_property
+    def _checked_spec(self) -> PlannerSpec:
+        """:meth:`spec`, built once (kept in the instance's ``__dict__``, not
+        a field: equality, hashing and ``asdict`` see the settings only)."""
         return PlannerSpec(**self.as_dict())
 
     def continuous_settings(self, env: Environment | None = None) -> dict[str, Any]:

@@ -923,11 +923,17 @@ impl Planner {
                 Some(ModelControl::compile(kind, goal, &on, ends, &mut chain)?)
             }
             (PlannerKind::Value { local: Some(_), .. }, Some(on)) => {
-                let starts = match &synthesised {
-                    Some((_, points, _)) => points.clone(),
-                    None => chain::unit_points(on).0,
+                // The chain's own points, or (on the counted chain) the
+                // points a readout chain would step.
+                let unit_points;
+                let starts: &[f32] = match &synthesised {
+                    Some((_, points, _)) => points,
+                    None => {
+                        unit_points = chain::unit_points(on).0;
+                        &unit_points
+                    }
                 };
-                Some(ModelControl::hybrid(kind, goal, on, &starts)?)
+                Some(ModelControl::hybrid(kind, goal, on, starts)?)
             }
             _ => None,
         };
