@@ -23,6 +23,8 @@ use crate::grid::Grid;
 use crate::linear::Linearisation;
 use crate::params::{CheckedParams, positive, unit_interval};
 use crate::planner::continuous::{ContinuousKind, ContinuousModel, ContinuousPlanner};
+use crate::planner::tracking::{Tracker, TrackingKind};
+use crate::planner::trajectory::Trajectory;
 use crate::planner::{Goal, Plan, Planner, PlannerKind, PlannerSpec, Prediction};
 use crate::readout::{LocalMaps, Predictor, Reading, Readout, ReadoutStats};
 use crate::som::{Recognition, Som, Width};
@@ -903,6 +905,56 @@ impl SapSom {
             kind,
             discount,
             action_cost,
+        )
+    }
+
+    /// `trajectory` compiled for tracking ([`Tracker`]) on the continuous
+    /// `readout`: with continuous actions on the readout on `(u, v)` (a model
+    /// with action values; `bounds` the box, default the values' own), else
+    /// with the model's discrete actions by `kind`; discount `beta` and
+    /// action cost `rho`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn tracker(
+        &self,
+        trajectory: Trajectory,
+        kind: TrackingKind,
+        continuous: bool,
+        discount: f64,
+        action_cost: f64,
+        readout: Readout,
+        bounds: Option<(&[f64], &[f64])>,
+    ) -> Result<Tracker> {
+        Self::refuse_unit_readout(readout)?;
+        if continuous {
+            if kind != TrackingKind::Lqr {
+                return Err(value_error!(
+                    "continuous actions are tracked by time-varying LQR only (kind \"lqr\")"
+                ));
+            }
+            let values = self.params.action_values().ok_or_else(|| {
+                value_error!("continuous tracking needs a model with action values")
+            })?;
+            return Tracker::continuous(
+                &self.action_predictor(readout)?,
+                values,
+                bounds,
+                trajectory,
+                discount,
+                action_cost,
+            );
+        }
+        if bounds.is_some() {
+            return Err(value_error!("bounds apply to continuous tracking only"));
+        }
+        let ends = self.ends.as_ref().map(Ends::tau);
+        Tracker::discrete(
+            &self.predictor(readout)?,
+            self.params.n_actions(),
+            trajectory,
+            kind,
+            discount,
+            action_cost,
+            ends,
         )
     }
 

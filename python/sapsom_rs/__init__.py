@@ -22,6 +22,8 @@ from sapsom_rs._core import (
     PolicyFileError,
     SapSom,
     SapSomError,
+    Tracker,
+    Trajectory,
     __version__,
     exponential_schedule,
 )
@@ -41,6 +43,8 @@ __all__ = [
     "PolicyFileError",
     "SapSom",
     "SapSomError",
+    "Tracker",
+    "Trajectory",
     "__version__",
     "exponential_schedule",
 ]

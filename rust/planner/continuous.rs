@@ -104,6 +104,45 @@ pub struct ContinuousPlanner {
     at_goal: Linearisation,
 }
 
+/// The nominal action `v_bar` (the mean of the action values) and the box
+/// they span, `(v_bar, low, high)`, of `K x M` row-major `values`.
+pub(super) fn value_box(values: &[f64], m: usize) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
+    let k = values.len() / m;
+    let column = |j: usize| (0..k).map(move |a| values[a * m + j]);
+    let centre = DVector::from_fn(m, |j, _| column(j).sum::<f64>() / k as f64);
+    let low = DVector::from_fn(m, |j, _| column(j).fold(f64::INFINITY, f64::min));
+    let high = DVector::from_fn(m, |j, _| column(j).fold(f64::NEG_INFINITY, f64::max));
+    (centre, low, high)
+}
+
+/// The box `low <= v <= high` of `m` components, checked: finite, `low <= high`.
+pub(super) fn checked_bounds(
+    m: usize,
+    low: &[f64],
+    high: &[f64],
+) -> Result<(DVector<f64>, DVector<f64>)> {
+    if low.len() != m || high.len() != m {
+        return Err(value_error!(
+            "bounds need {m} entries each, got {} and {}",
+            low.len(),
+            high.len()
+        ));
+    }
+    if let Some(j) =
+        (0..m).find(|&j| !(low[j].is_finite() && high[j].is_finite() && low[j] <= high[j]))
+    {
+        return Err(value_error!(
+            "bounds need finite low <= high, got [{}, {}] in component {j}",
+            low[j],
+            high[j]
+        ));
+    }
+    Ok((
+        DVector::from_column_slice(low),
+        DVector::from_column_slice(high),
+    ))
+}
+
 /// An action sequence simulated on the readout: its actions, the states
 /// they lead through (the start first) and its cost `J`.
 struct Sequence {
@@ -163,11 +202,7 @@ impl ContinuousPlanner {
                 "the readout on (state, action) has no data: train the model on transitions first"
             ));
         }
-        let k = model.values.len() / m;
-        let column = |j: usize| (0..k).map(move |a| model.values[a * m + j]);
-        let centre = DVector::from_fn(m, |j, _| column(j).sum::<f64>() / k as f64);
-        let low = DVector::from_fn(m, |j, _| column(j).fold(f64::INFINITY, f64::min));
-        let high = DVector::from_fn(m, |j, _| column(j).fold(f64::NEG_INFINITY, f64::max));
+        let (centre, low, high) = value_box(model.values, m);
         let g = DVector::from_iterator(d, target.iter().map(|&v| f64::from(v)));
         let a = DMatrix::from_row_slice(d, d, at_goal.a(0));
         let b = DMatrix::from_row_slice(d, m, at_goal.b(0));
@@ -222,25 +257,7 @@ impl ContinuousPlanner {
     /// small pushes. LQR's gain does not depend on the box; iLQR's rollouts
     /// and line search are clamped to it.
     pub fn with_bounds(mut self, low: &[f64], high: &[f64]) -> Result<Self> {
-        let m = self.low.len();
-        if low.len() != m || high.len() != m {
-            return Err(value_error!(
-                "bounds need {m} entries each, got {} and {}",
-                low.len(),
-                high.len()
-            ));
-        }
-        if let Some(j) =
-            (0..m).find(|&j| !(low[j].is_finite() && high[j].is_finite() && low[j] <= high[j]))
-        {
-            return Err(value_error!(
-                "bounds need finite low <= high, got [{}, {}] in component {j}",
-                low[j],
-                high[j]
-            ));
-        }
-        self.low = DVector::from_column_slice(low);
-        self.high = DVector::from_column_slice(high);
+        (self.low, self.high) = checked_bounds(self.low.len(), low, high)?;
         Ok(self)
     }
 

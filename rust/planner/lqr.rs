@@ -119,11 +119,8 @@ impl Lqr {
     }
 
     /// The best action from `u` and `V` of its prediction (ties to the
-    /// lowest action), with `q[a]` set to each action's `V`: the decision
-    /// kernel [`local::lqr_choose`] that an exported `lqr` policy runs too.
-    /// On the local linear readout each action's map is the winner's own
-    /// ([`local::Affine::Unit`]); on the other readouts it is their
-    /// linearisation at `u`.
+    /// lowest action), with `q[a]` set to each action's `V`
+    /// ([`choose_by_cost_to_go`] on this goal's `P`).
     pub(super) fn choose(
         &self,
         predictor: &Predictor<'_>,
@@ -131,46 +128,86 @@ impl Lqr {
         scratch: &mut LqrScratch,
         q: &mut [f64],
     ) -> (usize, f64) {
-        let LqrScratch {
-            predictor: buffers,
-            here,
-            state,
-            next,
-        } = scratch;
-        for (o, &v) in state.iter_mut().zip(u) {
-            *o = f64::from(v);
-        }
-        let (p, g) = (&self.cost_to_go[..], &self.target[..]);
-        let n_actions = q.len();
-        let record = |a: usize, v: f64| q[a] = v;
-        if predictor.reading.readout == Readout::LocalLinear {
-            let s = predictor.som.winner(u, &mut buffers.distances);
-            let maps = predictor.maps;
-            let map = |a: usize| {
-                if maps.known(a, s) {
-                    local::Affine::Unit(maps.unit(a, s))
-                } else {
-                    self.at_goal.affine(a)
-                }
-            };
-            local::lqr_choose(n_actions, map, p, g, state, next, record)
-        } else {
-            predictor.linearise_into(u, buffers, here);
-            let here = &*here;
-            let map = |a: usize| {
-                if here.known(a) {
-                    here.affine(a)
-                } else {
-                    self.at_goal.affine(a)
-                }
-            };
-            local::lqr_choose(n_actions, map, p, g, state, next, record)
-        }
+        let cost_to_go = CostToGo {
+            p: &self.cost_to_go,
+            target: &self.target,
+            fallback: &self.at_goal,
+        };
+        choose_by_cost_to_go(predictor, &cost_to_go, u, scratch, q)
+    }
+}
+
+/// A quadratic cost-to-go `V(u) = z^T P z`, `z = (u - g, 1)`, and the
+/// linearisation a decision falls back on where the state's own unit has no
+/// data for an action.
+pub(super) struct CostToGo<'a> {
+    /// `P`, (D + 1) x (D + 1) row-major.
+    pub(super) p: &'a [f64],
+    /// `g`.
+    pub(super) target: &'a [f64],
+    /// The maps of the actions the state's unit does not know.
+    pub(super) fallback: &'a Linearisation,
+}
+
+/// The best action from `u` by `V` of its one-step prediction (ties to the
+/// lowest action) and that `V`, with `q[a]` set to each action's `V`: the
+/// decision kernel [`local::lqr_choose`] that an exported `lqr` policy runs
+/// too. On the local linear readout each action's map is the winner's own
+/// ([`local::Affine::Unit`]); on the other readouts it is their
+/// linearisation at `u`.
+pub(super) fn choose_by_cost_to_go(
+    predictor: &Predictor<'_>,
+    cost_to_go: &CostToGo<'_>,
+    u: &[f32],
+    scratch: &mut LqrScratch,
+    q: &mut [f64],
+) -> (usize, f64) {
+    let LqrScratch {
+        predictor: buffers,
+        here,
+        state,
+        next,
+    } = scratch;
+    for (o, &v) in state.iter_mut().zip(u) {
+        *o = f64::from(v);
+    }
+    let CostToGo {
+        p,
+        target: g,
+        fallback,
+    } = *cost_to_go;
+    let n_actions = q.len();
+    let record = |a: usize, v: f64| q[a] = v;
+    if predictor.reading.readout == Readout::LocalLinear {
+        let s = predictor.som.winner(u, &mut buffers.distances);
+        let maps = predictor.maps;
+        let map = |a: usize| {
+            if maps.known(a, s) {
+                local::Affine::Unit(maps.unit(a, s))
+            } else {
+                fallback.affine(a)
+            }
+        };
+        local::lqr_choose(n_actions, map, p, g, state, next, record)
+    } else {
+        predictor.linearise_into(u, buffers, here);
+        let here = &*here;
+        let map = |a: usize| {
+            if here.known(a) {
+                here.affine(a)
+            } else {
+                fallback.affine(a)
+            }
+        };
+        local::lqr_choose(n_actions, map, p, g, state, next, record)
     }
 }
 
 /// `(A, r, B)` of the relaxed model at `g` (see the module documentation).
-fn relaxation(at_goal: &Linearisation, g: &[f64]) -> (DMatrix<f64>, DVector<f64>, DMatrix<f64>) {
+pub(super) fn relaxation(
+    at_goal: &Linearisation,
+    g: &[f64],
+) -> (DMatrix<f64>, DVector<f64>, DMatrix<f64>) {
     let (k, d) = (at_goal.n_actions(), at_goal.dim());
     let mut a = DMatrix::<f64>::zeros(d, d);
     let mut effects = DMatrix::<f64>::zeros(d, k);

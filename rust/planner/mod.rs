@@ -33,6 +33,10 @@
 //! [`continuous::ContinuousPlanner`]: LQR with `B` from the readout on
 //! `(u, v)`, clipped to the actions' box, or iLQR over a receding horizon.
 //!
+//! A trajectory goal ([`trajectory::Trajectory`], a target per step) is
+//! tracked by [`tracking::Tracker`]: time-varying LQR along the targets, or
+//! the model-predictive search over the moving window of targets.
+//!
 //! Each compiles to the action values `Q(s, a)`, the values
 //! `V(s) = min_a Q(s, a)` and the policy `argmin_a Q(s, a)` (ties to the
 //! lowest action), the tables a [`Planner`] answers from.
@@ -56,6 +60,8 @@ pub mod mpc;
 pub mod riccati;
 pub mod rollout;
 mod search;
+pub mod tracking;
+pub mod trajectory;
 mod value;
 
 pub use chain::{Chain, Synthesis};

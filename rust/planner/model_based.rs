@@ -169,13 +169,15 @@ impl Planner {
         &'a self,
         predictor: Predictor<'a>,
         model: &'a ModelControl,
-    ) -> mpc::Scored<'a> {
+    ) -> mpc::Scored<'a, mpc::AtGoal<'a>> {
         mpc::Scored {
             predictor,
             n_actions: self.table.n_actions(),
-            lqr: &model.lqr,
-            target: &self.target,
-            precision: self.goal.precision(),
+            objective: mpc::AtGoal {
+                lqr: &model.lqr,
+                target: &self.target,
+                precision: self.goal.precision(),
+            },
         }
     }
 

@@ -60,13 +60,61 @@ pub(super) struct Sampler {
     pub(super) terminal_values: Option<Vec<f64>>,
 }
 
-/// What a search scores against.
-pub(super) struct Scored<'a> {
+/// What a search scores against: the readout it rolls out on, and the
+/// objective of each step.
+pub(super) struct Scored<'a, O: Objective> {
     pub(super) predictor: Predictor<'a>,
     pub(super) n_actions: usize,
+    pub(super) objective: O,
+}
+
+/// The costs a search adds up along a sequence, by step `k = 0..H-1` from
+/// the state the search starts at.
+pub(super) trait Objective {
+    /// The first sequence's action at step `k` from `u` (`q`: one slot per
+    /// action for the decision's scores).
+    fn warm(
+        &self,
+        predictor: &Predictor<'_>,
+        k: usize,
+        u: &[f32],
+        scratch: &mut LqrScratch,
+        q: &mut [f64],
+    ) -> usize;
+    /// The cost `c_k(u)` of the state `u` the `k`-th step reaches.
+    fn stage(&self, k: usize, u: &[f32]) -> f64;
+    /// The cost-to-go `V(u)` of the state `u` the last step, `k = H - 1`,
+    /// reaches.
+    fn terminal(&self, k: usize, u: &[f32]) -> f64;
+}
+
+/// A fixed goal: `c(u) = d(u, g)` at every step, LQR's cost-to-go at the
+/// end and its decisions as the first sequence.
+pub(super) struct AtGoal<'a> {
     pub(super) lqr: &'a Lqr,
     pub(super) target: &'a [f32],
     pub(super) precision: &'a [f32],
+}
+
+impl Objective for AtGoal<'_> {
+    fn warm(
+        &self,
+        predictor: &Predictor<'_>,
+        _: usize,
+        u: &[f32],
+        scratch: &mut LqrScratch,
+        q: &mut [f64],
+    ) -> usize {
+        self.lqr.choose(predictor, u, scratch, q).0
+    }
+
+    fn stage(&self, _: usize, u: &[f32]) -> f64 {
+        weighted_distance(u, self.target, self.precision)
+    }
+
+    fn terminal(&self, _: usize, u: &[f32]) -> f64 {
+        self.lqr.value_f32(u)
+    }
 }
 
 impl Sampler {
@@ -79,7 +127,12 @@ impl Sampler {
     }
 
     /// The best sequence from `u` found by the search.
-    pub(super) fn search(&self, scored: &Scored<'_>, u: &[f32], scratch: &mut LqrScratch) -> Best {
+    pub(super) fn search<O: Objective>(
+        &self,
+        scored: &Scored<'_, O>,
+        u: &[f32],
+        scratch: &mut LqrScratch,
+    ) -> Best {
         let (h, k, d) = (self.horizon, scored.n_actions, u.len());
         let mut random = Random::new(state_hash(u));
         let mut probs = vec![1.0 / k as f64; h * k];
@@ -125,11 +178,11 @@ impl Sampler {
     }
 
     /// Rolls `actions` out from `u` into `states` and returns `J`; with
-    /// `greedy`, `actions` is filled by the LQR planner's decisions instead.
+    /// `greedy`, `actions` is filled by the objective's first sequence instead.
     #[allow(clippy::too_many_arguments)]
-    fn roll(
+    fn roll<O: Objective>(
         &self,
-        scored: &Scored<'_>,
+        scored: &Scored<'_, O>,
         u: &[f32],
         actions: &mut Vec<usize>,
         greedy: bool,
@@ -147,13 +200,16 @@ impl Sampler {
                 &done[(step - 1) * d..]
             };
             if greedy {
-                actions.push(scored.lqr.choose(&scored.predictor, current, scratch, q).0);
+                let warm = scored
+                    .objective
+                    .warm(&scored.predictor, step, current, scratch, q);
+                actions.push(warm);
             }
             let next = &mut rest[..d];
             scored
                 .predictor
                 .step(current, actions[step], &mut scratch.predictor, next);
-            let here = weighted_distance(next, scored.target, scored.precision);
+            let here = scored.objective.stage(step, next);
             let last = step + 1 == h;
             let unit =
                 (self.ends.is_some() || (last && self.terminal_values.is_some())).then(|| {
@@ -165,7 +221,7 @@ impl Sampler {
             let on = match (last, &self.terminal_values, unit) {
                 (false, _, _) => here,
                 (true, Some(values), Some(s)) => here + self.discount * values[s],
-                (true, _, _) => scored.lqr.value_f32(next),
+                (true, _, _) => scored.objective.terminal(step, next),
             };
             let tau = match (&self.ends, unit) {
                 (Some((tau, _)), Some(s)) => f64::from(tau[s]),

@@ -136,6 +136,23 @@ pub fn affine_lqr(
     discount: f64,
     action_cost: f64,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let (a_z, b_z) = affine_system(a, drift, b, discount);
+    let q = state_cost(precision);
+    let m = b.ncols();
+    let r = DMatrix::<f64>::identity(m, m) * action_cost;
+    let p = solve_discrete_are(&a_z, &b_z, &q, &r)?;
+    let k = gain(&a_z, &b_z, &r, &p)?;
+    Ok((p, k))
+}
+
+/// The affine system `z' = sqrt(beta) [[A, r], [0, 1]] z + sqrt(beta) [[B], [0]] w`
+/// of `e' = A e + r + B w` on `z = (e, 1)`, discounted by `beta`.
+pub fn affine_system(
+    a: &DMatrix<f64>,
+    drift: &DVector<f64>,
+    b: &DMatrix<f64>,
+    discount: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
     let (d, m) = (a.nrows(), b.ncols());
     let n = d + 1;
     let root = discount.sqrt();
@@ -145,15 +162,17 @@ pub fn affine_lqr(
     a_z[(d, d)] = 1.0;
     let mut b_z = DMatrix::<f64>::zeros(n, m);
     b_z.view_mut((0, 0), (d, m)).copy_from(b);
-    let (a_z, b_z) = (a_z * root, b_z * root);
+    (a_z * root, b_z * root)
+}
+
+/// `Q_z = diag(pi, 0)` on `z = (e, 1)`.
+pub fn state_cost(precision: &[f32]) -> DMatrix<f64> {
+    let n = precision.len() + 1;
     let mut q = DMatrix::<f64>::zeros(n, n);
     for (i, &pi) in precision.iter().enumerate() {
         q[(i, i)] = f64::from(pi);
     }
-    let r = DMatrix::<f64>::identity(m, m) * action_cost;
-    let p = solve_discrete_are(&a_z, &b_z, &q, &r)?;
-    let k = gain(&a_z, &b_z, &r, &p)?;
-    Ok((p, k))
+    q
 }
 
 #[cfg(test)]

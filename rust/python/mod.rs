@@ -22,6 +22,8 @@ mod planner_spec;
 mod policy;
 mod sapsom;
 mod schedule;
+mod tracker;
+mod trajectory;
 
 use cartpole::PyCartPole;
 use continuous_planner::PyContinuousPlanner;
@@ -35,6 +37,8 @@ use planner_spec::PyPlannerSpec;
 use policy::PyPolicy;
 use sapsom::PySapSom;
 use schedule::exponential_schedule;
+use tracker::PyTracker;
+use trajectory::PyTrajectory;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -51,6 +55,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlannerSpec>()?;
     m.add_class::<PyContinuousPlanner>()?;
     m.add_class::<PyPolicy>()?;
+    m.add_class::<PyTrajectory>()?;
+    m.add_class::<PyTracker>()?;
     m.add_class::<PyEpisodeStats>()?;
     m.add_class::<PyControlResult>()?;
     m.add_class::<PyCartPole>()?;

@@ -15,7 +15,10 @@ use pyo3::types::{PyBytes, PyDict};
 use crate::model::{Ending, SapSom};
 use crate::params::{CheckedParams, Params};
 use crate::planner::continuous::{ContinuousKind, DEFAULT_ILQR_ITERATIONS};
-use crate::planner::{DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON};
+use crate::planner::tracking::TrackingKind;
+use crate::planner::{
+    DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON, DEFAULT_MPC_SAMPLES,
+};
 use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
 use crate::transitions::Transitions;
 
@@ -31,9 +34,44 @@ use super::goal::PyGoal;
 use super::plan::PyPlan;
 use super::planner::PyPlanner;
 use super::planner_spec::spec_of;
+use super::tracker::PyTracker;
+use super::trajectory::PyTrajectory;
 
 fn readout(name: &str) -> PyResult<Readout> {
     Readout::from_name(name).map_err(to_py)
+}
+
+/// The tracker named `name` (`"lqr"`, `"mpc"`); only the search takes a
+/// horizon (default [`DEFAULT_MPC_HORIZON`]) and samples (default
+/// [`DEFAULT_MPC_SAMPLES`]).
+fn tracking_kind(
+    name: &str,
+    horizon: Option<Count>,
+    samples: Option<Count>,
+) -> PyResult<TrackingKind> {
+    match name {
+        "lqr" => {
+            if horizon.is_some() || samples.is_some() {
+                return Err(value_err(
+                    "the lqr tracker takes no horizon and no samples".into(),
+                ));
+            }
+            Ok(TrackingKind::Lqr)
+        }
+        "mpc" => Ok(TrackingKind::Mpc {
+            horizon: horizon
+                .map(|h| h.usize("horizon"))
+                .transpose()?
+                .unwrap_or(DEFAULT_MPC_HORIZON),
+            samples: samples
+                .map(|s| s.usize("samples"))
+                .transpose()?
+                .unwrap_or(DEFAULT_MPC_SAMPLES),
+        }),
+        other => Err(value_err(format!(
+            "a tracker must be \"lqr\" or \"mpc\", got {other:?}"
+        ))),
+    }
 }
 
 /// The continuous planner named `name` (`"lqr"`, `"ilqr"`); only iLQR takes
@@ -646,6 +684,54 @@ impl PySapSom {
             .detach(|| model.predict_inputs(&u, &inputs, readout))
             .map_err(to_py)?;
         Ok(matrix(py, states, self.params.dim()))
+    }
+
+    #[pyo3(
+        signature = (trajectory, *, planner = "lqr", continuous = false, horizon = None, samples = None, discount = None, action_cost = None, readout = "local_linear", bounds = None),
+        text_signature = "(self, trajectory, *, planner='lqr', continuous=False, horizon=None, samples=None, discount=None, action_cost=None, readout='local_linear', bounds=None)"
+    )]
+    #[allow(clippy::too_many_arguments)]
+    fn tracker(
+        &self,
+        py: Python<'_>,
+        trajectory: &Bound<'_, PyTrajectory>,
+        planner: &str,
+        continuous: bool,
+        horizon: Option<Count>,
+        samples: Option<Count>,
+        discount: Option<f64>,
+        action_cost: Option<f64>,
+        readout: &str,
+        bounds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+    ) -> PyResult<PyTracker> {
+        let kind = tracking_kind(planner, horizon, samples)?;
+        let readout = self::readout(readout)?;
+        let trajectory = trajectory.get().0.clone();
+        let discount = discount.unwrap_or(DEFAULT_LQR_DISCOUNT);
+        let action_cost = action_cost.unwrap_or(DEFAULT_ACTION_COST);
+        let bounds = match bounds {
+            Some((low, high)) => Some((
+                reals(&low, "bounds' low")?.0,
+                reals(&high, "bounds' high")?.0,
+            )),
+            None => None,
+        };
+        let bounds = bounds.as_ref().map(|(l, h)| (&l[..], &h[..]));
+        let model_guard = self.read(py);
+        let model = &*model_guard;
+        py.detach(|| {
+            model.tracker(
+                trajectory,
+                kind,
+                continuous,
+                discount,
+                action_cost,
+                readout,
+                bounds,
+            )
+        })
+        .map(PyTracker)
+        .map_err(to_py)
     }
 
     #[pyo3(
