@@ -28,6 +28,8 @@ __all__ = [
     "PolicyFileError",
     "SapSom",
     "SapSomError",
+    "Tracker",
+    "Trajectory",
     "__version__",
     "exponential_schedule",
 ]
@@ -530,6 +532,109 @@ class ContinuousPlanner:
         whole horizon at each decision and is refused (:class:`SapSomError`)."""
 
 @final
+class Trajectory:
+    """A trajectory goal: a target ``g_t`` and precisions ``pi_t`` for each
+    step ``t = 0..T``, scored at step ``t`` by
+    ``d_t(u) = sum_i pi_t,i (u_i - g_t,i)^2``; a component a demonstration
+    does not constrain has precision 0.
+
+    ``targets`` has shape (T + 1, dim) (T >= 1); ``precisions`` is one row
+    (dim,) for every step or (T + 1, dim). Pickles with its arrays.
+    """
+
+    def __new__(cls, targets: npt.ArrayLike, precisions: npt.ArrayLike) -> Trajectory: ...
+    @staticmethod
+    def from_demonstration(
+        states: npt.ArrayLike,
+        *,
+        half_width: int = 5,
+        max_precision: float = 1.0,
+        min_precision: float = 0.0,
+    ) -> Trajectory:
+        """The trajectory of a demonstration ``states`` (T + 1, dim): its
+        states are the targets; component ``i``'s precision, the same at every
+        step, is the inverse of its spread around the path smoothed by a
+        moving mean of ``2 half_width + 1`` steps, capped at
+        ``max_precision``, and 0 below ``min_precision``."""
+
+    @property
+    def targets(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def precisions(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def dim(self) -> int: ...
+    @property
+    def steps(self) -> int:
+        """``T``: the steps from the first target to the last."""
+
+    def distance(self, t: int, state: npt.ArrayLike) -> float:
+        """``d_t(state)`` (``t`` past ``T`` reads the last target)."""
+
+    def locate(self, state: npt.ArrayLike, start: int, window: int) -> int:
+        """The phase of ``state``: the step in ``start..=start + window``
+        (clipped at ``T``) whose target is nearest by ``d_t`` (ties to the
+        earliest); it never runs backwards."""
+
+    def __len__(self) -> int: ...
+    def __getnewargs__(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]: ...
+
+@final
+class Tracker:
+    """A :class:`Trajectory` compiled for tracking on a model
+    (:meth:`SapSom.tracker`).
+
+    - ``"lqr"``: time-varying LQR along the targets on the readout's
+      linearisation at each target (discrete actions relaxed as the LQR
+      planner does, continuous ones on the readout on ``(u, v)``), the error
+      dynamics ``e_{t+1} = A_t e_t + r_t + B_t w_t`` with the path's motion
+      ``r_t = A_t g_t + c_t - g_{t+1}``, solved by the backward Riccati
+      recursion from ``P_T = diag(pi_T, 0)``. Continuous decisions are
+      ``clip(v_bar - K_t z_t)``; discrete ones predict each action one step
+      ahead and take the lowest ``V_{t+1}``. From ``T`` on, the path's end is
+      held by the infinite-horizon LQR at ``g_T``.
+    - ``"mpc"`` (discrete actions): the cross-entropy search over ``horizon``
+      steps scored by ``d_{t+k}`` along the moving window of targets, with
+      ``V_{t+H}`` at its end and time-varying LQR's rollout as its first
+      sequence; draws seeded by the state.
+
+    It holds a copy of the map and the readout, so it decides without the model.
+    """
+
+    @property
+    def name(self) -> Literal["lqr", "mpc"]: ...
+    @property
+    def horizon(self) -> int | None: ...
+    @property
+    def samples(self) -> int | None: ...
+    @property
+    def continuous(self) -> bool:
+        """Whether it decides continuous actions (arrays) or model actions (ints)."""
+
+    @property
+    def discount(self) -> float: ...
+    @property
+    def action_cost(self) -> float: ...
+    @property
+    def trajectory(self) -> Trajectory: ...
+    @property
+    def bounds(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None:
+        """The box continuous actions are clamped to (None for discrete ones)."""
+
+    def cost_to_go(self, t: int) -> npt.NDArray[np.float64]:
+        """``P_t`` of ``V_t(u) = z^T P_t z``, ``z = (u - g_t, 1)``, (dim + 1, dim + 1);
+        past ``T``, the hold's."""
+
+    def gain(self, t: int) -> npt.NDArray[np.float64]:
+        """``K_t`` of continuous tracking, (M, dim + 1); from ``T`` on, the hold's."""
+
+    def value(self, t: int, state: npt.ArrayLike) -> float:
+        """``V_t(state)``."""
+
+    def act(self, state: npt.ArrayLike, t: int) -> Any:
+        """The decision at step ``t``: a model action (int), or for a
+        continuous tracker the action vector, shape (M,)."""
+
+@final
 class Policy:
     """A policy artifact (written by ``save_policy``), checked once and
     decided by the no_std crate's own code, as a microcontroller or the C
@@ -844,6 +949,26 @@ class SapSom:
         """Predicted states after each continuous action (``inputs``: (T, M),
         or (T,) for M = 1) by the readout on ``(u, v)``, each step fed back
         through recognition; shape (T, dim)."""
+
+    def tracker(
+        self,
+        trajectory: Trajectory,
+        *,
+        planner: Literal["lqr", "mpc"] = "lqr",
+        continuous: bool = False,
+        horizon: int | None = None,
+        samples: int | None = None,
+        discount: float | None = None,
+        action_cost: float | None = None,
+        readout: _ReadoutName = "local_linear",
+        bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+    ) -> Tracker:
+        """``trajectory`` compiled for tracking (see :class:`Tracker`), with
+        the model's discrete actions or, with ``continuous=True``, continuous
+        ones on the readout on ``(u, v)`` (a model with action values;
+        ``bounds`` as for :meth:`continuous_planner`). ``discount`` defaults
+        to 0.99, ``action_cost`` to 0.1, the search's ``horizon`` to 10 and
+        ``samples`` to 32."""
 
     def continuous_planner(
         self,

@@ -4,6 +4,7 @@ sapsom reproduce --out DIR [--seed S] [--backend gymnasium|native] [--quick]
 sapsom train --out MODEL [--seed S] [--backend ...] [--pretrain N] [--episodes N]
 sapsom evaluate MODEL [--experiments ...] [--out DIR] [--seed S] [--backend ...]
 sapsom plot RESULTS_JSON [--out DIR]
+sapsom imitate ENV_ID --demo DEMO.npz --out DIR [--seed S] [--episodes N] [--model M]
 sapsom study EXPERIMENT --seeds 0-19 [--grid FILE] [--backend ...] [--out DIR]
              [--scheduler ADDRESS] [--workers N]
 """
@@ -32,6 +33,8 @@ State-action-prediction self-organizing maps (Stetter & Lang) on CartPole.
   train      train a model with the paper's schedule and save it
   evaluate   run experiments on a saved model
   plot       redraw the figures and the report from an existing results.json
+  solve      train for a task of any registered environment, evaluate it, compare it
+  imitate    learn a model without reward, then track a demonstration shown once
   study      run an experiment over seeds (and a grid of settings) on a local process
              pool or a Dask cluster, resumably; writes runs/<id>.json per run,
              summary.json (mean, median, IQM, std, 95 % bootstrap intervals) and report.md
@@ -142,6 +145,49 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="no PNGs or GIF")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
+    p = sub.add_parser(
+        "imitate",
+        help="learn a model without reward, then track a demonstration shown once",
+        description="Learns a model by the task's recipe (no reward, no demonstrator's "
+        "actions) or loads one (--model), then tracks the demonstration's observations from "
+        "--episodes resets, each for the demonstration's length, and writes results.json "
+        "(tracking RMSE per component, time-aligned, and survival), episodes.npz, report.md, "
+        "components.png and imitation.gif. DEMO.npz holds 'observations', shape (T + 1, "
+        "observation dim), in the environment's own observation space (examples/demos/ has "
+        "some).",
+    )
+    p.add_argument("env_id", help="a registered task's environment id, e.g. CartPole-v1")
+    p.add_argument("--demo", type=Path, required=True, help="the demonstration (.npz)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole run (0)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--episodes", type=int, default=20, help="imitation episodes (20)")
+    p.add_argument("--model", type=Path, help="a saved model (model.safetensors of sapsom solve)")
+    p.add_argument(
+        "--planner",
+        choices=("lqr", "mpc"),
+        default="lqr",
+        help="time-varying LQR, or the search over the moving window of targets "
+        "(discrete actions; default lqr)",
+    )
+    p.add_argument(
+        "--alignment",
+        choices=("time", "phase"),
+        default="time",
+        help="time: decision k aims at target k; phase: at the nearest target ahead, "
+        "advancing with progress along the path (default time)",
+    )
+    p.add_argument(
+        "--precision",
+        default="spread",
+        help="'spread' (each component by its spread around the smoothed path; default), "
+        "'task' (the task's goal precision) or comma-separated numbers, one per state component",
+    )
+    p.add_argument("--horizon", type=int, help="the search's horizon (mpc; default 10)")
+    p.add_argument("--action-cost", type=float, help="rho (default: the task's planning's)")
+    p.add_argument("--quick", action="store_true", help="the task's quick budgets (tests, demos)")
+    p.add_argument("--no-figures", action="store_true", help="no PNG or GIF")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
     from sapsom_rs.studies import EXPERIMENTS as STUDY_EXPERIMENTS
 
     p = sub.add_parser(
@@ -191,6 +237,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _study(args, progress, log)
     if args.command == "solve":
         return _solve(args, progress, log)
+    if args.command == "imitate":
+        return _imitate(args, progress, log)
     if args.command in ("reproduce", "evaluate", "train"):
         make = reproduce.ReproduceConfig.quick_config if getattr(args, "quick", False) else None
         config = (
@@ -253,6 +301,46 @@ def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
     for path in written:
         print(path)
     print(solve.summary(results))
+    return 0
+
+
+def _imitate(args: argparse.Namespace, progress: bool | None, log: Callable[[str], None]) -> int:
+    from sapsom_rs.imitation import run
+
+    precision: str | tuple[float, ...] = args.precision
+    if args.precision not in run.PRECISIONS:
+        try:
+            precision = tuple(float(v) for v in args.precision.split(","))
+        except ValueError:
+            raise SapSomError(
+                f"--precision must be one of {run.PRECISIONS} or comma-separated numbers, "
+                f"got {args.precision!r}"
+            ) from None
+    config = run.ImitateConfig(
+        args.env_id,
+        args.demo,
+        seed=args.seed,
+        episodes=args.episodes,
+        model=args.model,
+        planner=args.planner,
+        alignment=args.alignment,
+        precision=precision,
+        horizon=args.horizon,
+        action_cost=args.action_cost,
+        quick=args.quick,
+    )
+    results, imitated = run.run(config, progress=progress)
+    written = run.write_outputs(results, imitated, args.out)
+    if not args.no_figures:
+        if importlib.util.find_spec("matplotlib") is None:
+            log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
+        else:
+            from sapsom_rs.imitation import figures
+
+            written += figures.save_all(imitated, args.out, log=log)
+    for path in written:
+        print(path)
+    print(run.summary(results))
     return 0
 
 

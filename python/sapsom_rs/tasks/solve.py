@@ -36,7 +36,7 @@ from sapsom_rs.tasks.export import describe, export_policy
 from sapsom_rs.tasks.registry import Task, get
 from sapsom_rs.tasks.tabular import QTable, learn_q
 
-__all__ = ["SolveConfig", "Solved", "evaluate", "run", "summary", "write_outputs"]
+__all__ = ["SolveConfig", "Solved", "evaluate", "run", "summary", "train", "write_outputs"]
 
 #: A policy: observation -> model action (or, for a Box action space, the action itself).
 Policy = Callable[[npt.NDArray[np.float32]], int | npt.NDArray[np.float64]]
@@ -128,9 +128,11 @@ def _decision_time(
     return (time.perf_counter() - start) / len(states) * 1e6
 
 
-def _train(
+def train(
     task: Task, recipe: Recipe, config: SolveConfig, progress: bool | None
 ) -> tuple[SapSomAgent, list[dict[str, float]]]:
+    """An agent trained for ``task`` by ``recipe`` (no reward), with its
+    practice episodes where the recipe has them, and its learning curve."""
     curve: list[dict[str, float]] = []
 
     def record(_: int, stats: EpisodeStats) -> None:
@@ -167,7 +169,7 @@ def run(
     task = task or get(config.env_id)
     recipe = task.quick_recipe() if config.quick else task.recipe
     started = time.perf_counter()
-    agent, curve = _train(task, recipe, config, progress)
+    agent, curve = train(task, recipe, config, progress)
     trained = time.perf_counter()
     log(f"trained on {agent.env_steps} environment steps in {trained - started:.1f} s")
     seeds = seeds_for(config.seed, "evaluation", config.episodes)
