@@ -199,7 +199,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", choices=sorted(STUDY_EXPERIMENTS), help="what each run runs")
     p.add_argument("--seeds", help="seeds, e.g. 0-19 or 0-4,10 (default: the grid file's)")
     p.add_argument("--grid", type=Path, help="a TOML grid file of settings")
-    p.add_argument("--env", metavar="ENV_ID", help="the task of the solve experiment")
+    p.add_argument("--env", metavar="ENV_ID", help="the task of the solve or imitate experiment")
+    p.add_argument("--demo", type=Path, help="the demonstration of the imitate experiment (.npz)")
     p.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -349,8 +350,10 @@ def _study(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
     from sapsom_rs.studies.report import headline_table
 
     seeds = studies.parse_seeds(args.seeds) if args.seeds is not None else None
-    if args.grid is not None and args.env is not None:
-        raise studies.StudyError("with a --grid file, give env_id in the grid, not --env")
+    if args.grid is not None and (args.env is not None or args.demo is not None):
+        raise studies.StudyError(
+            "with a --grid file, give env_id and demo in the grid, not --env or --demo"
+        )
     if args.grid is not None:
         grid = studies.read_grid(
             args.grid, experiment=args.experiment, seeds=seeds, backend=args.backend
@@ -362,6 +365,8 @@ def _study(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
         params: dict[str, str] = {"backend": backend}
         if args.env is not None:
             params["env_id"] = args.env
+        if args.demo is not None:
+            params["demo"] = str(args.demo)
         grid = studies.Grid.single(args.experiment, seeds, params, name=args.env or backend)
     if args.scheduler is not None and args.workers is not None:
         raise studies.StudyError("--workers is for the local pool; a Dask cluster sizes itself")

@@ -553,3 +553,87 @@ register(
         ),
     )
 )
+
+
+# -- imitate --------------------------------------------------------------------------------
+
+
+def imitate_config(params: Mapping[str, Value], seed: int) -> Any:
+    """The :class:`sapsom_rs.imitation.run.ImitateConfig` of an ``imitate``
+    setting: ``env_id`` and ``demo`` (a demonstration file) are required,
+    every other name is a field of the config (``planner``, ``alignment``,
+    ``episodes``, ``action_cost``, ``quick``; ``precision`` a name or a list)."""
+    from pathlib import Path
+
+    from sapsom_rs._core import SapSomError
+    from sapsom_rs.imitation.run import ImitateConfig
+
+    params = dict(params)
+    if "seed" in params:
+        raise StudyError("seed is not a parameter: a study's seeds are given by --seeds")
+    env_id, demo = params.pop("env_id", None), params.pop("demo", None)
+    if not isinstance(env_id, str) or not isinstance(demo, str):
+        raise StudyError(
+            "imitate needs env_id and demo (sapsom study imitate --env ENV_ID --demo DEMO.npz)"
+        )
+    if params.pop("backend", "gymnasium") != "gymnasium":
+        raise StudyError("imitate runs on gymnasium's environments only (backend gymnasium)")
+    if isinstance(params.get("precision"), list):
+        params["precision"] = tuple(params["precision"])  # type: ignore[arg-type]
+    try:
+        return ImitateConfig(env_id, Path(demo), seed=seed, **params)  # type: ignore[arg-type]
+    except (SapSomError, TypeError) as e:
+        raise StudyError(str(e)) from None
+
+
+def _check_imitate(params: Mapping[str, Value]) -> None:
+    imitate_config(params, 0)
+
+
+def run_imitate(params: Mapping[str, Value], seed: int) -> dict[str, Any]:
+    """``sapsom imitate`` on ``seed`` without files: its ``results.json``,
+    the wall times kept apart as the run's ``timings``."""
+    from sapsom_rs.imitation import run
+
+    results, _ = run.run(imitate_config(params, seed))
+    timings = {
+        "training": results["training"].pop("wall_s"),
+        "compile_ms": results.pop("compile_ms"),
+        "decision_us": results.pop("decision_us"),
+        "total": results.pop("wall_s"),
+    }
+    return {**results, "timings": timings}
+
+
+def imitate_metrics(results: dict[str, Any]) -> dict[str, float]:
+    """One seed's tracking RMSE (the task's quantity), survival and steps, flat."""
+    tracking = results["tracking"]
+    steps = results["training"]["env_steps"]
+    return {
+        "tracking.rmse": _finite(tracking["rmse"]),
+        "tracking.survival": float(tracking["survival"]),
+        "training.env_steps": _finite(steps),
+    }
+
+
+def describe_imitate(name: str) -> MetricInfo:
+    """RMSE is better lower, survival higher."""
+    if name.endswith("rmse"):
+        return MetricInfo("lower")
+    if name.endswith("survival"):
+        return MetricInfo("higher")
+    return MetricInfo(None)
+
+
+register(
+    Experiment(
+        "imitate",
+        "sapsom imitate on each seed: a model learned without reward by the task's recipe "
+        "(env_id), then the demonstration (demo) tracked and scored",
+        run_imitate,
+        imitate_metrics,
+        describe_imitate,
+        _check_imitate,
+        headline=("tracking.rmse", "tracking.survival", "training.env_steps"),
+    )
+)
