@@ -12,7 +12,7 @@ REPRODUCE_EXTRAS := plots,render
 DEV_EXTRAS       := dev,docs
 
 .PHONY: install test lint lint-rust lint-python rust-checks python-checks rust-test py-test \
-	docs bench reproduce clean wheel sdist c-example
+	docs bench reproduce clean wheel sdist c-example imitation-peers-venv imitation-peers
 
 $(BIN)/maturin:
 	$(PYTHON) -m venv $(VENV)
@@ -108,3 +108,29 @@ reproduce: $(BIN)/maturin
 clean:
 	cargo clean
 	rm -rf $(VENV) $(OUT) site
+
+# The peers' own environment for benches/imitation_peers.py: the imitation library 1.0.1
+# pins gymnasium 0.29 and stable-baselines3 2.2, beside this project's gymnasium 1.4, so it
+# lives in $(PEERS_VENV). torch 1.13.1 is the oldest that stable-baselines3 2.2.1 accepts
+# and the lightest Linux build on PyPI (about half the size of a current one with its CUDA
+# libraries); mujoco 2.3.7 and imageio run gymnasium 0.29's v4 MuJoCo tasks, six torch
+# 1.13's tensorboard writer (which imitation's logger loads).
+PEERS_VENV ?= .venv-peers
+PEERS_REQUIREMENTS := imitation==1.0.1 gymnasium==0.29.1 stable-baselines3==2.2.1 \
+	torch==1.13.1 mujoco==2.3.7 imageio six "numpy>=1.24,<2"
+PEERS_OUT ?= /tmp/peers
+
+$(PEERS_VENV)/bin/python:
+	$(PYTHON) -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/pip install --quiet --upgrade pip
+	$(PEERS_VENV)/bin/pip install --quiet $(PEERS_REQUIREMENTS)
+
+imitation-peers-venv: $(PEERS_VENV)/bin/python
+
+# Behaviour cloning and GAIL on examples/demos/ (stage A in $(PEERS_VENV)), beside
+# `sapsom imitate` on each (its runs in $(PEERS_OUT)/sapsom/), then the table (stage B in
+# $(VENV)): $(PEERS_OUT)/table.md and table.json. Long: GAIL runs up to 30 min each.
+imitation-peers: imitation-peers-venv
+	$(BIN)/python benches/imitation_peers.py run --out $(PEERS_OUT) \
+		--peers-python $(PEERS_VENV)/bin/python --sapsom $(PEERS_OUT)/sapsom --run-sapsom \
+		--solve-dir $(PEERS_OUT)/solve
