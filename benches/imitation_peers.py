@@ -38,7 +38,7 @@ on gymnasium 0.29's tasks, which stand in for ours as follows:
 
 Every run also replays the demonstration's actions from its reset seed on the peers'
 task and records the largest difference from the demonstrated observations
-(``replay_max_abs_diff`` in meta.json, printed with the table).
+(``replay`` in meta.json, printed with the table).
 
 Rollouts: one episode per reset seed (20 by default), each for the
 demonstration's T steps under its ``max_episode_steps``; observations (N, T + 1,
@@ -177,25 +177,35 @@ def versions() -> dict[str, str]:
     return found
 
 
-def replay_difference(demo: dict[str, Any]) -> float:
-    """Largest |difference| between the demonstration and its actions replayed on the
-    peers' task from its reset seed (in our layout); inf if the replay ends early."""
+def replay_difference(demo: dict[str, Any]) -> dict[str, Any]:
+    """The demonstration's actions replayed open-loop on the peers' task from its reset
+    seed, against its observations (in our layout): the largest difference over the
+    first 100 steps, the first step where it passes 1e-5 (None if never), and the step
+    where the replay ended (None if it lasted). An unstable task (a balanced pole)
+    amplifies a difference in the last digits by about 100x a second here."""
     import gymnasium as gym
 
     env_id = demo["env_id"]
     env = gym.make(PEER_ENV[env_id], max_episode_steps=demo["max_episode_steps"])
     obs, _ = env.reset(seed=demo["reset_seed"])
-    worst = float(np.max(np.abs(from_peer_obs(env_id, obs) - demo["observations"][0])))
+    diffs = [float(np.max(np.abs(from_peer_obs(env_id, obs) - demo["observations"][0])))]
     discrete = isinstance(env.action_space, gym.spaces.Discrete)
-    steps = len(demo["actions"])
+    steps, ended = len(demo["actions"]), None
     for t, action in enumerate(demo["actions"]):
         obs, _, terminated, truncated, _ = env.step(int(action) if discrete else action)
-        diff = from_peer_obs(env_id, obs) - demo["observations"][t + 1]
-        worst = max(worst, float(np.max(np.abs(diff))))
+        diffs.append(
+            float(np.max(np.abs(from_peer_obs(env_id, obs) - demo["observations"][t + 1])))
+        )
         if terminated or (truncated and t + 1 < steps):
-            return math.inf
+            ended = t + 1
+            break
     env.close()
-    return worst
+    past = [t for t, diff in enumerate(diffs) if diff > 1e-5]
+    return {
+        "max_abs_diff_100_steps": max(diffs[:101]),
+        "first_step_past_1e-5": past[0] if past else None,
+        "ended_at": ended,
+    }
 
 
 def trajectory(demo: dict[str, Any]) -> Any:
@@ -331,7 +341,7 @@ def stage_a(args: argparse.Namespace) -> None:
         "episodes": len(reset_seeds),
         "steps": len(demo["actions"]),
         "max_episode_steps": demo["max_episode_steps"],
-        "replay_max_abs_diff": replay_difference(demo),
+        "replay": replay_difference(demo),
         "versions": versions(),
         "command": [Path(sys.executable).name, *sys.argv],
     }
@@ -358,8 +368,9 @@ def standin_score(
     survival = float(np.mean(alive[:, -1]))
     obs, ref = observations[:, score_from:], demo[score_from:]
     live = alive[:, score_from:]
+    unit = "m"
     if env_id == "Pendulum-v1":
-        metric = "angle"
+        metric, unit = "angle", "rad"
         diff = np.arctan2(obs[..., 1], obs[..., 0]) - np.arctan2(ref[:, 1], ref[:, 0])
         error = (diff + np.pi) % (2 * np.pi) - np.pi
     elif env_id.startswith("Reacher"):
@@ -376,6 +387,7 @@ def standin_score(
     ]
     return {
         "metric": metric,
+        "unit": unit,
         "rmse": rmse,
         "rmse_per_component": per_component,
         "survival": survival,
@@ -437,6 +449,13 @@ def stage_b(args: argparse.Namespace) -> list[dict[str, Any]]:
                 with np.load(meta_path.parent / "episodes.npz") as data:
                     observations = data["observations"]
             runs.append((label, meta, observations))
+        if sapsom is None:
+            where = f"{args.sapsom / name}" if args.sapsom else "no --sapsom folder"
+            reason = f"not run: no `sapsom imitate` results.json ({where})"
+            rows.append(
+                {"demo": name, "env_id": demo["env_id"], "method": "sapsom", "status": "missing"}
+                | {"reason": reason}
+            )
         for label, meta, observations in runs:
             row: dict[str, Any] = {"demo": name, "env_id": demo["env_id"], "method": label}
             if label == "sapsom":
@@ -455,7 +474,7 @@ def stage_b(args: argparse.Namespace) -> list[dict[str, Any]]:
                     wall_s=(sum(meta["wall_s"].values()) if "wall_s" in meta else None),
                     training_wall_s=meta.get("wall_s", {}).get("training"),
                     episodes=meta.get("episodes"),
-                    replay_max_abs_diff=meta.get("replay_max_abs_diff"),
+                    replay=meta.get("replay"),
                     reason=meta.get("reason"),
                     versions=meta.get("versions"),
                 )
@@ -499,18 +518,23 @@ def write_table(out: Path, rows: list[dict[str, Any]], source: str) -> None:
             f"{fmt(row.get('wall_s'), 1)} | {note} |"
         )
     replays = {
-        (row["demo"], row["peer_env_id"]): row["replay_max_abs_diff"]
-        for row in rows
-        if row.get("replay_max_abs_diff") is not None
+        (row["demo"], row["peer_env_id"]): row["replay"] for row in rows if row.get("replay")
     }
     if replays:
         lines += [
             "",
-            "The demonstrations' actions replayed on the peers' tasks (largest "
-            "observation difference from the demonstration):",
+            "The demonstrations' actions replayed open-loop on the peers' tasks, against the "
+            "demonstrated observations:",
             "",
         ]
-        lines += [f"- {demo} on {peer}: {diff:.2e}" for (demo, peer), diff in replays.items()]
+        for (demo, peer), replay in replays.items():
+            past, ended = replay["first_step_past_1e-5"], replay["ended_at"]
+            lines.append(
+                f"- {demo} on {peer}: largest difference {replay['max_abs_diff_100_steps']:.1e} "
+                "over the first 100 steps; "
+                + (f"past 1e-5 from step {past}" if past is not None else "within 1e-5 throughout")
+                + (f", the episode ended at step {ended}" if ended is not None else "")
+            )
     text = "\n".join(lines) + "\n"
     (out / "table.md").write_text(text)
     (out / "table.json").write_text(json.dumps({"metric": source, "rows": rows}, indent=2) + "\n")
@@ -521,7 +545,7 @@ def write_table(out: Path, rows: list[dict[str, Any]], source: str) -> None:
 
 
 def sapsom_steps(args: argparse.Namespace, env_id: str, sapsom: dict[str, Any] | None) -> int:
-    if sapsom is not None:
+    if sapsom is not None and sapsom["training"].get("env_steps") is not None:
         return int(sapsom["training"]["env_steps"])
     given = dict(item.split("=", 1) for item in args.sapsom_steps)
     if env_id in given:

@@ -19,6 +19,8 @@ EXPECTED = {
     "reacher_circle",
     "inverted_pendulum_steps",
 }
+# Tasks whose observation is the whole MuJoCo state (qpos, qvel): replay restarts there.
+ANCHOR = {"InvertedPendulum-v5": 50}
 KEYS = {
     "observations",
     "actions",
@@ -76,10 +78,19 @@ def test_demonstration_replays(path: Path) -> None:
     # Classic control integrates in float64 and rounds to float32 observations; MuJoCo
     # is deterministic on one machine but may differ in the last digits across builds.
     atol = 1e-5 if "v5" in env_id else 1e-7
+    # A balanced pole amplifies such a last-digit difference about 100x a second when its
+    # actions are replayed open-loop (MuJoCo 2.3.7's InvertedPendulum leaves this one by
+    # 1e-5 after about 160 steps), so where the observation is the whole simulator state the
+    # replay restarts from the recorded state every ANCHOR steps: each stretch is still
+    # a replay of the recorded actions.
+    anchor = ANCHOR.get(env_id)
     obs, _ = env.reset(seed=int(demo["reset_seed"]))
     np.testing.assert_allclose(obs, observations[0], rtol=0, atol=atol)
     discrete = isinstance(env.action_space, gymnasium.spaces.Discrete)
     for t, action in enumerate(actions):  # as recorded: an int, or a float64 array
+        if anchor and t and t % anchor == 0:
+            nq = env.unwrapped.model.nq
+            env.unwrapped.set_state(observations[t, :nq], observations[t, nq:])
         obs, _, terminated, truncated, _ = env.step(int(action) if discrete else action)
         np.testing.assert_allclose(obs, observations[t + 1], rtol=0, atol=atol, err_msg=f"{t}")
         assert not terminated, f"terminated at step {t + 1} of {steps}"
