@@ -183,5 +183,5 @@ def test_a_tracker_refuses_a_trajectory_of_another_dimension(linear: SapSom) -> 
         linear.tracker(Trajectory(np.zeros((4, 3)), [1.0, 1.0, 1.0]))
     with pytest.raises(SapSomError, match="lqr tracker takes no horizon"):
         linear.tracker(Trajectory(np.zeros((4, 2)), [1.0, 1.0]), horizon=3)
-    with pytest.raises(SapSomError, match="must be \"lqr\" or \"mpc\""):
+    with pytest.raises(SapSomError, match='must be "lqr" or "mpc"'):
         linear.tracker(Trajectory(np.zeros((4, 2)), [1.0, 1.0]), planner="ilqr")

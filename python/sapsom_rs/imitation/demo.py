@@ -88,7 +88,8 @@ def _scalar(data: np.lib.npyio.NpzFile, key: str) -> object | None:
     value = data[key]
     if value.ndim != 0:
         raise DemonstrationError(f"{key} must be a single value, got shape {value.shape}")
-    return value.item()
+    item: object = value.item()
+    return item
 
 
 def load(path: str | Path) -> Demonstration:
@@ -101,7 +102,7 @@ def load(path: str | Path) -> Demonstration:
     except (zipfile.BadZipFile, EOFError) as e:
         raise OSError(f"{path} is not an .npz archive ({e})") from e
     except ValueError as e:
-        raise OSError(f"{path} is not an .npz archive of plain arrays ({e})") from e
+        raise OSError(f"{path} is not an .npz archive ({e})") from e
     if not isinstance(data, np.lib.npyio.NpzFile):
         raise OSError(f"{path} is a single .npy array, not an .npz archive with 'observations'")
     with data:
@@ -109,7 +110,10 @@ def load(path: str | Path) -> Demonstration:
             raise DemonstrationError(
                 f"{path} has no 'observations' array (it has {', '.join(data.files) or 'none'})"
             )
-        raw = data["observations"]
+        try:
+            raw = data["observations"]
+        except ValueError as e:
+            raise DemonstrationError(f"observations must be a plain numeric array ({e})") from e
         if not np.issubdtype(raw.dtype, np.number) or np.issubdtype(raw.dtype, np.complexfloating):
             raise DemonstrationError(f"observations must be real numbers, got {raw.dtype}")
         env_id, score_from = _scalar(data, "env_id"), _scalar(data, "score_from")

@@ -79,7 +79,9 @@ def components(imitated: Imitated) -> Figure:
     dim = demo.shape[1]
     cols = min(dim, 4)
     rows = -(-dim // cols)
-    fig = Figure(figsize=(PANEL_SIZE[0] * cols, PANEL_SIZE[1] * rows), dpi=DPI, layout="constrained")
+    fig = Figure(
+        figsize=(PANEL_SIZE[0] * cols, PANEL_SIZE[1] * rows), dpi=DPI, layout="constrained"
+    )
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     steps = np.arange(len(demo))
     for i, (ax, name) in enumerate(zip(axes, component_names(imitated), strict=False)):
@@ -93,7 +95,9 @@ def components(imitated: Imitated) -> Figure:
     for ax in axes[dim:]:
         ax.set_visible(False)
     axes[0].legend(fontsize="small")
-    fig.suptitle(f"{imitated.task.env_id}: the demonstration and {min(len(runs), DRAWN)} imitations")
+    fig.suptitle(
+        f"{imitated.task.env_id}: the demonstration and {min(len(runs), DRAWN)} imitations"
+    )
     return fig
 
 

@@ -42,7 +42,8 @@ def _component(i: int) -> Callable[[Array, Array], Array]:
 
 def _angle(obs: Array, demo: Array) -> Array:
     theta, reference = np.arctan2(obs[..., 1], obs[..., 0]), np.arctan2(demo[..., 1], demo[..., 0])
-    return (np.angle(np.exp(1j * (theta - reference))))[..., None]
+    wrapped: Array = np.angle(np.exp(1j * (theta - reference)))
+    return wrapped[..., None]
 
 
 def _fingertip(obs: Array, demo: Array) -> Array:

@@ -169,9 +169,7 @@ def compile_tracker(
     return agent.model.tracker(trajectory, **settings)
 
 
-def run(
-    config: ImitateConfig, *, progress: bool | None = None
-) -> tuple[dict[str, Any], Imitated]:
+def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[str, Any], Imitated]:
     """Learns (or loads), compiles, imitates and scores (see the module)."""
     task = get(config.env_id)
     demo = load(config.demo)

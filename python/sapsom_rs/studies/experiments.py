@@ -578,10 +578,11 @@ def imitate_config(params: Mapping[str, Value], seed: int) -> Any:
         )
     if params.pop("backend", "gymnasium") != "gymnasium":
         raise StudyError("imitate runs on gymnasium's environments only (backend gymnasium)")
-    if isinstance(params.get("precision"), list):
-        params["precision"] = tuple(params["precision"])  # type: ignore[arg-type]
+    options: dict[str, Any] = dict(params)
+    if isinstance(options.get("precision"), list):
+        options["precision"] = tuple(options["precision"])
     try:
-        return ImitateConfig(env_id, Path(demo), seed=seed, **params)  # type: ignore[arg-type]
+        return ImitateConfig(env_id, Path(demo), seed=seed, **options)
     except (SapSomError, TypeError) as e:
         raise StudyError(str(e)) from None
 
