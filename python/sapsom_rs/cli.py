@@ -165,9 +165,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--planner",
         choices=("lqr", "mpc"),
-        default="lqr",
-        help="time-varying LQR, or the search over the moving window of targets "
-        "(discrete actions; default lqr)",
+        help="time-varying LQR (continuous actions on a Box action space), or the search over "
+        "the moving window of targets (discrete actions) (default: the task's, else lqr)",
     )
     p.add_argument(
         "--alignment",
@@ -178,9 +177,22 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--precision",
-        default="spread",
-        help="'spread' (each component by its spread around the smoothed path; default), "
-        "'task' (the task's goal precision) or comma-separated numbers, one per state component",
+        help="'spread' (each component by its spread around the smoothed path), 'task' (the "
+        "task's goal precision) or comma-separated numbers, one per state component "
+        "(default: the task's, else spread)",
+    )
+    p.add_argument(
+        "--lead",
+        choices=("track", "goal"),
+        help="the unscored lead-in (before the demonstration's score_from): tracked, or made "
+        "by the task's own planner towards the first scored target (default: the task's, "
+        "else track)",
+    )
+    p.add_argument(
+        "--babble",
+        type=int,
+        help="environment steps of goal babbling toward the demonstration's states before "
+        "imitating (default: the task's, else 0)",
     )
     p.add_argument("--horizon", type=int, help="the search's horizon (mpc; default 10)")
     p.add_argument("--action-cost", type=float, help="rho (default: the task's planning's)")
@@ -308,8 +320,8 @@ def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
 def _imitate(args: argparse.Namespace, progress: bool | None, log: Callable[[str], None]) -> int:
     from sapsom_rs.imitation import run
 
-    precision: str | tuple[float, ...] = args.precision
-    if args.precision not in run.PRECISIONS:
+    precision: str | tuple[float, ...] | None = args.precision
+    if args.precision is not None and args.precision not in run.PRECISIONS:
         try:
             precision = tuple(float(v) for v in args.precision.split(","))
         except ValueError:
@@ -326,6 +338,8 @@ def _imitate(args: argparse.Namespace, progress: bool | None, log: Callable[[str
         planner=args.planner,
         alignment=args.alignment,
         precision=precision,
+        lead=args.lead,
+        babble=args.babble,
         horizon=args.horizon,
         action_cost=args.action_cost,
         quick=args.quick,

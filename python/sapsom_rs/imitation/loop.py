@@ -16,24 +16,41 @@ Alignment says which target a decision aims at:
   advances with progress along the path and waits for an agent that falls
   behind (never running backwards), so the path's shape is kept at the
   agent's own pace.
+
+Practice (:func:`practise`) runs the same episodes while the model learns
+from them, so that the model comes to know the states the demonstration
+visits (a shuttle's far ends, which random exploration from a reset rarely
+reaches); it costs environment steps, counted as training.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs._core import SapSomError, Tracker
+from sapsom_rs._core import SapSom, SapSomError, Tracker
 from sapsom_rs.environment import GymnasiumEnvironment
 
-__all__ = ["ALIGNMENTS", "Alignment", "Imitation", "imitate"]
+__all__ = ["ALIGNMENTS", "Alignment", "Imitation", "Lead", "imitate", "practise"]
 
 Alignment = Literal["time", "phase"]
 ALIGNMENTS: tuple[Alignment, ...] = ("time", "phase")
+
+
+@dataclass(frozen=True)
+class Lead:
+    """The lead-in of a demonstration that is not scored (a swing-up from
+    wherever the reset put the pendulum): ``policy`` (a model action, or a
+    continuous action array) decides until environment step ``steps``, then
+    the tracker takes over at that step's target."""
+
+    policy: Callable[[npt.NDArray[np.float32]], Any]
+    steps: int
 
 
 @dataclass
@@ -57,44 +74,114 @@ def imitate(
     repeat: int = 1,
     alignment: Alignment = "time",
     window: int = 10,
+    lead: Lead | None = None,
 ) -> Imitation:
     """One episode per reset seed of ``env`` (each action held once: the
     repeats are made here), ``steps`` environment steps each, decided by
-    ``tracker`` every ``repeat`` steps (see the module)."""
+    ``tracker`` every ``repeat`` steps (see the module); with ``lead``, its
+    policy decides the decisions before its step instead."""
+    _check(env, repeat, alignment, window, steps)
+    out = np.full((len(seeds), steps + 1, env.observation_given.size), np.nan)
+    states, decisions, spent = [], 0, 0.0
+    for n, seed in enumerate(seeds):
+        visited, made, took = _episode(
+            env, tracker, int(seed), steps, repeat, alignment, window, out[n], lead=lead
+        )
+        states.append(visited)
+        decisions, spent = decisions + made, spent + took
+    return Imitation(out, states, decisions, spent)
+
+
+def practise(
+    env: GymnasiumEnvironment,
+    model: SapSom,
+    tracker_for: Callable[[], Tracker],
+    seeds: list[int],
+    steps: int,
+    *,
+    repeat: int = 1,
+    alignment: Alignment = "time",
+    window: int = 10,
+    lead: Lead | None = None,
+) -> int:
+    """Practice: one imitation episode per reset seed, each streamed into
+    ``model`` as it happens (continuous actions learned by the readout on
+    ``(u, v)``), the tracker compiled anew by ``tracker_for()`` on the model
+    as it is before each: the demonstration directs where the model
+    learns. Returns the environment steps taken."""
+    _check(env, repeat, alignment, window, steps)
+    taken = 0
+    row = np.full((steps + 1, env.observation_given.size), np.nan)
+    for seed in seeds:
+        tracker = tracker_for()
+        _episode(env, tracker, int(seed), steps, repeat, alignment, window, row, model, lead)
+        taken += env.steps
+    return taken
+
+
+def _check(env: GymnasiumEnvironment, repeat: int, alignment: str, window: int, steps: int) -> None:
     if alignment not in ALIGNMENTS:
         raise SapSomError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
     if env.action_repeat != 1:
         raise SapSomError("imitation holds each decision itself: give an environment of repeat 1")
     if repeat < 1 or window < 1 or steps < 1:
         raise SapSomError("repeat, window and steps must be >= 1")
+
+
+def _episode(
+    env: GymnasiumEnvironment,
+    tracker: Tracker,
+    seed: int,
+    steps: int,
+    repeat: int,
+    alignment: Alignment,
+    window: int,
+    out: npt.NDArray[np.float64],
+    model: SapSom | None = None,
+    lead: Lead | None = None,
+) -> tuple[npt.NDArray[np.float32], int, float]:
+    """One episode into ``out`` (T + 1 rows, NaN after an early end), learned
+    by ``model`` where given; the model states decided from, the decisions
+    and their time."""
     path = tracker.trajectory
-    out = np.full((len(seeds), steps + 1, env.observation_given.size), np.nan)
-    states, decisions, spent = [], 0, 0.0
-    for n, seed in enumerate(seeds):
-        state = env.reset(int(seed))
-        out[n, 0] = env.observation_given
-        visited = [state]
-        phase, done, t = 0, False, 0
-        while t < steps and not done:
-            started = time.perf_counter()
-            k = len(visited) - 1
-            phase = path.locate(state, phase, window) if alignment == "phase" else k
+    state = env.reset(seed)
+    out[:] = np.nan
+    out[0] = env.observation_given
+    if model is not None:
+        model.begin_episode(state)
+    visited = [state]
+    floor = lead.steps // repeat if lead is not None else 0
+    phase, done, t, spent = 0, False, 0, 0.0
+    terminated = False
+    while t < steps and not done:
+        started = time.perf_counter()
+        k = len(visited) - 1
+        if lead is not None and t < lead.steps:
+            action = lead.policy(state)
+        else:
+            if alignment == "phase":
+                phase = path.locate(state, max(phase, floor), window)
+            else:
+                phase = k
             action = tracker.act(state, phase)
-            spent += time.perf_counter() - started
-            decisions += 1
-            for _ in range(repeat):
-                if tracker.continuous:
-                    state, terminated = env.step_input(action)
-                else:
-                    state, terminated = env.step(action)
-                t += 1
-                out[n, t] = env.observation_given
-                done = terminated or env.truncated
-                if done or t == steps:
-                    break
-            visited.append(state)
-        if t < steps:
-            # Ended early: NaN from the step after its last observation.
-            out[n, t + 1 :] = np.nan
-        states.append(np.asarray(visited, dtype=np.float32))
-    return Imitation(out, states, decisions, spent)
+        spent += time.perf_counter() - started
+        continuous = isinstance(action, np.ndarray)
+        for _ in range(repeat):
+            if continuous:
+                state, terminated = env.step_input(action)
+            else:
+                state, terminated = env.step(action)
+            t += 1
+            out[t] = env.observation_given
+            done = terminated or env.truncated
+            if done or t == steps:
+                break
+        if model is not None:
+            if continuous:
+                model.observe(env.nearest_action(action), state, action_input=action)
+            else:
+                model.observe(action, state)
+        visited.append(state)
+    if model is not None:
+        model.end_episode(terminated=terminated)
+    return np.asarray(visited, dtype=np.float32), len(visited) - 1, spent

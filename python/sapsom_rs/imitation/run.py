@@ -8,7 +8,8 @@ task's observation map, and compiles them into a :class:`sapsom_rs.Trajectory`
 (every ``action_repeat``-th state: one target per decision) with the
 precisions chosen (:data:`PRECISIONS`). The trajectory is tracked
 (:meth:`sapsom_rs.SapSom.tracker`: time-varying LQR, or the search over the
-moving window) from ``episodes`` resets, each for the demonstration's
+moving window), after ``practice`` episodes of it learned from where
+asked, from ``episodes`` resets, each for the demonstration's
 length, and scored against it (:mod:`sapsom_rs.imitation.metrics`).
 :func:`write_outputs` writes ``results.json``, ``episodes.npz`` and
 ``report.md``; :mod:`sapsom_rs.imitation.figures` draws the figure and the
@@ -18,25 +19,36 @@ GIF.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs._core import SapSomError, Tracker, Trajectory
+from sapsom_rs._core import Goal, SapSomError, Tracker, Trajectory
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.environment import GymnasiumEnvironment
 from sapsom_rs.imitation.demo import Demonstration, load
-from sapsom_rs.imitation.loop import ALIGNMENTS, Alignment, Imitation, imitate
+from sapsom_rs.imitation.loop import ALIGNMENTS, Alignment, Imitation, Lead, imitate, practise
 from sapsom_rs.imitation.metrics import score
 from sapsom_rs.loops import seeds_for
 from sapsom_rs.paper.reproduce import write_results
+from sapsom_rs.planning import Planning
 from sapsom_rs.tasks.registry import Task, get
 from sapsom_rs.tasks.solve import SolveConfig, train
 
-__all__ = ["PRECISIONS", "ImitateConfig", "Imitated", "run", "summary", "write_outputs"]
+__all__ = [
+    "DEFAULTS",
+    "LEADS",
+    "PRECISIONS",
+    "TASK_DEFAULTS",
+    "ImitateConfig",
+    "Imitated",
+    "run",
+    "summary",
+    "write_outputs",
+]
 
 #: Where the trajectory's precisions come from (in the model's state units,
 #: the same at every step): ``"spread"``, the inverse spread of each
@@ -48,6 +60,33 @@ __all__ = ["PRECISIONS", "ImitateConfig", "Imitated", "run", "summary", "write_o
 PRECISIONS = ("spread", "task")
 
 
+#: How the unscored lead-in of a demonstration (its steps before
+#: ``score_from``) is made: ``"track"``, tracked like the rest; ``"goal"``, by
+#: the task's own planner towards the first scored target (a swing-up from
+#: wherever the reset put the pendulum, which a linearisation along the
+#: demonstrated swing cannot follow), the tracker taking over there.
+LEADS = ("track", "goal")
+
+#: The settings a run takes where it gives none.
+DEFAULTS: dict[str, Any] = {"planner": "lqr", "precision": "spread", "babble": 0, "lead": "track"}
+
+#: The settings of a task where they differ from :data:`DEFAULTS`, chosen on
+#: seeds 100..104 only:
+#:
+#: - InvertedPendulum-v5: 3,000 steps of goal babbling toward the
+#:   demonstration's states (:func:`babble_toward`): random exploration from
+#:   a reset never takes the cart past +-0.17 m, and the model knows nothing
+#:   of the far ends of a path;
+#: - Pendulum-v1: the swing-up made by the task's own planner (``lead``),
+#:   then the search over the moving window with the task's precision: three
+#:   torques held two steps each cannot follow a hold between them by a
+#:   linearisation.
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "InvertedPendulum-v5": {"babble": 3000},
+    "Pendulum-v1": {"lead": "goal", "planner": "mpc", "precision": "task"},
+}
+
+
 @dataclass(frozen=True)
 class ImitateConfig:
     """One ``sapsom imitate`` run (see the module)."""
@@ -57,21 +96,44 @@ class ImitateConfig:
     seed: int = 0
     episodes: int = 20
     model: Path | None = None
-    planner: Literal["lqr", "mpc"] = "lqr"
+    #: The settings below None: the task's (:data:`TASK_DEFAULTS`), else :data:`DEFAULTS`.
+    planner: Literal["lqr", "mpc"] | None = None
     alignment: Alignment = "time"
     window: int = 10
-    precision: str | tuple[float, ...] = "spread"
+    precision: str | tuple[float, ...] | None = None
     horizon: int | None = None
     samples: int | None = None
     discount: float | None = None
     action_cost: float | None = None
     quick: bool = False
+    #: Practice episodes of imitation learned from before the scored ones
+    #: (:func:`sapsom_rs.imitation.loop.practise`; their steps count as training).
+    practice: int = 0
+    #: Environment steps of goal babbling toward the demonstration's states
+    #: before imitating (:func:`babble_toward`; counted as training).
+    babble: int | None = None
+    #: One of :data:`LEADS`.
+    lead: str | None = None
+
+    def resolved(self) -> ImitateConfig:
+        """The config with every unset setting filled in for its task."""
+        chosen = {**DEFAULTS, **TASK_DEFAULTS.get(self.env_id, {})}
+        unset = {k: v for k, v in chosen.items() if getattr(self, k) is None}
+        return replace(self, **unset)
 
     def __post_init__(self) -> None:
+        if self.planner not in (None, "lqr", "mpc"):
+            raise SapSomError(f"planner must be 'lqr' or 'mpc', got {self.planner!r}")
         if self.episodes < 1:
             raise SapSomError(f"episodes must be >= 1, got {self.episodes}")
+        if self.practice < 0 or (self.babble is not None and self.babble < 0):
+            raise SapSomError(
+                f"practice and babble must be >= 0, got {self.practice} and {self.babble}"
+            )
         if self.alignment not in ALIGNMENTS:
             raise SapSomError(f"alignment must be one of {ALIGNMENTS}, got {self.alignment!r}")
+        if self.lead is not None and self.lead not in LEADS:
+            raise SapSomError(f"lead must be one of {LEADS}, got {self.lead!r}")
         if isinstance(self.precision, str) and self.precision not in PRECISIONS:
             raise SapSomError(
                 f"precision must be one of {PRECISIONS} or numbers, got {self.precision!r}"
@@ -102,7 +164,10 @@ def model_states(task: Task, observations: npt.NDArray[np.float64]) -> npt.NDArr
 
 
 def trajectory_of(
-    task: Task, agent: SapSomAgent, demo: Demonstration, precision: str | tuple[float, ...]
+    task: Task,
+    agent: SapSomAgent,
+    demo: Demonstration,
+    precision: str | tuple[float, ...] | None,
 ) -> Trajectory:
     """The demonstration's trajectory goal for the agent's model: one target
     per decision (every ``action_repeat``-th mapped state) with the
@@ -144,23 +209,64 @@ def _agent(task: Task, config: ImitateConfig, progress: bool | None) -> SapSomAg
     )
 
 
+def babble_toward(task: Task, agent: SapSomAgent, trajectory: Trajectory, env_steps: int) -> int:
+    """Goal babbling (:meth:`sapsom_rs.agent.SapSomAgent.babble`) for
+    ``env_steps`` environment steps, each episode's goal a demonstrated state
+    drawn at random with the task's goal precision: exploration directed to
+    where the demonstration goes (no reward, no demonstrator's actions). It
+    plans with the task's planning, or the LQR planner of discrete actions
+    where the task plans continuous ones. Returns the steps taken."""
+    targets = trajectory.targets
+    precision = list(task.precision)
+
+    def goal(rng: np.random.Generator) -> Goal:
+        return Goal(targets[rng.integers(len(targets))], precision, imprint=False)
+
+    planning = task.recipe.planning
+    if planning.is_continuous:
+        planning = Planning("lqr")
+    before = agent.env_steps
+    agent.babble(env_steps, goal, planning=planning)
+    return agent.env_steps - before
+
+
+def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demonstration) -> Lead:
+    """The task's own planner (its recipe's planning, continuous or not)
+    towards the first scored target, with the task's goal precision, until
+    ``score_from``."""
+    target = trajectory.targets[demo.score_from // task.action_repeat]
+    goal = agent.planned(Goal(target, list(task.precision), imprint=False, at_end=task.at_end))
+    planning, model = task.recipe.planning, agent.model
+    if planning.is_continuous:
+        planner = model.continuous_planner(goal, **planning.continuous_settings(agent.env))
+        box = isinstance(agent.env, GymnasiumEnvironment) and agent.env.action_values is not None
+        return Lead(planner.act if box else planner.act_discrete, demo.score_from)
+    return Lead(model.planner(goal, planning.spec()).act, demo.score_from)
+
+
 def compile_tracker(
     task: Task, agent: SapSomAgent, trajectory: Trajectory, config: ImitateConfig
 ) -> Tracker:
-    """The trajectory compiled on the agent's model: continuous actions where
-    the task's recipe plans them on a ``Box`` action space, with the recipe's
-    discount and action cost unless the run gives its own."""
-    planning, env = task.recipe.planning, agent.env
+    """The trajectory compiled on the agent's model: by time-varying LQR with
+    continuous actions where the environment's action space is a ``Box``
+    (the model's readout on ``(u, v)`` learns what any action does: a path
+    needs the actions between the explored ones), else with the model's
+    discrete actions (and always for the search); the tracker's own
+    discount and action cost (:meth:`sapsom_rs.SapSom.tracker`'s defaults)
+    unless the run gives them: a goal's action cost weighs its reward's
+    torques, tracking weighs the path."""
+    env = agent.env
     continuous = (
-        planning.is_continuous
+        config.planner == "lqr"
+        and agent.model.action_values is not None
         and isinstance(env, GymnasiumEnvironment)
         and env.action_values is not None
     )
     settings: dict[str, Any] = {
         "planner": config.planner,
         "continuous": continuous,
-        "discount": config.discount or planning.discount,
-        "action_cost": config.action_cost or planning.action_cost,
+        "discount": config.discount,
+        "action_cost": config.action_cost,
         "horizon": config.horizon,
         "samples": config.samples,
     }
@@ -171,6 +277,7 @@ def compile_tracker(
 
 def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[str, Any], Imitated]:
     """Learns (or loads), compiles, imitates and scores (see the module)."""
+    config = config.resolved()
     task = get(config.env_id)
     demo = load(config.demo)
     env = GymnasiumEnvironment(
@@ -182,11 +289,27 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
     demo.check_for(task.env_id, env.observation_given.size)
     started = time.perf_counter()
     agent = _agent(task, config, progress)
-    trained = time.perf_counter()
     trajectory = trajectory_of(task, agent, demo, config.precision)
+    babbled = 0
+    if config.babble and config.model is None:
+        babbled = babble_toward(task, agent, trajectory, config.babble)
+    practised = 0
+    if config.practice:
+        practised = practise(
+            env,
+            agent.model,
+            lambda: compile_tracker(task, agent, trajectory, config),
+            seeds_for(config.seed, "practice", config.practice),
+            demo.steps,
+            repeat=task.action_repeat,
+            alignment=config.alignment,
+            window=config.window,
+        )
+    trained = time.perf_counter()
     tracker = compile_tracker(task, agent, trajectory, config)
     compiled = time.perf_counter()
     seeds = seeds_for(config.seed, "imitation", config.episodes)
+    lead = config.lead
     imitation = imitate(
         env,
         tracker,
@@ -195,6 +318,7 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
         repeat=task.action_repeat,
         alignment=config.alignment,
         window=config.window,
+        lead=lead_in(task, agent, trajectory, demo) if lead == "goal" and demo.score_from else None,
     )
     finished = time.perf_counter()
     env.close()
@@ -210,7 +334,9 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
         },
         "config": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(config).items()},
         "training": {
-            "env_steps": agent.env_steps if config.model is None else None,
+            "env_steps": agent.env_steps + practised if config.model is None else None,
+            "babble_env_steps": babbled,
+            "practice_env_steps": practised,
             "model": str(config.model) if config.model is not None else None,
             "wall_s": trained - started,
         },
@@ -224,7 +350,7 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
             "targets": len(trajectory),
             "precision": [float(p) for p in trajectory.precisions[0]],
         },
-        "tracking": {**tracking, "alignment": config.alignment},
+        "tracking": {**tracking, "alignment": config.alignment, "lead": lead},
         "reset_seeds": seeds,
         "compile_ms": (compiled - trained) * 1e3,
         "decision_us": imitation.decision_s / max(imitation.decisions, 1) * 1e6,
