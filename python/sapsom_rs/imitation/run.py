@@ -413,8 +413,8 @@ def report(results: dict[str, Any]) -> str:
 
 def write_outputs(results: dict[str, Any], imitated: Imitated, out: Path) -> list[Path]:
     """``results.json`` (atomically), ``episodes.npz`` (observations (N, T + 1,
-    dim), NaN after an early end; written to a temporary name and renamed)
-    and ``report.md``; the paths written."""
+    dim), NaN after an early end; written to a temporary name and renamed),
+    ``report.md`` and the model (``model.safetensors``); the paths written."""
     written = [write_results(results, out)]
     episodes = out / "episodes.npz"
     temporary = out / ".episodes.tmp.npz"
@@ -427,4 +427,6 @@ def write_outputs(results: dict[str, Any], imitated: Imitated, out: Path) -> lis
     written.append(episodes)
     written.append(out / "report.md")
     written[-1].write_text(report(results))
+    imitated.agent.save(out / "model.safetensors")
+    written.append(out / "model.safetensors")
     return written
