@@ -71,9 +71,9 @@ LEADS = ("track", "goal")
 DEFAULTS: dict[str, Any] = {"planner": "lqr", "precision": "spread", "babble": 0, "lead": "track"}
 
 #: The settings of a task where they differ from :data:`DEFAULTS`, chosen on
-#: seeds 100..104 only:
+#: seeds 100..109 only:
 #:
-#: - InvertedPendulum-v5: 3,000 steps of goal babbling toward the
+#: - InvertedPendulum-v5: 6,000 steps of goal babbling toward the
 #:   demonstration's states (:func:`babble_toward`): random exploration from
 #:   a reset never takes the cart past +-0.17 m, and the model knows nothing
 #:   of the far ends of a path;
@@ -82,7 +82,7 @@ DEFAULTS: dict[str, Any] = {"planner": "lqr", "precision": "spread", "babble": 0
 #:   torques held two steps each cannot follow a hold between them by a
 #:   linearisation.
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
-    "InvertedPendulum-v5": {"babble": 3000},
+    "InvertedPendulum-v5": {"babble": 6000},
     "Pendulum-v1": {"lead": "goal", "planner": "mpc", "precision": "task"},
 }
 
@@ -307,9 +307,13 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
         )
     trained = time.perf_counter()
     tracker = compile_tracker(task, agent, trajectory, config)
+    lead = (
+        lead_in(task, agent, trajectory, demo)
+        if config.lead == "goal" and demo.score_from
+        else None
+    )
     compiled = time.perf_counter()
     seeds = seeds_for(config.seed, "imitation", config.episodes)
-    lead = config.lead
     imitation = imitate(
         env,
         tracker,
@@ -318,7 +322,7 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
         repeat=task.action_repeat,
         alignment=config.alignment,
         window=config.window,
-        lead=lead_in(task, agent, trajectory, demo) if lead == "goal" and demo.score_from else None,
+        lead=lead,
     )
     finished = time.perf_counter()
     env.close()
@@ -350,7 +354,7 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
             "targets": len(trajectory),
             "precision": [float(p) for p in trajectory.precisions[0]],
         },
-        "tracking": {**tracking, "alignment": config.alignment, "lead": lead},
+        "tracking": {**tracking, "alignment": config.alignment, "lead": config.lead},
         "reset_seeds": seeds,
         "compile_ms": (compiled - trained) * 1e3,
         "decision_us": imitation.decision_s / max(imitation.decisions, 1) * 1e6,
