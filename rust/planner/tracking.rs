@@ -99,8 +99,8 @@ pub struct Tracker {
     inputs: Inputs,
     discount: f64,
     action_cost: f64,
-    /// `tau_s` and `E` of the model's learned ends, for the search.
-    ends: Option<(Vec<f32>, f64)>,
+    /// The search of [`TrackingKind::Mpc`] (with the model's learned ends).
+    sampler: Option<Sampler>,
 }
 
 /// The linear time-varying system along the path: per step its `(A, r, B)`
@@ -154,7 +154,16 @@ impl Tracker {
             inputs: Inputs::Discrete { along },
             discount,
             action_cost,
-            ends: ends.map(|tau| (tau.to_vec(), Sampler::end_scale(AtEnd::Stay, discount))),
+            sampler: match kind {
+                TrackingKind::Lqr => None,
+                TrackingKind::Mpc { horizon, samples } => Some(Sampler {
+                    horizon,
+                    samples,
+                    discount,
+                    ends: ends.map(|tau| (tau.to_vec(), Sampler::end_scale(AtEnd::Stay, discount))),
+                    terminal_values: None,
+                }),
+            },
         })
     }
 
@@ -223,7 +232,7 @@ impl Tracker {
             },
             discount,
             action_cost,
-            ends: None,
+            sampler: None,
         })
     }
 
@@ -310,20 +319,13 @@ impl Tracker {
         };
         let predictor = self.predictor();
         let mut scratch = LqrScratch::new(&predictor, along[0].n_actions());
-        Ok(match self.kind {
-            TrackingKind::Lqr => {
+        Ok(match &self.sampler {
+            None => {
                 let mut q = vec![0.0; along[0].n_actions()];
                 self.lqr_choice(&predictor, along, u, t, &mut scratch, &mut q)
                     .0
             }
-            TrackingKind::Mpc { horizon, samples } => {
-                let sampler = Sampler {
-                    horizon,
-                    samples,
-                    discount: self.discount,
-                    ends: self.ends.clone(),
-                    terminal_values: None,
-                };
+            Some(sampler) => {
                 let scored = Scored {
                     predictor,
                     n_actions: along[0].n_actions(),
@@ -494,8 +496,15 @@ fn backward(
     let m = b.ncols();
     let r = DMatrix::<f64>::identity(m, m) * action_cost;
     let end = riccati::state_cost(trajectory.precision(last));
-    let hold = riccati::affine_lqr(a, drift, b, trajectory.precision(last), discount, action_cost)
-        .ok();
+    let hold = riccati::affine_lqr(
+        a,
+        drift,
+        b,
+        trajectory.precision(last),
+        discount,
+        action_cost,
+    )
+    .ok();
     let n = d + 1;
     let mut costs = vec![0.0; (last + 2) * n * n];
     let mut gains = vec![0.0; (last + 1) * m * n];
@@ -510,7 +519,8 @@ fn backward(
         let (a, drift, b) = &system.steps[t];
         let (f, g) = riccati::affine_system(a, drift, b, discount);
         let k = riccati::gain(&f, &g, &r, &p)?;
-        let next = riccati::state_cost(trajectory.precision(t)) + f.transpose() * &p * (&f - &g * &k);
+        let next =
+            riccati::state_cost(trajectory.precision(t)) + f.transpose() * &p * (&f - &g * &k);
         p = (&next + next.transpose()) * 0.5;
         if !p.iter().all(|v| v.is_finite()) {
             return Err(value_error!(
