@@ -296,6 +296,16 @@ def _dispatch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _figures_wanted(args: argparse.Namespace, log: Callable[[str], None]) -> bool:
+    """Whether to draw the figures: asked for, and matplotlib installed (else said)."""
+    if args.no_figures:
+        return False
+    if importlib.util.find_spec("matplotlib") is None:
+        log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
+        return False
+    return True
+
+
 def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str], None]) -> int:
     from sapsom_rs.tasks import solve
 
@@ -304,13 +314,10 @@ def _solve(args: argparse.Namespace, progress: bool | None, log: Callable[[str],
     )
     results, solved = solve.run(config, log=log, progress=progress)
     written = solve.write_outputs(results, solved, args.out)
-    if not args.no_figures:
-        if importlib.util.find_spec("matplotlib") is None:
-            log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
-        else:
-            from sapsom_rs.tasks import figures
+    if _figures_wanted(args, log):
+        from sapsom_rs.tasks import figures
 
-            written += figures.save_all(solved, args.out, log=log)
+        written += figures.save_all(solved, args.out, log=log)
     for path in written:
         print(path)
     print(solve.summary(results))
@@ -346,13 +353,10 @@ def _imitate(args: argparse.Namespace, progress: bool | None, log: Callable[[str
     )
     results, imitated = run.run(config, progress=progress)
     written = run.write_outputs(results, imitated, args.out)
-    if not args.no_figures:
-        if importlib.util.find_spec("matplotlib") is None:
-            log("matplotlib is not installed (pip install 'sapsom_rs[plots]'): no figures")
-        else:
-            from sapsom_rs.imitation import figures
+    if _figures_wanted(args, log):
+        from sapsom_rs.imitation import figures
 
-            written += figures.save_all(imitated, args.out, log=log)
+        written += figures.save_all(imitated, args.out, log=log)
     for path in written:
         print(path)
     print(run.summary(results))

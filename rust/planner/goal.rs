@@ -98,16 +98,7 @@ impl Goal {
         min_precision: f32,
     ) -> Result<Self> {
         let rows = check_rows("demonstration", states, dim)?;
-        if !(max_precision.is_finite() && max_precision > 0.0) {
-            return Err(value_error!(
-                "max_precision must be finite and > 0, got {max_precision}"
-            ));
-        }
-        if !(0.0..=max_precision).contains(&min_precision) {
-            return Err(value_error!(
-                "min_precision must be in [0, max_precision = {max_precision}], got {min_precision}"
-            ));
-        }
+        check_precision_range(max_precision, min_precision)?;
         let n = rows.len() as f64;
         let mut mean = vec![0.0f64; dim];
         for row in rows.clone() {
@@ -121,13 +112,9 @@ impl Goal {
                 *s += (f64::from(v) - m).powi(2) / n;
             }
         }
-        let (max, min) = (f64::from(max_precision), f64::from(min_precision));
         let precision = variance
             .iter()
-            .map(|&var| {
-                let pi = if var > 0.0 { (1.0 / var).min(max) } else { max };
-                if pi < min { 0.0 } else { pi as f32 }
-            })
+            .map(|&var| precision_of(var, max_precision, min_precision))
             .collect();
         let target = mean.iter().map(|&m| m as f32).collect();
         Self::new(target, precision, imprint)
@@ -177,6 +164,29 @@ impl Goal {
     pub fn distance(&self, u: &[f32]) -> f64 {
         weighted_distance(u, &self.target, &self.precision)
     }
+}
+
+/// Refuses a precision range that is not `0 <= min <= max`, `max` finite and > 0.
+pub(super) fn check_precision_range(max_precision: f32, min_precision: f32) -> Result<()> {
+    if !(max_precision.is_finite() && max_precision > 0.0) {
+        return Err(value_error!(
+            "max_precision must be finite and > 0, got {max_precision}"
+        ));
+    }
+    if !(0.0..=max_precision).contains(&min_precision) {
+        return Err(value_error!(
+            "min_precision must be in [0, max_precision = {max_precision}], got {min_precision}"
+        ));
+    }
+    Ok(())
+}
+
+/// The precision of a component of variance `var`: `min(1 / var, max)`
+/// (`max` where it does not vary), 0 where that is below `min`.
+pub(super) fn precision_of(var: f64, max_precision: f32, min_precision: f32) -> f32 {
+    let (max, min) = (f64::from(max_precision), f64::from(min_precision));
+    let pi = if var > 0.0 { (1.0 / var).min(max) } else { max };
+    if pi < min { 0.0 } else { pi as f32 }
 }
 
 /// `sum_i pi_i (u_i - g_i)^2`, in f64.

@@ -8,6 +8,7 @@
 //! the paper's goal distance (3.3.2) with a target that moves. A component a
 //! demonstration does not constrain has precision 0.
 
+use super::goal::{check_precision_range, precision_of};
 use crate::error::{Result, check_finite, check_rows, value_error};
 
 /// Targets `g_t` and precisions `pi_t`, `t = 0..=T` (rows of `dim`).
@@ -76,16 +77,7 @@ impl Trajectory {
         min_precision: f32,
     ) -> Result<Self> {
         let rows: Vec<&[f32]> = check_rows("demonstration", states, dim)?.collect();
-        if !(max_precision.is_finite() && max_precision > 0.0) {
-            return Err(value_error!(
-                "max_precision must be finite and > 0, got {max_precision}"
-            ));
-        }
-        if !(0.0..=max_precision).contains(&min_precision) {
-            return Err(value_error!(
-                "min_precision must be in [0, max_precision = {max_precision}], got {min_precision}"
-            ));
-        }
+        check_precision_range(max_precision, min_precision)?;
         check_finite("demonstration", states)?;
         let n = rows.len();
         let mut variance = vec![0.0f64; dim];
@@ -101,13 +93,9 @@ impl Trajectory {
                 *var += (f64::from(rows[t][i]) - smooth).powi(2) / n as f64;
             }
         }
-        let (max, min) = (f64::from(max_precision), f64::from(min_precision));
         let precision: Vec<f32> = variance
             .iter()
-            .map(|&var| {
-                let pi = if var > 0.0 { (1.0 / var).min(max) } else { max };
-                if pi < min { 0.0 } else { pi as f32 }
-            })
+            .map(|&var| precision_of(var, max_precision, min_precision))
             .collect();
         Self::new(states.to_vec(), precision, dim)
     }

@@ -41,6 +41,43 @@ fn readout(name: &str) -> PyResult<Readout> {
     Readout::from_name(name).map_err(to_py)
 }
 
+/// A planner named `name` of two kinds: `local` takes neither option, the
+/// other (`search`) takes both, each defaulting (`what` names the planner
+/// in the errors).
+fn local_or_search<K>(
+    name: &str,
+    what: &str,
+    (local, local_kind): (&str, K),
+    search: &str,
+    (first, first_value, first_default): (&str, Option<Count>, usize),
+    (second, second_value, second_default): (&str, Option<Count>, usize),
+    make: impl FnOnce(usize, usize) -> K,
+) -> PyResult<K> {
+    if name == local {
+        if first_value.is_some() || second_value.is_some() {
+            return Err(value_err(format!(
+                "the {local} {what} takes no {first} and no {second}"
+            )));
+        }
+        return Ok(local_kind);
+    }
+    if name != search {
+        return Err(value_err(format!(
+            "a {what} must be {local:?} or {search:?}, got {name:?}"
+        )));
+    }
+    let count = |value: Option<Count>, label: &str, default: usize| {
+        value
+            .map(|v| v.usize(label))
+            .transpose()
+            .map(|v| v.unwrap_or(default))
+    };
+    Ok(make(
+        count(first_value, first, first_default)?,
+        count(second_value, second, second_default)?,
+    ))
+}
+
 /// The tracker named `name` (`"lqr"`, `"mpc"`); only the search takes a
 /// horizon (default [`DEFAULT_MPC_HORIZON`]) and samples (default
 /// [`DEFAULT_MPC_SAMPLES`]).
@@ -49,29 +86,15 @@ fn tracking_kind(
     horizon: Option<Count>,
     samples: Option<Count>,
 ) -> PyResult<TrackingKind> {
-    match name {
-        "lqr" => {
-            if horizon.is_some() || samples.is_some() {
-                return Err(value_err(
-                    "the lqr tracker takes no horizon and no samples".into(),
-                ));
-            }
-            Ok(TrackingKind::Lqr)
-        }
-        "mpc" => Ok(TrackingKind::Mpc {
-            horizon: horizon
-                .map(|h| h.usize("horizon"))
-                .transpose()?
-                .unwrap_or(DEFAULT_MPC_HORIZON),
-            samples: samples
-                .map(|s| s.usize("samples"))
-                .transpose()?
-                .unwrap_or(DEFAULT_MPC_SAMPLES),
-        }),
-        other => Err(value_err(format!(
-            "a tracker must be \"lqr\" or \"mpc\", got {other:?}"
-        ))),
-    }
+    local_or_search(
+        name,
+        "tracker",
+        ("lqr", TrackingKind::Lqr),
+        "mpc",
+        ("horizon", horizon, DEFAULT_MPC_HORIZON),
+        ("samples", samples, DEFAULT_MPC_SAMPLES),
+        |horizon, samples| TrackingKind::Mpc { horizon, samples },
+    )
 }
 
 /// The continuous planner named `name` (`"lqr"`, `"ilqr"`); only iLQR takes
@@ -82,29 +105,18 @@ fn continuous_kind(
     horizon: Option<Count>,
     iterations: Option<Count>,
 ) -> PyResult<ContinuousKind> {
-    match name {
-        "lqr" => {
-            if horizon.is_some() || iterations.is_some() {
-                return Err(value_err(
-                    "the continuous lqr planner takes no horizon and no iterations".into(),
-                ));
-            }
-            Ok(ContinuousKind::Lqr)
-        }
-        "ilqr" => Ok(ContinuousKind::Ilqr {
-            horizon: horizon
-                .map(|h| h.usize("horizon"))
-                .transpose()?
-                .unwrap_or(DEFAULT_MPC_HORIZON),
-            iterations: iterations
-                .map(|i| i.usize("iterations"))
-                .transpose()?
-                .unwrap_or(DEFAULT_ILQR_ITERATIONS),
-        }),
-        other => Err(value_err(format!(
-            "a continuous planner must be \"lqr\" or \"ilqr\", got {other:?}"
-        ))),
-    }
+    local_or_search(
+        name,
+        "continuous planner",
+        ("lqr", ContinuousKind::Lqr),
+        "ilqr",
+        ("horizon", horizon, DEFAULT_MPC_HORIZON),
+        ("iterations", iterations, DEFAULT_ILQR_ITERATIONS),
+        |horizon, iterations| ContinuousKind::Ilqr {
+            horizon,
+            iterations,
+        },
+    )
 }
 
 /// A state-action-prediction self-organizing map, shared by threads: calls
