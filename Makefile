@@ -12,7 +12,7 @@ REPRODUCE_EXTRAS := plots,render
 DEV_EXTRAS       := dev,docs
 
 .PHONY: install test lint lint-rust lint-python rust-checks python-checks rust-test py-test \
-	docs bench reproduce clean wheel sdist c-example
+	docs figures bench reproduce clean wheel sdist c-example
 
 $(BIN)/maturin:
 	$(PYTHON) -m venv $(VENV)
@@ -82,6 +82,14 @@ c-example:
 # the sources and the extension's stub, _core.pyi. Warnings fail it.
 docs: install
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+# The documentation's figures: every image the site and the README embed, drawn again by
+# the project's own commands (`sapsom reproduce`, one `sapsom solve` per registered task,
+# each seed and budget written in docs/figures/build.py), compressed into docs/assets/,
+# with the pages' figure blocks and captions rewritten from the runs (docs/assets/figures.json).
+# Minutes of experiments, so `make docs` never runs it; commit what it writes.
+figures: install
+	$(BIN)/python docs/figures/build.py
 
 # The Rust chain builds in cargo's dev profile, the Python chain in its release profile
 # (the extension, the wheel, the C example), so the two run at once without waiting for

@@ -71,6 +71,7 @@ markdown_extensions:
   - abbr
   - admonition
   - attr_list
+  - md_in_html
   - def_list
   - footnotes
   - tables
@@ -90,6 +91,7 @@ markdown_extensions:
 exclude_docs: |
   hooks.py
   griffe_doctest.py
+  figures/build.py
 
 hooks:
   - docs/hooks.py
