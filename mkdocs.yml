@@ -55,6 +55,7 @@ nav:
       - Figures: figures.md
   - Guarantees and departures: guarantees.md
   - Benchmarks: benchmarks.md
+  - Tuning history: tuning.md
   - API reference:
       - reference/index.md
       - sapsom_rs: reference/sapsom_rs.md
