@@ -39,6 +39,7 @@ theme:
 
 nav:
   - Home: index.md
+  - Gallery: gallery.md
   - Getting started: getting-started.md
   - The method: method.md
   - Tutorials:
