@@ -87,7 +87,8 @@ docs: install
 # the project's own commands (`sapsom reproduce`, one `sapsom solve` per registered task,
 # each seed and budget written in docs/figures/build.py), compressed into docs/assets/,
 # with the pages' figure blocks and captions rewritten from the runs (docs/assets/figures.json).
-# Minutes of experiments, so `make docs` never runs it; commit what it writes.
+# About 6.5 minutes of experiments on 2 cores, so `make docs` never runs it; commit what it
+# writes.
 figures: install
 	$(BIN)/python docs/figures/build.py
 
