@@ -39,6 +39,7 @@ theme:
 
 nav:
   - Home: index.md
+  - Gallery: gallery.md
   - Getting started: getting-started.md
   - The method: method.md
   - Tutorials:
@@ -55,6 +56,7 @@ nav:
       - Figures: figures.md
   - Guarantees and departures: guarantees.md
   - Benchmarks: benchmarks.md
+  - Tuning history: tuning.md
   - API reference:
       - reference/index.md
       - sapsom_rs: reference/sapsom_rs.md
@@ -71,6 +73,7 @@ markdown_extensions:
   - abbr
   - admonition
   - attr_list
+  - md_in_html
   - def_list
   - footnotes
   - tables
@@ -90,6 +93,7 @@ markdown_extensions:
 exclude_docs: |
   hooks.py
   griffe_doctest.py
+  figures/build.py
 
 hooks:
   - docs/hooks.py
