@@ -567,7 +567,9 @@ def cartpole_step(report: Report, budget: Budget) -> None:
 
 
 class TimedModel:
-    """Forwards to a SapSom and adds up the time spent in its core calls."""
+    """Forwards to a SapSom and adds up the time spent in its core calls: its
+    learning, ``act``, and the decisions (``act``) of every planner it hands
+    out (the control loops compile a planner once per episode and ask it)."""
 
     TIMED = ("pretrain_episode", "train_episode", "act")
 
@@ -576,11 +578,7 @@ class TimedModel:
         self.core = 0.0
         self.calls = 0
 
-    def __getattr__(self, name: str) -> Any:
-        attr = getattr(self.model, name)
-        if name not in self.TIMED:
-            return attr
-
+    def timed(self, attr: Any) -> Any:
         def call(*args: Any, **kwargs: Any) -> Any:
             start = time.perf_counter()
             try:
@@ -589,8 +587,28 @@ class TimedModel:
                 self.core += time.perf_counter() - start
                 self.calls += 1
 
+        return call
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self.model, name)
+        if name == "planner":
+            return lambda *args, **kwargs: TimedPlanner(attr(*args, **kwargs), self)
+        if name not in self.TIMED:
+            return attr
+        call = self.timed(attr)
         setattr(self, name, call)  # found directly from now on
         return call
+
+
+class TimedPlanner:
+    """A planner whose ``act`` calls add to its model's timer."""
+
+    def __init__(self, planner: Any, timer: TimedModel) -> None:
+        self.planner = planner
+        self.act = timer.timed(planner.act)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.planner, name)
 
 
 def schedule(report: Report, budget: Budget) -> SapSom:
@@ -729,7 +747,7 @@ def sweeps(report: Report, budget: Budget, model: SapSom) -> None:
     report.add(
         Row(
             "f",
-            "of which model.act calls, gymnasium backend",
+            "of which the decisions (planner.act), gymnasium backend",
             timer.core,
             note=f"{timer.core / t_gym:.0%} of the gymnasium run",
         )

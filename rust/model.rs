@@ -982,6 +982,9 @@ impl SapSom {
 
     /// [`Self::planner`] for a checked planner and readout.
     pub fn planner_with(&self, goal: &Goal, spec: PlannerSpec) -> Result<Arc<Planner>> {
+        if let Some(planner) = self.current_planner(goal, spec) {
+            return Ok(planner);
+        }
         let mut cache = self
             .planner
             .0
@@ -1004,6 +1007,20 @@ impl SapSom {
             current: true,
         });
         Ok(planner)
+    }
+
+    /// The kept planner if it serves `goal` and `spec` and the model has not
+    /// learned since: what [`Self::planner_with`] returns without compiling.
+    pub fn current_planner(&self, goal: &Goal, spec: PlannerSpec) -> Option<Arc<Planner>> {
+        let cache = self
+            .planner
+            .0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        cache
+            .as_ref()
+            .filter(|c| c.current && c.planner.serves(goal, spec))
+            .map(|c| Arc::clone(&c.planner))
     }
 
     /// `goal` compiled for `kind`, always anew (what [`Self::planner`] caches).

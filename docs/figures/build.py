@@ -77,6 +77,9 @@ class Image:
     frames: int = 48
     width: int = 480
     colors: int = 64
+    #: GIFs: what the animation shows, where the caption is ``text`` itself
+    #: (empty: a ``sapsom solve`` episode, real beside imagined or replayed).
+    animation: str = ""
 
     @property
     def target(self) -> str:
@@ -276,13 +279,87 @@ def solve_jobs() -> list[Job]:
     return [solve_job(env_id) for env_id in sorted(TASKS, key=str.lower)]
 
 
-#: Jobs of other commands, run after the ones above. A ``sapsom imitate`` job is
-#: added here: a ``Job`` whose ``argv`` is the command (``{out}`` its run folder)
-#: with its seed and budget, the images it keeps, and ``numbers``/``detail`` for
-#: what its captions quote from its ``results`` file; its figures are then embedded
-#: in a page with ``<!-- figure: JOB/IMAGE -->`` ... ``<!-- /figure -->`` blocks and
+def imitate_numbers(results: dict[str, Any]) -> dict[str, Any]:
+    """What the captions quote from a ``sapsom imitate`` run."""
+    tracking = results["tracking"]
+    return {
+        "env_id": results["env_id"],
+        "metric": tracking["metric"],
+        "unit": tracking["unit"],
+        "rmse": round(tracking["rmse"], 4),
+        "survival": round(tracking["survival"], 3),
+        "episodes": tracking["episodes"],
+        "env_steps": results["training"]["env_steps"],
+        "wall_s": round(results["wall_s"], 1),
+    }
+
+
+def imitate_detail(n: dict[str, Any]) -> str:
+    return (
+        f"; {n['metric']} RMSE {n['rmse']} {n['unit']}, survival {n['survival']} over "
+        f"{n['episodes']} episodes, a model of {n['env_steps']:,} environment steps"
+    )
+
+
+#: ``sapsom imitate``: every shipped demonstration, one seed, the task's settings.
+IMITATE_SEED = 10
+
+
+def imitate_job(demo: str, env_id: str) -> Job:
+    """The ``sapsom imitate`` job of one shipped demonstration."""
+    return Job(
+        name=f"imitation/{demo}",
+        argv=(
+            "imitate",
+            env_id,
+            "--demo",
+            f"examples/demos/{demo}.npz",
+            "--seed",
+            str(IMITATE_SEED),
+            "--out",
+            "{out}",
+        ),
+        seed=IMITATE_SEED,
+        budget="the task's recipe, no reward, no demonstrator's actions; 20 imitations",
+        numbers=imitate_numbers,
+        detail=imitate_detail,
+        env_id=env_id,
+        images=(
+            Image(
+                "components.png",
+                "The demonstration (black) and five imitations: each observation component "
+                "over the environment's steps.",
+                max_width=1500,
+            ),
+            Image(
+                "imitation.gif",
+                "The demonstration (left) beside the first imitation (right), drawn from "
+                "their observations.",
+                frames=48,
+                width=480,
+                animation="demonstration beside imitation",
+            ),
+        ),
+    )
+
+
+#: Jobs of other commands, run after the ones above: ``sapsom imitate`` of every
+#: shipped demonstration (``examples/demos/``). A job is a ``Job`` whose ``argv``
+#: is the command (``{out}`` its run folder) with its seed and budget, the images
+#: it keeps, and ``numbers``/``detail`` for what its captions quote from its
+#: ``results`` file; its figures are then embedded in a page with
+#: ``<!-- figure: JOB/IMAGE -->`` ... ``<!-- /figure -->`` blocks and
 #: ``python docs/figures/build.py --only JOB``.
-EXTRA_JOBS: list[Job] = []
+EXTRA_JOBS: list[Job] = [
+    imitate_job(demo, env_id)
+    for demo, env_id in (
+        ("cartpole_shuttle", "CartPole-v1"),
+        ("cartpole_sway", "CartPole-v1"),
+        ("inverted_pendulum_steps", "InvertedPendulum-v5"),
+        ("pendulum_swing_hold", "Pendulum-v1"),
+        ("reacher_circle", "Reacher-v5"),
+    )
+]
 
 
 def all_jobs() -> list[Job]:
@@ -482,7 +559,7 @@ def build_job(job: Job, runs: Path, reuse: bool) -> dict[str, Any]:
         target = ASSETS / job.name / image.target
         source = out / image.source
         if image.source.endswith(".gif"):
-            how = "real beside imagined"
+            how = image.animation or "real beside imagined"
             if source.is_file():
                 frames, duration = gif_frames(source)
             else:
@@ -556,8 +633,8 @@ def caption(manifest: dict[str, Any], key: str) -> str:
     entry = manifest["jobs"][job_name]
     text = _image_text(manifest, job_name, image)
     numbers = entry["numbers"]
-    if image.endswith(".gif"):
-        how = entry["images"][image]["animation"]
+    how = entry["images"][image].get("animation")
+    if how in ("real beside imagined", "replayed"):
         text = f"{numbers['env_id']}: the first evaluated episode ({score_text(numbers)})" + (
             ", real (left) beside the same actions imagined by the model (right)."
             if how == "real beside imagined"

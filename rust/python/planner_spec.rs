@@ -196,12 +196,62 @@ pub(super) fn spec_of(
         return Ok(spec.get().0);
     }
     let name = match planner {
-        None => PyTuple::empty(py),
-        Some(p) => PyTuple::new(py, [p])?,
+        None => Some("search".to_owned()),
+        Some(p) => p.extract::<String>().ok(),
     };
+    if let Some(name) = name {
+        return from_keywords(&name, keywords).map(|spec| spec.0);
+    }
+    // Neither a name nor a spec: the constructor says what it takes.
     let spec = py
         .get_type::<PyPlannerSpec>()
-        .call(name, keywords)?
+        .call((planner,), keywords)?
         .cast_into::<PyPlannerSpec>()?;
     Ok(spec.get().0)
+}
+
+/// `PlannerSpec(name, **keywords)` read in Rust, without a call through
+/// Python (a decision asked with keywords parses them on every call).
+fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<PyPlannerSpec> {
+    let (mut horizon, mut samples, mut hold, mut max_hold, mut seed) =
+        (None, None, None, None, None);
+    let (mut discount, mut action_cost, mut blend) = (None, None, None);
+    let (mut terminal, mut readout, mut chain, mut local) = (None, None, None, None);
+    for (key, value) in keywords.into_iter().flat_map(|k| k.iter()) {
+        let key = key.extract::<String>()?;
+        match key.as_str() {
+            "horizon" => horizon = value.extract::<Option<Count>>()?,
+            "samples" => samples = value.extract::<Option<Count>>()?,
+            "hold" => hold = value.extract::<Option<Count>>()?,
+            "max_hold" => max_hold = value.extract::<Option<Count>>()?,
+            "seed" => seed = value.extract::<Option<Count>>()?,
+            "discount" => discount = value.extract::<Option<f64>>()?,
+            "action_cost" => action_cost = value.extract::<Option<f64>>()?,
+            "blend" => blend = value.extract::<Option<f64>>()?,
+            "terminal" => terminal = value.extract::<Option<String>>()?,
+            "readout" => readout = value.extract::<Option<String>>()?,
+            "chain" => chain = value.extract::<Option<String>>()?,
+            "local" => local = value.extract::<Option<String>>()?,
+            other => {
+                return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                    "PlannerSpec() got an unexpected keyword argument '{other}'"
+                )));
+            }
+        }
+    }
+    PyPlannerSpec::new(
+        name,
+        horizon,
+        discount,
+        action_cost,
+        samples,
+        terminal.as_deref(),
+        readout.as_deref(),
+        chain.as_deref(),
+        hold,
+        max_hold,
+        blend,
+        seed,
+        local.as_deref(),
+    )
 }

@@ -820,6 +820,9 @@ impl PySapSom {
         let spec = spec_of(py, planner, options)?;
         let model_guard = self.read(py);
         let (model, goal) = (&*model_guard, &goal.get().0);
+        if let Some(kept) = model.current_planner(goal, spec) {
+            return Ok(PyPlanner(kept));
+        }
         // Compiling walks the whole table (value iteration: many times).
         py.detach(|| model.planner_with(goal, spec))
             .map(PyPlanner)
