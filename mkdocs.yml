@@ -48,11 +48,13 @@ nav:
       - A study over seeds, local or on Dask: tutorials/study.md
       - The Python API: tutorials/python-api.md
       - "Embedded inference: Rust, no_std and C": tutorials/embedded.md
+      - One-shot imitation: tutorials/imitate.md
   - Results:
       - The paper's experiments: results/paper.md
       - The improved agent: results/beyond.md
       - Predictions within a unit: results/readouts.md
       - Other environments: results/tasks.md
+      - One-shot imitation: results/imitation.md
       - Figures: figures.md
   - Guarantees and departures: guarantees.md
   - Benchmarks: benchmarks.md
@@ -68,6 +70,7 @@ nav:
       - sapsom_rs.studies: reference/studies.md
       - Paper reproduction: reference/paper.md
       - Tasks: reference/tasks.md
+      - Imitation: reference/imitation.md
 
 markdown_extensions:
   - abbr
