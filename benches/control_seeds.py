@@ -1,5 +1,5 @@
 """Faithful and improved control over many seeds: the per-seed table behind the
-beyond-the-paper targets (BENCHMARKS.md section 7), on the native backend.
+beyond-the-paper targets (BENCHMARKS.md section 3), on the native backend.
 
 For each seed: the paper's schedule and experiments (the faithful agent) and
 :func:`sapsom_rs.paper.beyond.run` (the improved recipe, its ablation), exactly as

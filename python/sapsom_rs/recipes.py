@@ -12,7 +12,7 @@ the learned chain that it replaced; :func:`ablations` removes (or adds) one
 ingredient at a time so a reader sees what each buys.
 
 Why :data:`MODEL_PREDICTIVE` looks as it does (measured on seeds 20..29,
-201..204 and 301..304, BENCHMARKS.md section 11): LQR holds every goal it is
+201..204 and 301..304, BENCHMARKS.md section 3 and TUNING.md section 2): LQR holds every goal it is
 given from a local linear model learned on 5 + 15 episodes; the readout's ridge
 of 1e-6 keeps the cart's terms of that model unbiased (with the default 1e-3 a
 held tilt was given up on two of three seeds); the balance goal includes the
@@ -20,7 +20,7 @@ cart, or long runs drift off the track; a goal the episode ends at (the
 controlled tilt) is best reached by the paper's one-step search on the same
 readout, since LQR's cost-to-go prefers a pole that stays up.
 
-Why :data:`IMPROVED` looks as it does (measured, BENCHMARKS.md section 7):
+Why :data:`IMPROVED` looks as it does (measured, BENCHMARKS.md section 3):
 
 - **Recognition weights** ``(1e-4, 1e-4, 100, 1)`` on ``(x, x_dot, theta,
   theta_dot)``: CartPole's angular acceleration does not depend on the cart,
@@ -45,7 +45,7 @@ Why :data:`IMPROVED` looks as it does (measured, BENCHMARKS.md section 7):
   still pole to the goal. The price: balancing for 2000 steps held in about a
   quarter of the episodes instead of about 60 % (the cart drifts off); the
   ablation's "goal precision in raw units" is that variant (BENCHMARKS.md,
-  section 7, has both figures).
+  section 3, has both figures).
 - Curious exploration, goal babbling and learning during control were
   measured and are *not* in the recipe: none helped on both sets of tuning
   seeds, or they made results more seed-dependent (the ablation shows them as

@@ -256,7 +256,7 @@ def get(env_id: str) -> Task:
 
 
 #: The recipe of the tasks beyond CartPole (tuned on seeds 100..109 and
-#: 200..209 only; BENCHMARKS.md section 10): observations scaled to unit spread,
+#: 200..209 only; BENCHMARKS.md section 5): observations scaled to unit spread,
 #: random exploration with actions held for a mean of 4 decisions, a sharp
 #: neighbourhood (``sigma0 = 1``, ``sigma_min = 0.3``: the paper's floor of 1
 #: blurs the density over neighbours, and the learned chain then diffuses
@@ -288,7 +288,7 @@ GENERIC = replace(
 #: unit (at most ``max_hold``). The counted chain needs every column visited
 #: many times; the readouts pool each unit's data, so the chain is known from a
 #: fifth to a seventh of the steps. Tuned on seeds 100..109 only
-#: (BENCHMARKS.md, the swing-ups).
+#: (BENCHMARKS.md section 5, TUNING.md section 3: the swing-ups).
 SWING_UP = replace(
     GENERIC,
     goals_in_metric=False,
@@ -406,7 +406,7 @@ register(
 #: The recipe of the MuJoCo balancing tasks: :data:`GENERIC`'s map and
 #: exploration on a 10 x 10 map, controlled by LQR on the readout that takes the
 #: action as an input (the planned force itself, clipped to the action space).
-#: Tuned on seeds 0..9 and 100..109 only (BENCHMARKS.md section 12): 60 training
+#: Tuned on seeds 0..9 and 100..109 only (BENCHMARKS.md section 5, TUNING.md section 3): 60 training
 #: episodes left the goal's unit too few samples on 2 of 20 seeds, 120 none.
 BALANCING = replace(
     GENERIC,
@@ -445,7 +445,7 @@ register(
 #: then 20 practice episodes of its own control learned from; LQR on the
 #: readout on ``(u, v)`` clamped to the whole action space, action cost 10
 #: (the task weighs the velocities 0.1). Tuned on seeds 100..109 only
-#: (BENCHMARKS.md section 12).
+#: (BENCHMARKS.md section 5, TUNING.md section 3).
 DOUBLE_BALANCING = replace(
     BALANCING,
     name="double balancing",
@@ -483,7 +483,7 @@ register(
 #: spin the arm into its elbow's limits), and LQR on the readout on
 #: ``(u, v)`` clamped to the whole action space, its action cost weighed as
 #: the reward's squared torques. Tuned on seeds 100..104 only (BENCHMARKS.md
-#: section 12).
+#: section 5, TUNING.md section 3).
 REACHING = replace(
     GENERIC,
     name="reaching",
@@ -544,7 +544,7 @@ register(
 #: the first touchdown: impacts would enter the flight fits), and the
 #: discrete LQR of the model-predictive recipe, discount 0.95, on the local
 #: linear readouts, the goal's precision in raw units (the metric weighs
-#: four components 0). Tuned on seeds 100..109 only (BENCHMARKS.md section 12).
+#: four components 0). Tuned on seeds 100..109 only (BENCHMARKS.md section 5).
 LANDING = replace(
     GENERIC,
     name="landing",
