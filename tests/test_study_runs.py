@@ -300,4 +300,4 @@ def test_help_names_the_study_command(capsys: pytest.CaptureFixture[str]) -> Non
     out = capsys.readouterr().out
     assert "--scheduler ADDRESS" in out
     assert "grid file" in out
-    assert "{beyond,reproduce,reproduce-som,solve}" in out
+    assert "{beyond,imitate,reproduce,reproduce-som,solve}" in out

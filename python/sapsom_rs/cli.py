@@ -42,8 +42,9 @@ State-action-prediction self-organizing maps (Stetter & Lang) on CartPole.
 
 STUDY_EPILOG = """\
 Experiments: reproduce (the paper's experiments per seed, without figures), reproduce-som
-(the same without the Q-learning baseline) and beyond (the improved agent beside the
-faithful one, with its ablation). Each (setting, seed) is one
+(the same without the Q-learning baseline), beyond (the improved agent beside the
+faithful one, with its ablation), solve (a registered task, --env) and imitate (a
+registered task and a demonstration, --env and --demo). Each (setting, seed) is one
 run, written to OUT/runs/<id>.json as soon as it ends; rerunning the same command skips the
 finished runs and retries the failed ones. A grid file (TOML) names settings:
 

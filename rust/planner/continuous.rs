@@ -115,6 +115,22 @@ pub(super) fn value_box(values: &[f64], m: usize) -> (DVector<f64>, DVector<f64>
     (centre, low, high)
 }
 
+/// `(A, r, B)` of the readout on `(u, v)` linearised at `g` (`lin`), on the
+/// error `e = u - g` and `w = v - v_bar`: `e' = A e + r + B w` with the
+/// drift `r = A g + B v_bar + c - g`.
+pub(super) fn input_system(
+    lin: &Linearisation,
+    g: &DVector<f64>,
+    centre: &DVector<f64>,
+) -> (DMatrix<f64>, DVector<f64>, DMatrix<f64>) {
+    let (d, m) = (lin.dim(), lin.inputs());
+    let a = DMatrix::from_row_slice(d, d, lin.a(0));
+    let b = DMatrix::from_row_slice(d, m, lin.b(0));
+    let c = DVector::from_column_slice(lin.c(0));
+    let drift = &a * g + &b * centre + c - g;
+    (a, drift, b)
+}
+
 /// The box `low <= v <= high` of `m` components, checked: finite, `low <= high`.
 pub(super) fn checked_bounds(
     m: usize,
@@ -204,10 +220,7 @@ impl ContinuousPlanner {
         }
         let (centre, low, high) = value_box(model.values, m);
         let g = DVector::from_iterator(d, target.iter().map(|&v| f64::from(v)));
-        let a = DMatrix::from_row_slice(d, d, at_goal.a(0));
-        let b = DMatrix::from_row_slice(d, m, at_goal.b(0));
-        let c = DVector::from_column_slice(at_goal.c(0));
-        let drift = &a * &g + &b * &centre + c - &g;
+        let (a, drift, b) = input_system(&at_goal, &g, &centre);
         let (cost_to_go, gain) =
             riccati::affine_lqr(&a, &drift, &b, precision, discount, action_cost)?;
         let precision = DVector::from_iterator(d, precision.iter().map(|&v| f64::from(v)));

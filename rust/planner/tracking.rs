@@ -42,7 +42,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::AtEnd;
-use super::continuous::{checked_bounds, value_box};
+use super::continuous::{checked_bounds, input_system, value_box};
 use super::lqr::{CostToGo, LqrScratch, choose_by_cost_to_go, relaxation};
 use super::mpc::{Objective, Sampler, Scored};
 use super::riccati;
@@ -208,11 +208,7 @@ impl Tracker {
         let targets = f64_targets(&trajectory);
         let system = |t: usize| {
             let g = DVector::from_column_slice(&targets[t * d..(t + 1) * d]);
-            let a = DMatrix::from_row_slice(d, d, along[t].a(0));
-            let b = DMatrix::from_row_slice(d, m, along[t].b(0));
-            let c = DVector::from_column_slice(along[t].c(0));
-            let drift = &a * &g + &b * &centre + c - &g;
-            (a, drift, b)
+            input_system(&along[t], &g, &centre)
         };
         let system = along_path(&trajectory, &targets, system);
         let (cost_to_go, gains) = backward(&trajectory, &system, discount, action_cost)?;
