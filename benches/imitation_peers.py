@@ -59,8 +59,8 @@ Two stages, one metric:
 - ``run`` drives both: for each demonstration BC, GAIL 10x, then GAIL 100x unless the
   10x run's training throughput predicts it past ``--max-minutes`` (30) on this
   machine, in which case it is recorded as not run with that reason; each stage A run
-  is its own process under ``nice -n 10``, one at a time, and runs already written are
-  kept (``--force`` redoes them).
+  is its own process under ``nice -n 10``, one at a time, and runs already written from
+  the same reset seeds are kept (``--force`` redoes them).
 
 SapSom's environment steps per task come from a ``sapsom imitate`` results.json
 (``training.env_steps``) where one is given, else ``--sapsom-steps ENV=N``, else a
@@ -600,8 +600,11 @@ def driver(args: argparse.Namespace) -> None:
                 continue
             run_dir = args.out / name / label
             if (run_dir / "meta.json").exists() and not args.force:
-                print(f"{name} {label}: kept {run_dir}")
-                continue
+                kept = json.loads((run_dir / "meta.json").read_text())
+                if kept["reset_seeds"] == list(reset_seeds):
+                    print(f"{name} {label}: kept {run_dir}")
+                    continue
+                print(f"{name} {label}: redone (its reset seeds are not these)")
             command = [*stage_a_command(args, demo_path, label), "--reset-seeds", seeds_text]
             if label == "bc":
                 command += ["--method", "bc"]
