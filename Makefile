@@ -111,9 +111,9 @@ clean:
 
 # The peers' own environment for benches/imitation_peers.py: the imitation library 1.0.1
 # pins gymnasium 0.29 and stable-baselines3 2.2, beside this project's gymnasium 1.4, so it
-# lives in $(PEERS_VENV). torch 1.13.1 is the oldest that stable-baselines3 2.2.1 accepts
-# and the lightest Linux build on PyPI (about half the size of a current one with its CUDA
-# libraries); mujoco 2.3.7 and imageio run gymnasium 0.29's v4 MuJoCo tasks, six torch
+# lives in $(PEERS_VENV) (4.1 GB, about 2.5 min to build here). torch 1.13.1 is the oldest
+# that stable-baselines3 2.2.1 accepts and the lightest Linux build on PyPI: 3.2 GB with its
+# CUDA libraries, against 5.4 GB for torch 2.16 with its CUDA libraries and triton; mujoco 2.3.7 and imageio run gymnasium 0.29's v4 MuJoCo tasks, six torch
 # 1.13's tensorboard writer (which imitation's logger loads).
 PEERS_VENV ?= .venv-peers
 PEERS_REQUIREMENTS := imitation==1.0.1 gymnasium==0.29.1 stable-baselines3==2.2.1 \
