@@ -113,8 +113,9 @@ clean:
 # pins gymnasium 0.29 and stable-baselines3 2.2, beside this project's gymnasium 1.4, so it
 # lives in $(PEERS_VENV) (4.1 GB, about 2.5 min to build here). torch 1.13.1 is the oldest
 # that stable-baselines3 2.2.1 accepts and the lightest Linux build on PyPI: 3.2 GB with its
-# CUDA libraries, against 5.4 GB for torch 2.16 with its CUDA libraries and triton; mujoco 2.3.7 and imageio run gymnasium 0.29's v4 MuJoCo tasks, six torch
-# 1.13's tensorboard writer (which imitation's logger loads).
+# CUDA libraries, against 5.4 GB for torch 2.16 with its CUDA libraries and triton.
+# mujoco 2.3.7 and imageio run gymnasium 0.29's v4 MuJoCo tasks; six is for torch 1.13's
+# tensorboard writer, which imitation's logger loads.
 PEERS_VENV ?= .venv-peers
 PEERS_REQUIREMENTS := imitation==1.0.1 gymnasium==0.29.1 stable-baselines3==2.2.1 \
 	torch==1.13.1 mujoco==2.3.7 imageio six "numpy>=1.24,<2"
