@@ -355,50 +355,10 @@ def stage_a(args: argparse.Namespace) -> None:
 # Stage B: in the project's environment ----------------------------------------------------
 
 
-def standin_score(
-    env_id: str, demo: np.ndarray, observations: np.ndarray, score_from: int = 0
-) -> dict[str, Any]:
-    """STAND-IN for sapsom_rs.imitation.metrics.score, used only while that is missing:
-    the RMSE of the task's tracked quantity over the steps from score_from on that each
-    episode lived (cart position; pendulum angle, wrapped; fingertip distance), each raw
-    component's RMSE, and the share of episodes that last the demonstration."""
-    demo = np.asarray(demo, dtype=np.float64)
-    observations = np.asarray(observations, dtype=np.float64)
-    alive = ~np.isnan(observations).any(axis=-1)
-    survival = float(np.mean(alive[:, -1]))
-    obs, ref = observations[:, score_from:], demo[score_from:]
-    live = alive[:, score_from:]
-    unit = "m"
-    if env_id == "Pendulum-v1":
-        metric, unit = "angle", "rad"
-        diff = np.arctan2(obs[..., 1], obs[..., 0]) - np.arctan2(ref[:, 1], ref[:, 0])
-        error = (diff + np.pi) % (2 * np.pi) - np.pi
-    elif env_id.startswith("Reacher"):
-        metric = "fingertip"
-        tip = obs[..., 8:10] + obs[..., 4:6]
-        error = np.linalg.norm(tip - (ref[:, 8:10] + ref[:, 4:6]), axis=-1)
-    else:
-        metric = "cart position"
-        error = obs[..., 0] - ref[:, 0]
-    rmse = float(np.sqrt(np.mean(error[live] ** 2))) if live.any() else math.nan
-    per_component = [
-        float(np.sqrt(np.mean((obs[..., k] - ref[:, k])[live] ** 2))) if live.any() else math.nan
-        for k in range(demo.shape[1])
-    ]
-    return {
-        "metric": metric,
-        "unit": unit,
-        "rmse": rmse,
-        "rmse_per_component": per_component,
-        "survival": survival,
-    }
-
-
 def metric_function() -> tuple[Callable[..., dict[str, Any]], str]:
-    try:
-        from sapsom_rs.imitation.metrics import score
-    except ImportError:
-        return standin_score, "the stand-in in benches/imitation_peers.py"
+    """The project's own metric (stage B runs in the project's environment)."""
+    from sapsom_rs.imitation.metrics import score
+
     return score, "sapsom_rs.imitation.metrics.score"
 
 
