@@ -321,20 +321,21 @@ SWING_UP_ACROBOT = replace(
     planning=replace(SWING_UP.planning, discount=0.995),
 )
 
-#: Pendulum-v1: 100 exploration episodes of 200 environment steps on a
-#: 24 x 24 map, two replays, the chain held 2 steps, and the goal held by LQR
-#: where the model says LQR holds it (``local="lqr"``: the chain's units are
-#: too coarse to balance on).
+#: Pendulum-v1: 100 exploration episodes of 100 environment steps (the
+#: task acts on every step) on a 22 x 22 map, two replays, the chain held 4
+#: steps from 64 points per unit, and the goal held by LQR where the model
+#: says LQR holds it (``local="lqr"``: the chain's units are too coarse to
+#: balance on).
 SWING_UP_PENDULUM = replace(
     SWING_UP,
     name="pendulum",
-    rows=24,
-    cols=24,
+    rows=22,
+    cols=22,
     pretrain_episodes=20,
     train_episodes=80,
     exploration_steps=100,
     replays=2,
-    planning=Planning("value", discount=0.99, chain="readout", hold=2, local="lqr"),
+    planning=Planning("value", discount=0.99, chain="readout", hold=4, samples=64, local="lqr"),
 )
 
 register(
@@ -525,7 +526,6 @@ register(
         max_steps=200,
         success=upright_at_end,
         recipe=SWING_UP_PENDULUM,
-        action_repeat=2,
         description="swing up and hold upright, torques -2, 0, 2",
         observation_names=("cos(theta)", "sin(theta)", "theta_dot"),
         state_of=pendulum_state,
