@@ -152,6 +152,27 @@ def test_an_episode_that_ends_early_holds_nan_after_its_end() -> None:
         imitate(env, tracker, [1], 10, alignment="pace")  # type: ignore[arg-type]
 
 
+# -- the lead-in --------------------------------------------------------------------------
+
+
+def test_the_lead_in_plans_the_tasks_swing_up_on_a_lighter_chain() -> None:
+    from sapsom_rs.imitation.run import LEAD_CHAIN_SAMPLES, lead_in, trajectory_of
+    from sapsom_rs.tasks import get
+    from sapsom_rs.tasks.solve import SolveConfig, train
+
+    task = get("Pendulum-v1")
+    agent = train(task, task.quick_recipe(), SolveConfig(task.env_id, quick=True), False)[0]
+    demo = load(DEMOS / "pendulum_swing_hold.npz")
+    lead = lead_in(task, agent, trajectory_of(task, agent, demo, "task"), demo)
+    spec = lead.policy.__self__.spec  # type: ignore[attr-defined]
+    # The task's own planner (its chain, holds and local LQR), from fewer points a unit.
+    assert task.recipe.planning.samples != LEAD_CHAIN_SAMPLES
+    assert spec.samples == LEAD_CHAIN_SAMPLES
+    assert (spec.planner, spec.chain, spec.local) == ("value", "readout", "lqr")
+    assert spec.hold == task.recipe.planning.hold
+    assert lead.steps == demo.score_from > 0
+
+
 # -- a whole run --------------------------------------------------------------------------
 
 

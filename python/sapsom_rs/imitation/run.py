@@ -67,6 +67,13 @@ PRECISIONS = ("spread", "task")
 #: demonstrated swing cannot follow), the tracker taking over there.
 LEADS = ("track", "goal")
 
+#: Points per unit of the lead-in's readout chain where the task's planner
+#: plans on one: the swing-up towards one state is not scored, and 16 points
+#: compile it within a new demonstration's budget (Pendulum's recipe, 64
+#: points: 91 to 117 ms; 16: about 40 ms, its imitations as close on the
+#: tuning seeds, 0.27 rad against 0.30).
+LEAD_CHAIN_SAMPLES = 16
+
 #: The settings a run takes where it gives none.
 DEFAULTS: dict[str, Any] = {"planner": "lqr", "precision": "spread", "babble": 0, "lead": "track"}
 
@@ -233,7 +240,8 @@ def babble_toward(task: Task, agent: SapSomAgent, trajectory: Trajectory, env_st
 def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demonstration) -> Lead:
     """The task's own planner (its recipe's planning, continuous or not)
     towards the first scored target, with the task's goal precision, until
-    ``score_from``."""
+    ``score_from``; a readout chain from :data:`LEAD_CHAIN_SAMPLES` points
+    per unit."""
     target = trajectory.targets[demo.score_from // task.action_repeat]
     goal = agent.planned(Goal(target, list(task.precision), imprint=False, at_end=task.at_end))
     planning, model = task.recipe.planning, agent.model
@@ -241,6 +249,8 @@ def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demons
         planner = model.continuous_planner(goal, **planning.continuous_settings(agent.env))
         box = isinstance(agent.env, GymnasiumEnvironment) and agent.env.action_values is not None
         return Lead(planner.act if box else planner.act_discrete, demo.score_from)
+    if planning.chain == "readout":
+        planning = replace(planning, samples=LEAD_CHAIN_SAMPLES)
     return Lead(model.planner(goal, planning.spec()).act, demo.score_from)
 
 
