@@ -308,7 +308,9 @@ SWING_UP_MOUNTAIN_CAR = replace(
 )
 
 #: Acrobot-v1: 60 exploration episodes on a 20 x 20 map (larger maps leave
-#: some seeds' units too few samples at this budget), discount 0.995.
+#: some seeds' units too few samples at this budget), discount 0.995, and the
+#: chain from 256 points per unit (a unit's cell spans much of the 4-d state:
+#: its action is the better chosen the more of its states it steps).
 SWING_UP_ACROBOT = replace(
     SWING_UP,
     name="acrobot",
@@ -318,7 +320,7 @@ SWING_UP_ACROBOT = replace(
     train_episodes=50,
     exploration_steps=250,
     transition_learning_rate=0.1,
-    planning=replace(SWING_UP.planning, discount=0.995),
+    planning=replace(SWING_UP.planning, discount=0.995, samples=256),
 )
 
 #: Pendulum-v1: 100 exploration episodes of 100 environment steps (the
