@@ -307,15 +307,15 @@ SWING_UP_MOUNTAIN_CAR = replace(
     exploration_steps=250,
 )
 
-#: Acrobot-v1: 60 exploration episodes on a 20 x 20 map (larger maps leave
-#: some seeds' units too few samples at this budget), discount 0.995, and the
-#: chain from 256 points per unit (a unit's cell spans much of the 4-d state:
-#: its action is the better chosen the more of its states it steps).
+#: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.995, and
+#: the chain from 256 points per unit: a unit's cell spans much of the 4-d
+#: state, and its action is the better chosen the more of its states it
+#: steps (with 32 points, 20 x 20 did best: larger cells were chosen worse).
 SWING_UP_ACROBOT = replace(
     SWING_UP,
     name="acrobot",
-    rows=20,
-    cols=20,
+    rows=16,
+    cols=16,
     pretrain_episodes=10,
     train_episodes=50,
     exploration_steps=250,
