@@ -70,7 +70,7 @@ LEADS = ("track", "goal")
 #: Points per unit of the lead-in's readout chain where the task's planner
 #: plans on one: the swing-up towards one state is not scored, and 16 points
 #: compile it within a new demonstration's budget (Pendulum's recipe, 64
-#: points: 91 to 117 ms; 16: about 40 ms, its imitations as close on the
+#: points: 91 to 117 ms; 16: 30 to 38 ms, its imitations as close on the
 #: tuning seeds, 0.27 rad against 0.30).
 LEAD_CHAIN_SAMPLES = 16
 
