@@ -57,6 +57,22 @@ pub(super) fn reals(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, V
     Ok((view.iter().copied().collect(), view.shape().to_vec()))
 }
 
+/// A planner's `bounds=(low, high)` keyword as two real vectors (their
+/// lengths are checked by the planner, against its action dimension).
+pub(super) type Bounds<'py> = Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>;
+
+/// [`Bounds`] read as real vectors: `None` where none was given.
+pub(super) fn bounds(bounds: Bounds<'_>) -> PyResult<Option<(Vec<f64>, Vec<f64>)>> {
+    bounds
+        .map(|(low, high)| {
+            Ok((
+                reals(&low, "bounds' low")?.0,
+                reals(&high, "bounds' high")?.0,
+            ))
+        })
+        .transpose()
+}
+
 /// Any real array-like as f32 values and its shape; float32 arrays are read
 /// without a conversion, other dtypes must fit the float32 range.
 pub(super) fn floats(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f32>, Vec<usize>)> {

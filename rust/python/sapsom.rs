@@ -25,8 +25,8 @@ use crate::transitions::Transitions;
 use super::continuous_planner::PyContinuousPlanner;
 use super::control_result::PyControlResult;
 use super::convert::{
-    ControlArgs, Count, action_rows, floats, index, indices, linearisation_dict, matrix, reals,
-    rows, shape_text, usizes, vector,
+    self, Bounds, ControlArgs, Count, action_rows, floats, index, indices, linearisation_dict,
+    matrix, reals, rows, shape_text, usizes, vector,
 };
 use super::episode_stats::PyEpisodeStats;
 use super::errors::{to_py, value_err};
@@ -714,20 +714,14 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         readout: &str,
-        bounds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+        bounds: Bounds<'_>,
     ) -> PyResult<PyTracker> {
         let kind = tracking_kind(planner, horizon, samples)?;
         let readout = self::readout(readout)?;
         let trajectory = trajectory.get().0.clone();
         let discount = discount.unwrap_or(DEFAULT_LQR_DISCOUNT);
         let action_cost = action_cost.unwrap_or(DEFAULT_ACTION_COST);
-        let bounds = match bounds {
-            Some((low, high)) => Some((
-                reals(&low, "bounds' low")?.0,
-                reals(&high, "bounds' high")?.0,
-            )),
-            None => None,
-        };
+        let bounds = convert::bounds(bounds)?;
         let bounds = bounds.as_ref().map(|(l, h)| (&l[..], &h[..]));
         let model_guard = self.read(py);
         let model = &*model_guard;
@@ -761,20 +755,14 @@ impl PySapSom {
         discount: Option<f64>,
         action_cost: Option<f64>,
         readout: &str,
-        bounds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+        bounds: Bounds<'_>,
     ) -> PyResult<PyContinuousPlanner> {
         let kind = continuous_kind(planner, horizon, iterations)?;
         let readout = self::readout(readout)?;
         let goal = goal.get().0.clone();
         let discount = discount.unwrap_or(DEFAULT_LQR_DISCOUNT);
         let action_cost = action_cost.unwrap_or(DEFAULT_ACTION_COST);
-        let bounds = match bounds {
-            Some((low, high)) => Some((
-                reals(&low, "bounds' low")?.0,
-                reals(&high, "bounds' high")?.0,
-            )),
-            None => None,
-        };
+        let bounds = convert::bounds(bounds)?;
         let model_guard = self.read(py);
         let model = &*model_guard;
         let planner = py
