@@ -23,6 +23,7 @@ use crate::grid::Grid;
 use crate::linear::Linearisation;
 use crate::params::{CheckedParams, positive, unit_interval};
 use crate::planner::continuous::{ContinuousKind, ContinuousModel, ContinuousPlanner};
+use crate::planner::explorer::{self, Explorer};
 use crate::planner::tracking::{Tracker, TrackingKind};
 use crate::planner::trajectory::Trajectory;
 use crate::planner::{Goal, Plan, Planner, PlannerKind, PlannerSpec, Prediction};
@@ -1037,6 +1038,23 @@ impl SapSom {
         readout: Readout,
     ) -> Result<Planner> {
         self.compile_planner_with(goal, PlannerSpec::new(kind, Some(readout))?)
+    }
+
+    /// An explorer on this model (see [`crate::planner::explorer`]): the
+    /// novelty bonuses `b_a(s) = W_0 / (W(a, s) + W_0)` with `W_0 = support`,
+    /// planned on the readout chain of `spec` (a value planner with
+    /// `chain="readout"` and no local controller). Compiled anew each call,
+    /// and never kept in place of the planner of a goal.
+    pub fn explorer(&self, spec: PlannerSpec, support: f64) -> Result<Explorer> {
+        explorer::check(&spec, support)?;
+        let d = self.params.dim();
+        let anywhere = Goal::new(vec![0.0; d], vec![0.0; d], false)?;
+        let planner = self.compile_planner_with(&anywhere, spec)?;
+        let stats = self
+            .readout
+            .as_ref()
+            .expect("a readout chain compiles only with the readouts");
+        Ok(Explorer::new(&planner, stats, support))
     }
 
     /// `goal` compiled for `spec`, always anew (what [`Self::planner_with`]

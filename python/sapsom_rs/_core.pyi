@@ -286,6 +286,41 @@ class Plan:
         """The target actually planned for (imprinted or raw)."""
 
 @final
+class Explorer:
+    """Exploration planned on a model's readout chain (:meth:`SapSom.explorer`):
+    every option ``(a, s)`` (action ``a`` held from unit ``s``, as the chain
+    holds it) earns the novelty bonus ``b_a(s) = W_0 / (W(a, s) + W_0)``
+    (``W`` the readouts' count of transitions, ``readout_stats["weight"]``;
+    ``W_0`` the ``support``), and the explorer maximises the discounted
+    novelty it expects, ``U(s) = max_a Q(s, a)``,
+    ``Q(s, a) = b_a(s) + sum_s' M_a(s', s) U(s')`` on the chain's landings
+    ``M_a`` (``Planner.readout_chain``). A copy: the model learning on does
+    not change it."""
+
+    @property
+    def support(self) -> float:
+        """``W_0``: the count of transitions at which an option is half known."""
+    @property
+    def bonus(self) -> npt.NDArray[np.float64]:
+        """``b_a(s)``, shape (n_actions, n_units)."""
+    @property
+    def q_values(self) -> npt.NDArray[np.float64]:
+        """``Q(s, a)``, shape (n_actions, n_units)."""
+    @property
+    def values(self) -> npt.NDArray[np.float64]:
+        """``U(s)``, shape (n_units,)."""
+    @property
+    def policy(self) -> npt.NDArray[np.int64]:
+        """The greedy action of every unit (the lowest on ties)."""
+    @property
+    def iterations(self) -> int:
+        """Sweeps of value iteration it took."""
+    def act(self, state: npt.ArrayLike) -> int:
+        """The greedy action of the unit that recognises ``state``."""
+    def act_batch(self, states: npt.ArrayLike) -> npt.NDArray[np.int64]:
+        """:meth:`act` for each row of ``states``."""
+
+@final
 class Planner:
     """A goal compiled once for one planner: a decision is then a winner search
     and a table look-up.
@@ -899,6 +934,16 @@ class SapSom:
 
     def curious_action(self, state: npt.ArrayLike) -> int:
         """The most novel action from ``state`` (the lowest on ties)."""
+
+    def explorer(self, spec: PlannerSpec, *, support: float = 10.0) -> Explorer:
+        """Exploration planned on this model (:class:`Explorer`), on the
+        readout chain of ``spec``: a value planner with ``chain="readout"``
+        and no local controller (its hold, points and discount are the
+        explorer's). ``support`` is ``W_0 > 0``. Compiled anew on each call,
+        for a goal without precision, so every option's cost is its bonus
+        alone; the planner kept for a goal is left as it is. Raises
+        SapSomError for another spec, a bad support or a model without
+        readouts."""
 
     def recognition_density(self, state: npt.ArrayLike) -> npt.NDArray[np.float32]:
         """``p(s | u)`` with the adaptive sigma (paper eq. 4), shape (n_units,)."""

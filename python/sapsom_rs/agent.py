@@ -33,6 +33,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import replace
 from typing import Any, Literal
 
 import gymnasium
@@ -351,14 +352,36 @@ class SapSomAgent:
             )
         for k in _progress(range(episodes), total=episodes, label="learn", show=self.progress):
             episode = self._explore() if curiosity == 0.0 else self._explore_curious(curiosity)
-            self.explored.append(episode)
-            stats, *_ = [
-                self.model.train_episode(e.states, e.actions, terminated=e.terminated)
-                for e in self._learned(episode)
-            ]
+            stats = self._learn_episode(episode)
             if callback is not None:
                 callback(k, stats)
         return self
+
+    def _learn_episode(self, episode: Episode) -> EpisodeStats:
+        """Keeps ``episode`` among :attr:`explored` and learns it (see :meth:`_train`)."""
+        self.explored.append(episode)
+        return self._train(episode)
+
+    def _train(self, episode: Episode) -> EpisodeStats:
+        """Joint learning of ``episode`` (and of its mirror image under the
+        symmetry, if any); the statistics of the episode itself."""
+        stats, *_ = [
+            self.model.train_episode(e.states, e.actions, terminated=e.terminated)
+            for e in self._learned(episode)
+        ]
+        return stats
+
+    def _or_random(
+        self, act: Callable[[npt.NDArray[np.float32]], int], epsilon: float
+    ) -> Callable[[npt.NDArray[np.float32]], int]:
+        """``act``, but a uniformly random action with probability ``epsilon``."""
+
+        def choose(obs: npt.NDArray[np.float32]) -> int:
+            if self._rng.random() < epsilon:
+                return int(self._rng.integers(self.model.n_actions))
+            return act(obs)
+
+        return choose
 
     def _explore_curious(self, curiosity: float) -> Episode:
         def choose(obs: npt.NDArray[np.float32]) -> int:
@@ -371,6 +394,41 @@ class SapSomAgent:
         )
         self._count(episode)
         return episode
+
+    def explore(
+        self,
+        episodes: int,
+        *,
+        support: float = 10.0,
+        epsilon: float = 0.2,
+        planning: Planning | None = None,
+        callback: Callback | None = None,
+    ) -> SapSomAgent:
+        """Exploration directed by the model: ``episodes`` exploration
+        episodes (of at most ``exploration_steps`` actions, as :meth:`learn`'s),
+        each acting on an explorer compiled on the model as it is when the
+        episode begins (``SapSom.explorer``: the options whose transitions the
+        readouts have counted least, planned for on the readout chain of
+        ``planning``, default the agent's, without its local controller) with
+        probability ``1 - epsilon`` and at random otherwise; every episode is
+        learned (map and transitions) before the next one is planned.
+        ``support`` is the explorer's ``W_0``."""
+        if episodes < 1 or not 0.0 <= epsilon <= 1.0:
+            raise SapSomError(
+                f"episodes must be >= 1 and epsilon in [0, 1], got episodes={episodes}, "
+                f"epsilon={epsilon}"
+            )
+        spec = replace(planning or self.planning, local=None).spec()
+        for k in _progress(range(episodes), total=episodes, label="explore", show=self.progress):
+            choose = self._or_random(self.model.explorer(spec, support=support).act, epsilon)
+            episode = exploration_episode(
+                self.env, choose, seed=self._reset_seed(), max_steps=self.exploration_steps
+            )
+            self._count(episode)
+            stats = self._learn_episode(episode)
+            if callback is not None:
+                callback(k, stats)
+        return self
 
     def babble(
         self,
@@ -402,19 +460,10 @@ class SapSomAgent:
         spent, k = 0, 0
         while spent < env_steps:
             planner = self.model.planner(self.planned(goals(self._rng)), spec)
-
-            def choose(obs: npt.NDArray[np.float32], act: Callable[..., int] = planner.act) -> int:
-                if self._rng.random() < epsilon:
-                    return int(self._rng.integers(self.model.n_actions))
-                return act(obs)
-
+            choose = self._or_random(planner.act, epsilon)
             first = self.env.reset(self._reset_seed())
             episode = rollout(self.env, first, choose, min(max_steps, env_steps - spent))
-            self.explored.append(episode)
-            stats, *_ = [
-                self.model.train_episode(e.states, e.actions, terminated=e.terminated)
-                for e in self._learned(episode)
-            ]
+            stats = self._learn_episode(episode)
             before = self.env_steps
             self._count(episode)
             spent += self.env_steps - before
@@ -435,10 +484,7 @@ class SapSomAgent:
         k = 0
         for _ in range(passes):
             for episode in list(self.explored):
-                stats, *_ = [
-                    self.model.train_episode(e.states, e.actions, terminated=e.terminated)
-                    for e in self._learned(episode)
-                ]
+                stats = self._train(episode)
                 if callback is not None:
                     callback(k, stats)
                 k += 1

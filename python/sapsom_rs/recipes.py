@@ -98,6 +98,20 @@ class Babbling:
 
 
 @dataclass(frozen=True)
+class Directed:
+    """Exploration directed by the model after the random pushes (see
+    :meth:`SapSomAgent.explore`): ``episodes`` exploration episodes on an
+    explorer compiled anew for each (``SapSom.explorer`` with ``W_0 =
+    support``), ``epsilon`` of the actions random. Measured on the swing-ups
+    at equal environment steps (BENCHMARKS.md section 5): no task's recipe
+    gains from it, so none has it."""
+
+    episodes: int = 10
+    support: float = 10.0
+    epsilon: float = 0.2
+
+
+@dataclass(frozen=True)
 class Recipe:
     """Everything an agent learns and plans with (the paper's by default)."""
 
@@ -114,6 +128,8 @@ class Recipe:
     #: A reflection under which every exploration episode is learned twice.
     symmetry: Symmetry | None = None
     babbling: Babbling | None = None
+    #: Episodes of directed exploration after the random pushes (before babbling).
+    directed: Directed | None = None
     planning: Planning = field(default_factory=Planning)
     #: Whether goals are imprinted onto their winner's codebook vector (the paper's).
     imprint: bool = True
@@ -169,18 +185,22 @@ class Recipe:
         return self.planning.planner in MODEL_BASED_PLANNERS
 
     def scaled(self, *, pretrain_episodes: int, train_episodes: int) -> Recipe:
-        """The same recipe with smaller budgets (quick runs), babbling and
-        practice shrunk in proportion."""
+        """The same recipe with smaller budgets (quick runs), directed
+        exploration, babbling and practice shrunk in proportion."""
         factor = train_episodes / self.train_episodes
         babbling = self.babbling
         if babbling is not None:
             babbling = replace(babbling, env_steps=max(1, round(babbling.env_steps * factor)))
+        directed = self.directed
+        if directed is not None:
+            directed = replace(directed, episodes=max(1, round(directed.episodes * factor)))
         practice = self.practice_episodes and max(1, round(self.practice_episodes * factor))
         return replace(
             self,
             pretrain_episodes=pretrain_episodes,
             train_episodes=train_episodes,
             babbling=babbling,
+            directed=directed,
             practice_episodes=practice,
         )
 
@@ -325,6 +345,9 @@ def train_agent(
     )
     agent.pretrain(recipe.pretrain_episodes, callback=callback)
     agent.learn(recipe.train_episodes, curiosity=recipe.curiosity, callback=callback)
+    if recipe.directed is not None:
+        d = recipe.directed
+        agent.explore(d.episodes, support=d.support, epsilon=d.epsilon, callback=callback)
     if recipe.babbling is not None:
         b = recipe.babbling
         agent.babble(b.env_steps, b.goals, epsilon=b.epsilon, max_steps=b.max_steps)

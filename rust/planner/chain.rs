@@ -196,6 +196,15 @@ impl SemiChain {
         out
     }
 
+    /// The same landings with the costs `cost` (`C_a(s)` at `a * N + s`).
+    pub(crate) fn with_costs(&self, cost: Vec<f64>) -> Self {
+        assert_eq!(cost.len(), self.cost.len(), "a cost per action and unit");
+        Self {
+            cost,
+            ..self.clone()
+        }
+    }
+
     /// The chain from its columns in cell order (`a * N + s`).
     fn from_columns(n_units: usize, columns: impl IntoIterator<Item = Column>) -> Self {
         let (mut cost, mut start, mut landing) = (Vec::new(), vec![0], Vec::new());

@@ -52,6 +52,7 @@ use std::sync::Arc;
 
 pub mod chain;
 pub mod continuous;
+pub mod explorer;
 mod goal;
 mod hybrid;
 pub mod lqr;
@@ -65,6 +66,7 @@ pub mod trajectory;
 mod value;
 
 pub use chain::{Chain, Synthesis};
+pub use explorer::Explorer;
 pub(crate) use goal::weighted_distance;
 pub use goal::{AtEnd, Goal};
 

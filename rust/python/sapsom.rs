@@ -15,6 +15,7 @@ use pyo3::types::{PyBytes, PyDict};
 use crate::model::{Ending, SapSom};
 use crate::params::{CheckedParams, Params};
 use crate::planner::continuous::{ContinuousKind, DEFAULT_ILQR_ITERATIONS};
+use crate::planner::explorer::DEFAULT_SUPPORT;
 use crate::planner::tracking::TrackingKind;
 use crate::planner::{
     DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON, DEFAULT_MPC_SAMPLES,
@@ -30,10 +31,11 @@ use super::convert::{
 };
 use super::episode_stats::PyEpisodeStats;
 use super::errors::{to_py, value_err};
+use super::explorer::PyExplorer;
 use super::goal::PyGoal;
 use super::plan::PyPlan;
 use super::planner::PyPlanner;
-use super::planner_spec::spec_of;
+use super::planner_spec::{PyPlannerSpec, spec_of};
 use super::tracker::PyTracker;
 use super::trajectory::PyTrajectory;
 
@@ -814,6 +816,21 @@ impl PySapSom {
         // Compiling walks the whole table (value iteration: many times).
         py.detach(|| model.planner_with(goal, spec))
             .map(PyPlanner)
+            .map_err(to_py)
+    }
+
+    #[pyo3(signature = (spec, *, support = DEFAULT_SUPPORT))]
+    fn explorer(
+        &self,
+        py: Python<'_>,
+        spec: &Bound<'_, PyPlannerSpec>,
+        support: f64,
+    ) -> PyResult<PyExplorer> {
+        let (model_guard, spec) = (self.read(py), spec.get().0);
+        let model = &*model_guard;
+        // Synthesising the chain steps every unit's points.
+        py.detach(|| model.explorer(spec, support))
+            .map(PyExplorer)
             .map_err(to_py)
     }
 
