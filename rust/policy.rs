@@ -53,6 +53,12 @@ impl Planner {
     /// than 4 GiB of data), more than 256 actions, or (for `lqr` and
     /// `lookahead`) more than [`format::MAX_LOCAL_DIM`] dimensions.
     pub fn policy_bytes(&self) -> Result<Vec<u8>> {
+        if let Some(k) = self.kind().neighbours().filter(|&k| k > 1) {
+            return Err(value_error!(
+                "a value planner that interpolates {k} units' action values decides between \
+                 units, which no policy artifact holds; its table (neighbours=1) exports"
+            ));
+        }
         if self.is_tabular() {
             return self.table_bytes();
         }

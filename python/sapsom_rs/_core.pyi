@@ -103,7 +103,13 @@ class PlannerSpec:
       ``W`` learned transitions; None: not blended), the draws seeded by
       ``seed`` (default 0);
     - ``local``: ``"lqr"`` holds the goal with LQR where the model says it
-      holds (:attr:`Planner.region`), the chain's plan elsewhere.
+      holds (:attr:`Planner.region`), the chain's plan elsewhere;
+    - ``neighbours`` (value planner, default 1): a decision interpolates the
+      action values of the ``k`` units nearest the state, weighted by inverse
+      squared distance in the recognition metric,
+      ``Q~(u, a) = sum_s w_s(u) Q(s, a)``, and takes ``argmin_a Q~``
+      (``k = 1``: the winner's own action, the table's; at most 1024). A
+      planner with ``k > 1`` has no policy artifact.
     """
 
     def __new__(
@@ -122,6 +128,7 @@ class PlannerSpec:
         blend: float | None = None,
         seed: int | None = None,
         local: Literal["lqr"] | None = None,
+        neighbours: int | None = None,
     ) -> PlannerSpec: ...
     @property
     def planner(self) -> _PlannerName: ...
@@ -149,6 +156,8 @@ class PlannerSpec:
     def seed(self) -> int | None: ...
     @property
     def local(self) -> Literal["lqr"] | None: ...
+    @property
+    def neighbours(self) -> int | None: ...
     def to_dict(self) -> dict[str, Any]:
         """The keywords that build this spec again (those that apply to it)."""
 

@@ -70,6 +70,9 @@ class Planning:
     #: ``"lqr"``: the value planner holds the goal with LQR where the model
     #: says LQR holds it.
     local: Literal["lqr"] | None = None
+    #: The units a value planner's decision interpolates (default 1: the
+    #: winner's own action; :class:`sapsom_rs.PlannerSpec`).
+    neighbours: int | None = None
 
     def __post_init__(self) -> None:
         # Checked once, by the core (a continuous planning is checked when

@@ -64,6 +64,11 @@ pub(crate) fn check(spec: &PlannerSpec, support: f64) -> Result<()> {
             spec.kind.description()
         ));
     }
+    if spec.kind.neighbours().is_some_and(|k| k > 1) {
+        return Err(value_error!(
+            "an explorer decides by its winner's action and takes no neighbours"
+        ));
+    }
     if !(support > 0.0 && support.is_finite()) {
         return Err(value_error!(
             "support (W_0, the count at which an option is half known) must be positive and \

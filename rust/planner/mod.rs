@@ -58,6 +58,7 @@ mod hybrid;
 pub mod lqr;
 mod model_based;
 pub mod mpc;
+mod neighbours;
 pub mod riccati;
 pub mod rollout;
 mod search;
@@ -69,6 +70,7 @@ pub use chain::{Chain, Synthesis};
 pub use explorer::Explorer;
 pub(crate) use goal::weighted_distance;
 pub use goal::{AtEnd, Goal};
+pub use neighbours::MAX_NEIGHBOURS;
 
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::linear::Linearisation;
@@ -77,6 +79,7 @@ use crate::som::Som;
 use crate::transitions::{MarkovChain, NextUnits};
 use lqr::LqrScratch;
 use model_based::ModelControl;
+use neighbours::NeighbourScratch;
 use rollout::Rollouts;
 
 /// What a rollout planner predicts with: the model's compiled local maps
@@ -213,6 +216,9 @@ pub struct PlannerOptions {
     pub seed: Option<u64>,
     /// Whether the value planner holds the goal with LQR where it holds.
     pub local: bool,
+    /// The units a value planner's decision interpolates (default 1: the
+    /// winner's own action).
+    pub neighbours: Option<usize>,
 }
 
 /// Which planner, with its parameters.
@@ -245,6 +251,9 @@ pub enum PlannerKind {
         chain: Chain,
         /// The goal's LQR, switched in where it holds.
         local: Option<Local>,
+        /// `k`: a decision interpolates the action values of the `k` units
+        /// nearest the state (`planner/neighbours.rs`); 1 reads the winner's.
+        neighbours: usize,
     },
     /// LQR on the local linear model at the goal: `argmin_a V(u'_a)` with
     /// `V(u) = z^T P z` the discounted quadratic cost-to-go ([`lqr`]).
@@ -304,6 +313,7 @@ impl PlannerKind {
             blend,
             seed,
             local,
+            neighbours,
         } = options;
         let readout_chain = name == "value" && chain == Some(ChainKind::Readout);
         let refuse = |given: bool, what: &str, who: &str| {
@@ -340,6 +350,11 @@ impl PlannerKind {
                 && !readout_chain,
             "a hold, a blend or a seed",
             "a value planner on the readout chain (chain=\"readout\")",
+        )?;
+        refuse(
+            neighbours.is_some() && name != "value",
+            "neighbours",
+            "the value planner",
         )?;
         let kind = match name {
             "search" => {
@@ -385,6 +400,7 @@ impl PlannerKind {
                     local: local.then(|| Local {
                         action_cost: action_cost.unwrap_or(DEFAULT_ACTION_COST),
                     }),
+                    neighbours: neighbours.unwrap_or(1),
                 }
             }
             "lqr" => {
@@ -425,6 +441,7 @@ impl PlannerKind {
             horizon,
             chain: Chain::Counted,
             local: None,
+            neighbours: 1,
         }
     }
 
@@ -462,6 +479,14 @@ impl PlannerKind {
     pub fn local(&self) -> Option<Local> {
         match *self {
             Self::Value { local, .. } => local,
+            _ => None,
+        }
+    }
+
+    /// The units a value planner's decision interpolates.
+    pub fn neighbours(&self) -> Option<usize> {
+        match *self {
+            Self::Value { neighbours, .. } => Some(neighbours),
             _ => None,
         }
     }
@@ -556,8 +581,14 @@ impl PlannerKind {
                 horizon,
                 chain,
                 local,
+                neighbours,
             } => {
                 check_discount(discount, horizon.is_some())?;
+                if !(1..=MAX_NEIGHBOURS).contains(&neighbours) {
+                    return Err(value_error!(
+                        "neighbours must be in 1..={MAX_NEIGHBOURS}, got {neighbours}"
+                    ));
+                }
                 if let Some(local) = local {
                     check_action_cost(local.action_cost)?;
                 }
@@ -805,6 +836,7 @@ pub(crate) struct Scratch {
     distances: Vec<f32>,
     lqr: Option<LqrScratch>,
     q: Vec<f64>,
+    neighbours: NeighbourScratch,
 }
 
 impl Planner {
@@ -1120,20 +1152,21 @@ impl Planner {
             distances: vec![0.0; self.n_units],
             lqr: None,
             q: vec![0.0; self.table.n_actions()],
+            neighbours: NeighbourScratch::default(),
         }
     }
 
     /// The first action from a checked state `u`.
     pub(crate) fn decide(&self, u: &[f32], scratch: &mut Scratch) -> usize {
         match (&self.rollouts, &self.model) {
-            (None, _) => self.act_from_unit(self.som.winner(u, &mut scratch.distances)),
+            (None, _) => self.act_from_cell(u, scratch),
             (Some(rollouts), None) => self.search_rollouts(rollouts, u).actions[0],
             (Some(_), Some(model))
                 if model
                     .region
                     .is_some_and(|level| outside(model.lqr.value_f32(u), level)) =>
             {
-                self.act_from_unit(self.som.winner(u, &mut scratch.distances))
+                self.act_from_cell(u, scratch)
             }
             (Some(rollouts), Some(model)) => {
                 let predictor = rollouts.predictor(&self.som);
@@ -1155,6 +1188,19 @@ impl Planner {
                     }
                 }
             }
+        }
+    }
+
+    /// The table's action for checked state `u`: the winner's, or with
+    /// `neighbours > 1` the action of the interpolated action values
+    /// ([`neighbours`]).
+    fn act_from_cell(&self, u: &[f32], scratch: &mut Scratch) -> usize {
+        match self.kind.neighbours() {
+            Some(k) if k > 1 => {
+                neighbours::interpolated_action(&self.som, &self.q, k, u, &mut scratch.neighbours)
+                    .unwrap_or_else(|| self.act_from_unit(self.som.winner(u, &mut [])))
+            }
+            _ => self.act_from_unit(self.som.winner(u, &mut scratch.distances)),
         }
     }
 

@@ -20,8 +20,8 @@ pub(super) struct PyPlannerSpec(pub(super) PlannerSpec);
 impl PyPlannerSpec {
     #[new]
     #[pyo3(
-        signature = (planner = "search", *, horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, chain = None, hold = None, max_hold = None, blend = None, seed = None, local = None),
-        text_signature = "(planner='search', *, horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, chain=None, hold=None, max_hold=None, blend=None, seed=None, local=None)"
+        signature = (planner = "search", *, horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, chain = None, hold = None, max_hold = None, blend = None, seed = None, local = None, neighbours = None),
+        text_signature = "(planner='search', *, horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, chain=None, hold=None, max_hold=None, blend=None, seed=None, local=None, neighbours=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -38,6 +38,7 @@ impl PyPlannerSpec {
         blend: Option<f64>,
         seed: Option<Count>,
         local: Option<&str>,
+        neighbours: Option<Count>,
     ) -> PyResult<Self> {
         let count = |c: Option<Count>, name: &str| c.map(|c| c.usize(name)).transpose();
         let local = match local {
@@ -64,6 +65,7 @@ impl PyPlannerSpec {
             blend,
             seed: seed.map(|s| s.get("seed")).transpose()?,
             local,
+            neighbours: count(neighbours, "neighbours")?,
         };
         let readout = readout.map(Readout::from_name).transpose().map_err(to_py)?;
         PlannerSpec::from_name(planner, options, readout)
@@ -123,6 +125,10 @@ impl PyPlannerSpec {
     fn local(&self) -> Option<&'static str> {
         self.0.kind.local().map(|_| "lqr")
     }
+    #[getter]
+    fn neighbours(&self) -> Option<usize> {
+        self.0.kind.neighbours()
+    }
 
     /// The keywords that build this spec again (those that apply to it).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -151,6 +157,7 @@ impl PyPlannerSpec {
         put(&out, "blend", self.blend())?;
         put(&out, "seed", self.seed())?;
         put(&out, "local", self.local())?;
+        put(&out, "neighbours", self.neighbours())?;
         Ok(out)
     }
 
@@ -213,8 +220,8 @@ pub(super) fn spec_of(
 /// `PlannerSpec(name, **keywords)` read in Rust, without a call through
 /// Python (a decision asked with keywords parses them on every call).
 fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<PyPlannerSpec> {
-    let (mut horizon, mut samples, mut hold, mut max_hold, mut seed) =
-        (None, None, None, None, None);
+    let (mut horizon, mut samples, mut hold, mut max_hold, mut seed, mut neighbours) =
+        (None, None, None, None, None, None);
     let (mut discount, mut action_cost, mut blend) = (None, None, None);
     let (mut terminal, mut readout, mut chain, mut local) = (None, None, None, None);
     for (key, value) in keywords.into_iter().flat_map(|k| k.iter()) {
@@ -225,6 +232,7 @@ fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<P
             "hold" => hold = value.extract::<Option<Count>>()?,
             "max_hold" => max_hold = value.extract::<Option<Count>>()?,
             "seed" => seed = value.extract::<Option<Count>>()?,
+            "neighbours" => neighbours = value.extract::<Option<Count>>()?,
             "discount" => discount = value.extract::<Option<f64>>()?,
             "action_cost" => action_cost = value.extract::<Option<f64>>()?,
             "blend" => blend = value.extract::<Option<f64>>()?,
@@ -253,5 +261,6 @@ fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<P
         blend,
         seed,
         local.as_deref(),
+        neighbours,
     )
 }

@@ -296,7 +296,10 @@ SWING_UP = replace(
 )
 
 #: MountainCar-v0: 40 exploration episodes of at most 250 decisions on a
-#: 24 x 24 map (about 22,000 environment steps; the flag ends an episode early).
+#: 24 x 24 map (about 22,000 environment steps; the flag ends an episode early),
+#: each decision from the action values of the 16 units nearest the state
+#: (``neighbours=16``): a unit's own action is the best for its whole cell,
+#: and a car near a cell's border often needs its neighbour's.
 SWING_UP_MOUNTAIN_CAR = replace(
     SWING_UP,
     name="mountain car",
@@ -305,12 +308,14 @@ SWING_UP_MOUNTAIN_CAR = replace(
     pretrain_episodes=10,
     train_episodes=30,
     exploration_steps=250,
+    planning=replace(SWING_UP.planning, neighbours=16),
 )
 
 #: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.995, and
 #: the chain from 256 points per unit: a unit's cell spans much of the 4-d
 #: state, and its action is the better chosen the more of its states it
-#: steps (with 32 points, 20 x 20 did best: larger cells were chosen worse).
+#: steps (with 32 points, 20 x 20 did best: larger cells were chosen worse);
+#: each decision from the action values of the 64 units nearest the state.
 SWING_UP_ACROBOT = replace(
     SWING_UP,
     name="acrobot",
@@ -320,7 +325,7 @@ SWING_UP_ACROBOT = replace(
     train_episodes=50,
     exploration_steps=250,
     transition_learning_rate=0.1,
-    planning=replace(SWING_UP.planning, discount=0.995, samples=256),
+    planning=replace(SWING_UP.planning, discount=0.995, samples=256, neighbours=64),
 )
 
 #: Pendulum-v1: 100 exploration episodes of 100 environment steps (the
@@ -626,7 +631,8 @@ register(
 #: exploration on a 24 x 24 map, 30 episodes of 250 held pushes (the 30,000
 #: environment steps of the budget), and the value planner on the chain
 #: synthesised from the local linear readout, blended with the counted chain
-#: where a column has about 10 or more learned transitions. Tuned on seeds
+#: where a column has about 10 or more learned transitions, each decision from
+#: the action values of the 64 units nearest the state. Tuned on seeds
 #: 100..109 only: random pushes rarely bring the pole to rest upright, so the
 #: map has few upright units; the plan swings the pole up but does not hold it
 #: there (a local LQR did no better on the tuning seeds).
@@ -640,7 +646,14 @@ POLE_SWING_UP = replace(
     exploration_steps=250,
     learn_termination=False,
     planning=Planning(
-        "value", discount=0.99, chain="readout", hold=2, max_hold=8, samples=16, blend=10.0
+        "value",
+        discount=0.99,
+        chain="readout",
+        hold=2,
+        max_hold=8,
+        samples=16,
+        blend=10.0,
+        neighbours=64,
     ),
 )
 
