@@ -170,6 +170,8 @@ def formula(kind: str, n: int, d: int, k: int, weights: bool) -> int:
         return up(local + 4 * cells + k * n, 8) + 8 * (d + (d + 1) ** 2 + k * (d * d + d))
     if kind == "lookahead":
         return up(local + 4 * k * n * (d * d + 2 * d) + 8 * d, 8)
+    if kind == "interpolated":
+        return up(local + 1, 8) + 8 * k * n
     return 64 + 8 * d + 8 * k * (d + 4)  # continuous_lqr: M = k action components
 
 

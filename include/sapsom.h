@@ -75,6 +75,10 @@
 // `sapsom_policy_kind`: continuous LQR (`sapsom_policy_decide_continuous`).
 #define SAPSOM_KIND_CONTINUOUS_LQR 3
 
+// `sapsom_policy_kind`: a value planner's action values interpolated over
+// the nearest units (`sapsom_policy_decide`).
+#define SAPSOM_KIND_INTERPOLATED 4
+
 // A loaded policy (opaque): made by `sapsom_policy_load`, released by
 // `sapsom_policy_free`.
 typedef struct SapsomPolicy SapsomPolicy;
@@ -124,7 +128,8 @@ int32_t sapsom_policy_decide_continuous(const struct SapsomPolicy *policy,
                                         size_t m);
 
 // What the policy decides with: `SAPSOM_KIND_TABLE`, `SAPSOM_KIND_LQR`,
-// `SAPSOM_KIND_LOOKAHEAD` or `SAPSOM_KIND_CONTINUOUS_LQR`; -1 for NULL.
+// `SAPSOM_KIND_LOOKAHEAD`, `SAPSOM_KIND_CONTINUOUS_LQR` or
+// `SAPSOM_KIND_INTERPOLATED`; -1 for NULL.
 //
 // # Safety
 // `policy` must come from `sapsom_policy_load` (or be NULL).

@@ -10,12 +10,13 @@
 //! | `lqr` on the `local_linear` readout | `lqr` | `argmin_a V(A_a u + c_a)`, the winner's maps |
 //! | `search` with horizon 1 on the `local_linear` readout | `lookahead` | `argmin_a d(u'_a, g)` |
 //! | [`ContinuousPlanner`] of kind `lqr` | `continuous_lqr` | `clip(v_bar - K z)` |
+//! | `value` with `neighbours` k in 2..=64 | `interpolated` | `argmin_a sum_s w_s(u) Q(s, a)` over the k nearest units |
 //!
 //! with `s*(u) = argmin_j sum_i lambda_i (u_i - w_j,i)^2`. A decision from
 //! the artifact is exactly [`Planner::act`] (and [`ContinuousPlanner::decide`]
 //! to f32 rounding): both run the winner search of
-//! [`sapsom_infer::kernels::winner`] and the arithmetic of
-//! [`sapsom_infer::local`]. The other planners refuse, and say why: the
+//! [`sapsom_infer::kernels::winner`] (or its `nearest_units` and
+//! `interpolated_action`) and the arithmetic of [`sapsom_infer::local`]. The other planners refuse, and say why: the
 //! model-predictive search samples sequences at each decision, longer rollout
 //! searches enumerate `K^H` sequences, the density readouts average their
 //! maps under the recognition density, and iLQR optimises a whole horizon
@@ -53,14 +54,11 @@ impl Planner {
     /// than 4 GiB of data), more than 256 actions, or (for `lqr` and
     /// `lookahead`) more than [`format::MAX_LOCAL_DIM`] dimensions.
     pub fn policy_bytes(&self) -> Result<Vec<u8>> {
-        if let Some(k) = self.kind().neighbours().filter(|&k| k > 1) {
-            return Err(value_error!(
-                "a value planner that interpolates {k} units' action values decides between \
-                 units, which no policy artifact holds; its table (neighbours=1) exports"
-            ));
-        }
         if self.is_tabular() {
-            return self.table_bytes();
+            return match self.kind().neighbours() {
+                Some(k) if k > 1 => self.interpolated_bytes(k),
+                _ => self.table_bytes(),
+            };
         }
         let readout = self.readout();
         let kind = match self.kind() {
@@ -165,6 +163,34 @@ impl Planner {
         let meta = self.meta(self.next_units().n_actions())?;
         encode(Kind::Table, |out| {
             format::encode(out, &meta, som.codebook().as_slice(), som.weights(), &table)
+        })
+    }
+
+    /// The `interpolated` artifact: the map and the action values a
+    /// decision interpolates over its `k` nearest units (at most N).
+    fn interpolated_bytes(&self, k: usize) -> Result<Vec<u8>> {
+        let som = self.som();
+        let k = k.min(som.grid().len());
+        let neighbours = u8::try_from(k)
+            .ok()
+            .filter(|&k| usize::from(k) <= format::MAX_NEIGHBOURS)
+            .ok_or_else(|| {
+                value_error!(
+                    "an interpolated policy artifact reads at most {} neighbours (its decision \
+                     keeps them on the stack), got {k}",
+                    format::MAX_NEIGHBOURS
+                )
+            })?;
+        let sections = Sections {
+            codebook: som.codebook().as_slice(),
+            weights: som.weights(),
+            neighbours: &[neighbours],
+            values: self.q_values(),
+            ..Sections::default()
+        };
+        let meta = self.meta(self.next_units().n_actions())?;
+        encode(Kind::Interpolated, |out| {
+            format::encode_local(out, Kind::Interpolated, &meta, &sections)
         })
     }
 

@@ -207,7 +207,7 @@ impl Som {
     /// Components of weight 0 are skipped. The kernel is
     /// [`sapsom_infer::kernels::squared_distances`], the one every decision
     /// shares.
-    pub(crate) fn squared_distances(&self, u: &[f32], out: &mut [f32]) {
+    fn squared_distances(&self, u: &[f32], out: &mut [f32]) {
         let n = self.grid.len();
         infer::squared_distances(self.codebook.as_slice(), n, self.weights(), u, out);
     }

@@ -1,5 +1,5 @@
 """The policy artifact kinds beyond the table (``lqr``, ``lookahead``,
-``continuous_lqr``): written by ``save_policy`` and by ``sapsom solve``, read
+``continuous_lqr``, ``interpolated``): written by ``save_policy`` and by ``sapsom solve``, read
 by :class:`sapsom_rs.Policy` (the no_std crate's code) and by the C ABI
 (``examples/c/decide.c``, ``examples/c/cartpole.c``), deciding exactly as the
 planners do; damaged, truncated and newer-version artifacts of every kind are
@@ -84,6 +84,8 @@ def planners(agent: SapSomAgent) -> dict[str, Planner]:
     return {
         "lqr": agent.model.planner(goal, **MODEL_PREDICTIVE.planning.as_dict()),
         "lookahead": agent.model.planner(goal, **MODEL_PREDICTIVE.reach_planning.as_dict()),
+        # The value planner's action values over the 8 units nearest the state.
+        "interpolated": agent.model.planner(goal, "value", discount=0.95, neighbours=8),
     }
 
 
@@ -99,7 +101,7 @@ def states(seed: int, n: int = 2000) -> np.ndarray:
     return (rng.uniform(-1.0, 1.0, (n, 4)) * BOX).astype("<f4")
 
 
-@pytest.mark.parametrize("kind", ["lqr", "lookahead"])
+@pytest.mark.parametrize("kind", ["lqr", "lookahead", "interpolated"])
 def test_exported_decisions_are_the_planners_bit_for_bit(
     kind: str,
     planners: dict[str, Planner],
@@ -172,6 +174,7 @@ def test_planners_without_an_artifact_form_say_why(agent: SapSomAgent, tmp_path:
         ({"planner": "mpc"}, "samples action sequences"),
         ({"planner": "search", "horizon": 2, "readout": "local_linear"}, "looks one step ahead"),
         ({"planner": "lqr", "readout": "local_linear_density"}, "recognition density"),
+        ({"planner": "value", "neighbours": 65}, "at most 64 neighbours"),
     ]
     for kwargs, needle in cases:
         with pytest.raises(SapSomError, match=needle):
@@ -214,8 +217,8 @@ def test_damaged_truncated_and_newer_artifacts_of_every_kind_are_refused(
             with pytest.raises(PolicyFileError, match="checksum"):
                 Policy.from_bytes(bytes(damaged))
         newer = bytearray(data)
-        newer[8:12] = struct.pack("<I", 3)
-        with pytest.raises(PolicyFileError, match="version 3 is newer than this reader"):
+        newer[8:12] = struct.pack("<I", 4)
+        with pytest.raises(PolicyFileError, match="version 4 is newer than this reader"):
             Policy.from_bytes(with_checksum(newer))
         # A value out of range with a right checksum: caught by the value checks.
         bad = bytearray(data)

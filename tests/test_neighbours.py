@@ -1,15 +1,18 @@
 """A value planner's decision interpolated over the nearest units
 (``neighbours=k``): against a float64 numpy computation of the same rule, the
 winner's action for k = 1 and on a codebook vector, LQR inside a hybrid's
-region, and the errors."""
+region, its ``interpolated`` policy artifact, and the errors."""
 
 from __future__ import annotations
 
 import pickle
+import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
-from sapsom_rs import Goal, PlannerSpec, SapSom, SapSomError
+from sapsom_rs import Goal, PlannerSpec, Policy, PolicyFileError, SapSom, SapSomError
+from test_embedded import with_checksum
 from test_model_control import train
 from test_readout_chain import UPRIGHT, unstable_model
 
@@ -80,7 +83,7 @@ def test_inside_the_local_lqr_region_lqr_decides() -> None:
     np.testing.assert_array_equal(smooth.act_batch(grid), plain.act_batch(grid))
 
 
-def test_neighbours_travel_in_the_spec_and_are_checked(cartpole: SapSom, tmp_path) -> None:
+def test_neighbours_travel_in_the_spec_and_are_checked(cartpole: SapSom, tmp_path: Path) -> None:
     spec = PlannerSpec("value", neighbours=16)
     assert spec.neighbours == 16
     assert PlannerSpec("value").neighbours == 1
@@ -94,9 +97,21 @@ def test_neighbours_travel_in_the_spec_and_are_checked(cartpole: SapSom, tmp_pat
     with pytest.raises(SapSomError, match="only the value planner takes neighbours"):
         PlannerSpec("search", horizon=2, neighbours=4)
     planner = cartpole.planner(UPRIGHT, spec)
-    with pytest.raises(SapSomError, match="no policy artifact"):
-        planner.save_policy(tmp_path / "policy.bin")
-    assert not (tmp_path / "policy.bin").exists()
+    planner.save_policy(tmp_path / "policy.bin")
+    policy = Policy.load(tmp_path / "policy.bin")
+    assert policy.kind == "interpolated"
+    us = states(300, seed=3)
+    assert [policy.decide(u) for u in us] == planner.act_batch(us).tolist()
+    # The kind is version 3's: a version-2 header is refused.
+    data = bytearray((tmp_path / "policy.bin").read_bytes())
+    data[8:12] = struct.pack("<I", 2)
+    with pytest.raises(PolicyFileError):
+        Policy.from_bytes(with_checksum(data))
+    # More neighbours than the 36 units: the artifact reads them all.
+    wide = cartpole.planner(UPRIGHT, "value", neighbours=65)
+    wide.save_policy(tmp_path / "wide.bin")
+    policy = Policy.load(tmp_path / "wide.bin")
+    assert [policy.decide(u) for u in us] == wide.act_batch(us).tolist()
     with pytest.raises(SapSomError, match="neighbours"):
         cartpole.explorer(PlannerSpec("value", chain="readout", neighbours=4))
     # More neighbours than units reads them all.

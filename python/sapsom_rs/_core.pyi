@@ -108,8 +108,9 @@ class PlannerSpec:
       action values of the ``k`` units nearest the state, weighted by inverse
       squared distance in the recognition metric,
       ``Q~(u, a) = sum_s w_s(u) Q(s, a)``, and takes ``argmin_a Q~``
-      (``k = 1``: the winner's own action, the table's; at most 1024). A
-      planner with ``k > 1`` has no policy artifact.
+      (``k = 1``: the winner's own action, the table's; at most 1024). With
+      ``k > 1`` the policy artifact is of kind ``"interpolated"`` (at most 64
+      neighbours).
     """
 
     def __new__(
@@ -686,8 +687,9 @@ class Policy:
 
     ``kind`` is what it decides with: ``"table"`` (``pi(s*(u))``),
     ``"lqr"`` (``argmin_a V(A_a u + c_a)`` on the winner's local linear
-    maps), ``"lookahead"`` (``argmin_a d(u'_a, g)``) or
-    ``"continuous_lqr"`` (``clip(v_bar - K z)``). A damaged file, or one of a
+    maps), ``"lookahead"`` (``argmin_a d(u'_a, g)``), ``"continuous_lqr"``
+    (``clip(v_bar - K z)``) or ``"interpolated"`` (``argmin_a sum_s w_s(u)
+    Q(s, a)`` over the nearest units). A damaged file, or one of a
     newer format version, raises :class:`PolicyFileError`.
     """
 
@@ -700,7 +702,7 @@ class Policy:
         """Checks the artifact ``data``."""
 
     @property
-    def kind(self) -> Literal["table", "lqr", "lookahead", "continuous_lqr"]: ...
+    def kind(self) -> Literal["table", "lqr", "lookahead", "continuous_lqr", "interpolated"]: ...
     @property
     def planner(self) -> str:
         """The planner that wrote it (``"value"``, ``"lqr"``, ...)."""

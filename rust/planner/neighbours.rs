@@ -17,22 +17,26 @@
 //! action on ties). A state on a codebook vector (`d_s = 0`) takes that
 //! unit's values alone; `k = 1` is the winner's own action, the table's.
 
+use sapsom_infer::kernels;
+
 use crate::som::Som;
 
-/// Most neighbours a decision may read.
+/// Most neighbours a decision may read (a policy artifact holds at most
+/// [`sapsom_infer::format::MAX_NEIGHBOURS`]).
 pub const MAX_NEIGHBOURS: usize = 1024;
 
-/// Buffers an interpolated decision reuses.
+/// Buffers an interpolated decision reuses: the nearest units.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct NeighbourScratch {
-    distances: Vec<f32>,
-    order: Vec<usize>,
-    q: Vec<f64>,
+    nearest: Vec<(f32, usize)>,
 }
 
 /// `argmin_a Q~(u, a)` over the `k` units nearest the checked state `u`
-/// (see the module), with `q` the action values at `[a * N + s]`; None where
-/// a distance overflows f32 (the caller falls back to the winner's action).
+/// (see the module), with `q` the action values at `[a * N + s]`: the
+/// kernels of the policy artifact's decision
+/// ([`kernels::nearest_units`], [`kernels::interpolated_action`]), so that
+/// an `interpolated` artifact decides the same bits. None where a distance
+/// overflows f32 (the caller falls back to the winner's action).
 pub(crate) fn interpolated_action(
     som: &Som,
     q: &[f64],
@@ -41,47 +45,8 @@ pub(crate) fn interpolated_action(
     scratch: &mut NeighbourScratch,
 ) -> Option<usize> {
     let n = som.grid().len();
-    let k = k.min(n);
-    let NeighbourScratch {
-        distances,
-        order,
-        q: qa,
-    } = scratch;
-    distances.resize(n, 0.0);
-    som.squared_distances(u, distances);
-    if distances.iter().any(|d| !d.is_finite()) {
-        return None;
-    }
-    order.clear();
-    order.extend(0..n);
-    // Ties go to the lower index, so a decision does not depend on the sort.
-    let nearer = |&i: &usize, &j: &usize| distances[i].total_cmp(&distances[j]).then(i.cmp(&j));
-    if k < n {
-        order.select_nth_unstable_by(k - 1, nearer);
-    }
-    let nearest = &order[..k];
-    let n_actions = q.len() / n;
-    qa.clear();
-    qa.resize(n_actions, 0.0);
-    match nearest.iter().find(|&&s| distances[s] == 0.0) {
-        Some(&on) => {
-            for (a, v) in qa.iter_mut().enumerate() {
-                *v = q[a * n + on];
-            }
-        }
-        None => {
-            let total: f64 = nearest.iter().map(|&s| 1.0 / f64::from(distances[s])).sum();
-            for &s in nearest {
-                let w = 1.0 / f64::from(distances[s]) / total;
-                for (a, v) in qa.iter_mut().enumerate() {
-                    *v += w * q[a * n + s];
-                }
-            }
-        }
-    }
-    Some(
-        qa.iter()
-            .enumerate()
-            .fold(0, |best, (a, &v)| if v < qa[best] { a } else { best }),
-    )
+    let nearest = &mut scratch.nearest;
+    nearest.resize(k.min(n), (0.0, 0));
+    kernels::nearest_units(som.codebook().as_slice(), n, som.weights(), u, nearest)?;
+    Some(kernels::interpolated_action(q, n, nearest))
 }

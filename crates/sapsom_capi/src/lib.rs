@@ -78,6 +78,9 @@ pub const SAPSOM_KIND_LQR: i32 = 1;
 pub const SAPSOM_KIND_LOOKAHEAD: i32 = 2;
 /// `sapsom_policy_kind`: continuous LQR (`sapsom_policy_decide_continuous`).
 pub const SAPSOM_KIND_CONTINUOUS_LQR: i32 = 3;
+/// `sapsom_policy_kind`: a value planner's action values interpolated over
+/// the nearest units (`sapsom_policy_decide`).
+pub const SAPSOM_KIND_INTERPOLATED: i32 = 4;
 
 /// A loaded policy (opaque): made by `sapsom_policy_load`, released by
 /// `sapsom_policy_free`.
@@ -216,7 +219,8 @@ pub unsafe extern "C" fn sapsom_policy_decide_continuous(
 }
 
 /// What the policy decides with: `SAPSOM_KIND_TABLE`, `SAPSOM_KIND_LQR`,
-/// `SAPSOM_KIND_LOOKAHEAD` or `SAPSOM_KIND_CONTINUOUS_LQR`; -1 for NULL.
+/// `SAPSOM_KIND_LOOKAHEAD`, `SAPSOM_KIND_CONTINUOUS_LQR` or
+/// `SAPSOM_KIND_INTERPOLATED`; -1 for NULL.
 ///
 /// # Safety
 /// `policy` must come from `sapsom_policy_load` (or be NULL).
@@ -228,6 +232,7 @@ pub unsafe extern "C" fn sapsom_policy_kind(policy: *const SapsomPolicy) -> i32 
         Kind::Lqr => SAPSOM_KIND_LQR,
         Kind::Lookahead => SAPSOM_KIND_LOOKAHEAD,
         Kind::ContinuousLqr => SAPSOM_KIND_CONTINUOUS_LQR,
+        Kind::Interpolated => SAPSOM_KIND_INTERPOLATED,
     })
 }
 

@@ -6,7 +6,7 @@
 //! | offset | bytes | field |
 //! |---|---|---|
 //! | 0 | 8 | magic, `b"SAPSOMPL"` |
-//! | 8 | 4 | version, u32: 1 (the table only) or 2 (every [`Kind`]) |
+//! | 8 | 4 | version, u32: 1 (the table only), 2 (every [`Kind`] but `interpolated`) or 3 (every [`Kind`]) |
 //! | 12 | 4 | header length, u32 = 64 (where the data starts) |
 //! | 16 | 4 | rows, u32 >= 1 (0 for `continuous_lqr`, which has no map) |
 //! | 20 | 4 | cols, u32 >= 1 (0 for `continuous_lqr`; `N = rows * cols` units) |
@@ -26,6 +26,7 @@
 //! | `lqr` (1) | codebook; weights; maps f32 `K N (D^2 + 2 D)`; known u8 `K N` (0 or 1); target `g` f64 `D`; cost-to-go `P` f64 `(D+1)^2`; the goal's maps f64 `K (D^2 + D)` |
 //! | `lookahead` (2) | codebook; weights; maps f32 `K N (D^2 + 2 D)`; target `g` f32 `D`; precision `pi` f32 `D` (>= 0) |
 //! | `continuous_lqr` (3) | target `g` f64 `D`; nominal action `v_bar` f64 `M`; low f64 `M`; high f64 `M` (low <= high); gain `K` f64 `M (D+1)` |
+//! | `interpolated` (4) | codebook; weights; neighbours `k` u8 `1` (1..=[`MAX_NEIGHBOURS`], at most N); action values `Q` f64 `K N` |
 //!
 //! - The codebook is feature-major: `w[i * N + j]` is feature i of unit j,
 //!   finite. The weights `lambda` are finite, >= 0, not all 0.
@@ -37,13 +38,18 @@
 //!   `A_a` (D x D row-major) then `c_a` (D): where a decision's unit has no
 //!   data for an action, LQR predicts with it.
 //! - `K` is row-major on `z`; a decision is `clip(v_bar - K z, low, high)`.
+//! - `Q` holds a value planner's action values at `cell`; a decision
+//!   interpolates them over the `k` units nearest the state
+//!   ([`crate::kernels::interpolated_action`]).
 //! - Every section is finite. The artifact ends at a multiple of 4 bytes
-//!   (`table`, `lookahead`) or 8 bytes (`lqr`, `continuous_lqr`), zeros after
-//!   the last section.
+//!   (`table`, `lookahead`) or 8 bytes (`lqr`, `continuous_lqr`,
+//!   `interpolated`), zeros after the last section.
 //!
-//! Table artifacts are written as version 1, so that every reader reads
-//! them; the other kinds as version 2. A reader of version 2 refuses a later
-//! version by number ([`Error::UnsupportedVersion`]). A reader checks every
+//! Each kind is written in the first version that has it ([`Kind::version`]):
+//! table artifacts as version 1, so that every reader reads them, `lqr`,
+//! `lookahead` and `continuous_lqr` as version 2, `interpolated` as version
+//! 3. A reader refuses a later version than its own by number
+//! ([`Error::UnsupportedVersion`]). A reader checks every
 //! field; any mismatch is an [`Error`], never a panic.
 
 use core::fmt;
@@ -53,7 +59,7 @@ use core::ops::Range;
 pub const MAGIC: [u8; 8] = *b"SAPSOMPL";
 /// The latest format version, the one this crate writes the kinds beyond the
 /// table in; it reads every version up to this one.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 /// The version table artifacts are written in (every reader reads it).
 pub const TABLE_VERSION: u32 = 1;
 /// Bytes of the header; the f32 data starts here (4-byte aligned).
@@ -69,6 +75,9 @@ pub const KIND_SHIFT: u32 = 8;
 /// Largest state dimension of the `lqr` and `lookahead` kinds, whose
 /// decisions keep a predicted state on the stack.
 pub const MAX_LOCAL_DIM: usize = 64;
+/// Most neighbours an `interpolated` artifact reads (its decision keeps
+/// them on the stack).
+pub const MAX_NEIGHBOURS: usize = 64;
 
 /// What an artifact decides with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -82,19 +91,39 @@ pub enum Kind {
     Lookahead,
     /// Continuous LQR at the goal: `clip(v_bar - K z)`.
     ContinuousLqr,
+    /// A value planner's action values interpolated over the `k` units
+    /// nearest the state: `argmin_a sum_s w_s(u) Q(s, a)`.
+    Interpolated,
 }
 
 impl Kind {
     /// Every kind, by code.
-    pub const ALL: [Self; 4] = [Self::Table, Self::Lqr, Self::Lookahead, Self::ContinuousLqr];
+    pub const ALL: [Self; 5] = [
+        Self::Table,
+        Self::Lqr,
+        Self::Lookahead,
+        Self::ContinuousLqr,
+        Self::Interpolated,
+    ];
 
-    /// The kind's name: `"table"`, `"lqr"`, `"lookahead"`, `"continuous_lqr"`.
+    /// The kind's name: `"table"`, `"lqr"`, `"lookahead"`,
+    /// `"continuous_lqr"`, `"interpolated"`.
     pub fn name(self) -> &'static str {
         match self {
             Self::Table => "table",
             Self::Lqr => "lqr",
             Self::Lookahead => "lookahead",
             Self::ContinuousLqr => "continuous_lqr",
+            Self::Interpolated => "interpolated",
+        }
+    }
+
+    /// The format version the kind is written in (the first that has it).
+    pub fn version(self) -> u32 {
+        match self {
+            Self::Table => TABLE_VERSION,
+            Self::Lqr | Self::Lookahead | Self::ContinuousLqr => 2,
+            Self::Interpolated => 3,
         }
     }
 
@@ -293,6 +322,8 @@ pub(crate) struct Layout {
     pub(crate) low: Range<usize>,
     pub(crate) high: Range<usize>,
     pub(crate) gain: Range<usize>,
+    pub(crate) neighbours: Range<usize>,
+    pub(crate) values: Range<usize>,
     pub(crate) total: usize,
 }
 
@@ -351,6 +382,10 @@ impl Layout {
                 out.high = at.take(k, 8)?;
                 out.gain = at.take(k.checked_mul(z)?, 8)?;
             }
+            Kind::Interpolated => {
+                out.neighbours = at.take(1, 1)?;
+                out.values = at.take(cells, 8)?;
+            }
         }
         out.total =
             at.0.checked_next_multiple_of(if kind == Kind::Table { 4 } else { 8 })?;
@@ -377,6 +412,8 @@ impl Layout {
             &self.low,
             &self.high,
             &self.gain,
+            &self.neighbours,
+            &self.values,
         ];
         let mut at = HEADER_LEN;
         for range in sections.into_iter().filter(|r| !r.is_empty()) {
@@ -452,6 +489,10 @@ pub struct Sections<'a> {
     pub high: &'a [f64],
     /// `continuous_lqr`: `K`, row-major M x (D + 1).
     pub gain: &'a [f64],
+    /// `interpolated`: `k`, the units a decision reads (1 entry).
+    pub neighbours: &'a [u8],
+    /// `interpolated`: `Q(s, a)` at `a * N + s` (K N).
+    pub values: &'a [f64],
 }
 
 fn all_finite<T: Copy + Into<f64>>(values: &[T]) -> bool {
@@ -481,6 +522,8 @@ impl Sections<'_> {
             (self.low.len(), &layout.low, 8),
             (self.high.len(), &layout.high, 8),
             (self.gain.len(), &layout.gain, 8),
+            (self.neighbours.len(), &layout.neighbours, 1),
+            (self.values.len(), &layout.values, 8),
         ];
         let wrong = lengths
             .iter()
@@ -516,6 +559,11 @@ impl Sections<'_> {
             && all_finite(self.low)
             && all_finite(self.high)
             && all_finite(self.gain)
+            && all_finite(self.values)
+            && self
+                .neighbours
+                .iter()
+                .all(|&k| (1..=MAX_NEIGHBOURS.min(shape.units)).contains(&usize::from(k)))
             && box_ok;
         if ok { Ok(()) } else { Err(Error::BadValues) }
     }
@@ -556,7 +604,7 @@ pub fn encode(
     write(out, Kind::Table, meta, codebook.len() / n, &sections)
 }
 
-/// Writes an `lqr` or `lookahead` artifact (`kind`) of `meta` (its
+/// Writes an `lqr`, `lookahead` or `interpolated` artifact (`kind`) of `meta` (its
 /// `n_actions` is K) and `sections` (the codebook, weights and maps, and the
 /// kind's own sections: see [`Sections`]) into `out` and returns its length.
 /// Checks what a reader checks.
@@ -567,7 +615,8 @@ pub fn encode_local(
     sections: &Sections<'_>,
 ) -> Result<usize, Error> {
     let n = meta.rows.checked_mul(meta.cols).ok_or(Error::BadHeader)?;
-    if !matches!(kind, Kind::Lqr | Kind::Lookahead) || n == 0 || sections.codebook.is_empty() {
+    let local = matches!(kind, Kind::Lqr | Kind::Lookahead | Kind::Interpolated);
+    if !local || n == 0 || sections.codebook.is_empty() {
         return Err(Error::BadHeader);
     }
     if !sections.codebook.len().is_multiple_of(n) {
@@ -653,11 +702,7 @@ fn write(
         .ok_or(Error::BufferTooSmall { needed: len })?;
     out.fill(0);
     let flags = u32::from(shape.weights) | kind.code() << KIND_SHIFT;
-    let version = if kind == Kind::Table {
-        TABLE_VERSION
-    } else {
-        VERSION
-    };
+    let version = kind.version();
     out[..8].copy_from_slice(&MAGIC);
     let fields = [
         version,
@@ -704,12 +749,14 @@ fn write(
         (&layout.low, sections.low),
         (&layout.high, sections.high),
         (&layout.gain, sections.gain),
+        (&layout.values, sections.values),
     ];
     for (at, v) in f64s {
         put(out, at, v, f64::to_le_bytes);
     }
     out[layout.table.clone()].copy_from_slice(sections.table);
     out[layout.known.clone()].copy_from_slice(sections.known);
+    out[layout.neighbours.clone()].copy_from_slice(sections.neighbours);
     let sum = checksum(out);
     out[40..44].copy_from_slice(&sum.to_le_bytes());
     Ok(len)

@@ -260,6 +260,78 @@ dispatched! {
     }
 }
 
+/// The `best.len()` units nearest `u`, nearest first, ties to the lowest
+/// index, into `best` as `(d_j(u), j)`, with no allocation: the distances of
+/// [`BLOCK`] units at a time on the stack (the same f32 operations as
+/// [`winner`]'s), each kept by insertion when it beats the last kept. `None`
+/// when a distance is not finite (the caller then decides by [`winner`],
+/// which compares in f64). `best` must hold 1 to N entries.
+pub fn nearest_units(
+    codebook: &[f32],
+    n: usize,
+    weights: Option<&[f32]>,
+    u: &[f32],
+    best: &mut [(f32, usize)],
+) -> Option<()> {
+    let k = best.len();
+    if k == 0 || k > n {
+        return None;
+    }
+    let mut block = [0.0f32; BLOCK];
+    let mut kept = 0;
+    let mut j0 = 0;
+    while j0 < n {
+        let len = BLOCK.min(n - j0);
+        let out = &mut block[..len];
+        block_distances(codebook, n, weights, u, j0, out);
+        for (i, &d) in out.iter().enumerate() {
+            if !d.is_finite() {
+                return None;
+            }
+            // Strictly nearer than a kept unit: indices come in order, so a
+            // tie keeps the lower one.
+            if kept == k && d >= best[k - 1].0 {
+                continue;
+            }
+            let mut at = kept.min(k - 1);
+            while at > 0 && d < best[at - 1].0 {
+                best[at] = best[at - 1];
+                at -= 1;
+            }
+            best[at] = (d, j0 + i);
+            kept = (kept + 1).min(k);
+        }
+        j0 += len;
+    }
+    Some(())
+}
+
+/// The action of the interpolated action values over the `nearest` units
+/// (from [`nearest_units`]): `Q~(a) = sum_s w_s Q(s, a)` with `w_s = d_s^-1 /
+/// sum_s' d_s'^-1` in f64 (Shepard's interpolation; a unit at distance 0
+/// alone decides), `values` the action values at `[a * n + s]`, and
+/// `argmin_a Q~(a)`, ties to the lowest action.
+pub fn interpolated_action(values: &[f64], n: usize, nearest: &[(f32, usize)]) -> usize {
+    let n_actions = values.len() / n;
+    let on = nearest.iter().find(|&&(d, _)| d == 0.0).map(|&(_, s)| s);
+    let total: f64 = nearest.iter().map(|&(d, _)| 1.0 / f64::from(d)).sum();
+    let q = |a: usize| match on {
+        Some(s) => values[a * n + s],
+        None => nearest
+            .iter()
+            .map(|&(d, s)| 1.0 / f64::from(d) / total * values[a * n + s])
+            .sum(),
+    };
+    let mut best = (q(0), 0);
+    for a in 1..n_actions {
+        let v = q(a);
+        if v < best.0 {
+            best = (v, a);
+        }
+    }
+    best.1
+}
+
 /// The winner by the blocked two-pass search (the portable path of
 /// [`winner`], and its x86-64 path before the fused search): the distances of
 /// [`BLOCK`] units at a time into a stack buffer, then [`argmin`] over it;

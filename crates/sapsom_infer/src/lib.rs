@@ -116,7 +116,7 @@ impl<'a> Policy<'a> {
     /// finite codebook, valid weights, a table of actions in range, finite
     /// maps and cost-to-go, a valid box) and the planner name. `bytes` must
     /// be exactly the artifact and 4-byte aligned (8-byte for the kinds with
-    /// f64 data: `lqr`, `continuous_lqr`).
+    /// f64 data: `lqr`, `continuous_lqr`, `interpolated`).
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self, Error> {
         use format::*;
         if bytes.len() < HEADER_LEN {
@@ -150,10 +150,7 @@ impl<'a> Policy<'a> {
             .find(|k| k.code() == code)
             .ok_or(Error::BadHeader)?;
         let known_flags = FLAG_WEIGHTS | 0xff << KIND_SHIFT;
-        if header != HEADER_LEN
-            || flags & !known_flags != 0
-            || (version == TABLE_VERSION && kind != Kind::Table)
-        {
+        if header != HEADER_LEN || flags & !known_flags != 0 || version < kind.version() {
             return Err(Error::BadHeader);
         }
         let shape = Shape {
@@ -219,6 +216,8 @@ impl<'a> Policy<'a> {
             low: f64s(&layout.low)?,
             high: f64s(&layout.high)?,
             gain: f64s(&layout.gain)?,
+            neighbours: &bytes[layout.neighbours.clone()],
+            values: f64s(&layout.values)?,
         };
         sections.check(&shape, &layout)?;
         if !layout.padding_is_zero(bytes) {
@@ -248,6 +247,9 @@ impl<'a> Policy<'a> {
     ///   `V(u) = z^T P z`;
     /// - `lookahead`: `argmin_a d(u'_a, g)` with `u'_a` the local linear
     ///   readout's prediction by the winner's maps;
+    /// - `interpolated`: `argmin_a sum_s w_s(u) Q(s, a)` over the `k` units
+    ///   nearest `u` ([`kernels::nearest_units`],
+    ///   [`kernels::interpolated_action`]);
     ///
     /// ties to the lowest action ([`local`] has the arithmetic). A
     /// `continuous_lqr` policy is an [`Error::WrongKind`].
@@ -282,6 +284,17 @@ impl<'a> Policy<'a> {
                 let (g, pi) = (sections.target_f32, sections.precision);
                 let map = |a: usize| self.unit_map(a, s);
                 local::lookahead_choose(k, map, u, g, pi, &mut next[..d]).0
+            }
+            Kind::Interpolated => {
+                let mut nearest = [(0.0f32, 0usize); format::MAX_NEIGHBOURS];
+                let nearest = &mut nearest[..usize::from(sections.neighbours[0])];
+                let n = self.n_units();
+                let (codebook, weights) = (sections.codebook, sections.weights);
+                match kernels::nearest_units(codebook, n, weights, u, nearest) {
+                    Some(()) => kernels::interpolated_action(sections.values, n, nearest),
+                    // A distance beyond f32: the winner's own values decide.
+                    None => kernels::interpolated_action(sections.values, n, &[(0.0, s)]),
+                }
             }
             Kind::ContinuousLqr => unreachable!("winner refuses continuous policies"),
         })
