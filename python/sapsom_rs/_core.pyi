@@ -19,6 +19,7 @@ __all__ = [
     "ContinuousPlanner",
     "ControlResult",
     "EpisodeStats",
+    "Explorer",
     "Goal",
     "ModelFileError",
     "Plan",

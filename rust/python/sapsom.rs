@@ -819,7 +819,10 @@ impl PySapSom {
             .map_err(to_py)
     }
 
-    #[pyo3(signature = (spec, *, support = DEFAULT_SUPPORT))]
+    #[pyo3(
+        signature = (spec, *, support = DEFAULT_SUPPORT),
+        text_signature = "(self, spec, *, support=10.0)"
+    )]
     fn explorer(
         &self,
         py: Python<'_>,
