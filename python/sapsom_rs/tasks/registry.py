@@ -311,7 +311,7 @@ SWING_UP_MOUNTAIN_CAR = replace(
     planning=replace(SWING_UP.planning, neighbours=16),
 )
 
-#: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.995, and
+#: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.998, and
 #: the chain from 256 points per unit: a unit's cell spans much of the 4-d
 #: state, and its action is the better chosen the more of its states it
 #: steps (with 32 points, 20 x 20 did best: larger cells were chosen worse);
@@ -325,7 +325,7 @@ SWING_UP_ACROBOT = replace(
     train_episodes=50,
     exploration_steps=250,
     transition_learning_rate=0.1,
-    planning=replace(SWING_UP.planning, discount=0.995, samples=256, neighbours=64),
+    planning=replace(SWING_UP.planning, discount=0.998, samples=256, neighbours=64),
 )
 
 #: Pendulum-v1: 100 exploration episodes of 100 environment steps (the
