@@ -1,6 +1,8 @@
 //! One decision of each kind beyond the table at 16 x 16, D = 4, K = 2 (the
 //! shape of CartPole's model-predictive recipe; random maps, the recipe's
-//! recognition weights) and of `continuous_lqr` at D = 4, M = 1:
+//! recognition weights), of `continuous_lqr` at D = 4, M = 1, and of
+//! `interpolated` in the shapes of MountainCar's (24 x 24, D = 2, K = 3, 16
+//! neighbours) and Acrobot's recipes (16 x 16, D = 6, K = 3, 64 neighbours):
 //! `cargo bench -p sapsom_infer --bench kinds` (the no_std build: baseline
 //! instructions) and `cargo bench -p sapsom_infer --features std --bench
 //! kinds` (AVX2 where the CPU has it, as the main crate and the C ABI run it).
@@ -106,6 +108,35 @@ fn benches(c: &mut Criterion) {
     c.bench_function("decide_continuous_lqr_d4_m1", |b| {
         b.iter(|| policy.decide_continuous(black_box(&u), &mut v).expect("ok"))
     });
+    for (name, side, d, neighbours) in [
+        ("decide_interpolated_24x24_d2_k16", 24, 2, 16u8),
+        ("decide_interpolated_16x16_d6_k64", 16, 6, 64u8),
+    ] {
+        let n = side * side;
+        let codebook = draw(n * d, 1.0);
+        let values: Vec<f64> = draw(3 * n, 10.0).into_iter().map(f64::from).collect();
+        let weights = vec![1.0f32; d];
+        let sections = Sections {
+            codebook: &codebook,
+            weights: Some(&weights),
+            neighbours: &[neighbours],
+            values: &values,
+            ..Sections::default()
+        };
+        let meta = Meta {
+            rows: side,
+            cols: side,
+            n_actions: 3,
+            planner: "value",
+        };
+        let (words, len) =
+            aligned(|out| format::encode_local(out, Kind::Interpolated, &meta, &sections));
+        let policy = Policy::from_bytes(view(&words, len)).expect("valid");
+        let u = draw(d, 0.5);
+        c.bench_function(name, |b| {
+            b.iter(|| policy.decide(black_box(&u)).expect("ok"))
+        });
+    }
 }
 
 criterion_group!(kinds_benches, benches);
