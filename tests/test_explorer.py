@@ -5,11 +5,15 @@ agent's directed exploration episodes."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from sapsom_rs import Goal, PlannerSpec, SapSom, SapSomError
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import Planning
+from sapsom_rs.recipes import Directed, train_agent
+from sapsom_rs.tasks.registry import get
 from test_model_control import train
 
 CHAIN_PLANNING = Planning("value", discount=0.9, chain="readout", hold=2, max_hold=4, samples=8)
@@ -130,3 +134,16 @@ def test_directed_exploration_learns_its_episodes_and_is_seeded() -> None:
     for bad in ({"epsilon": 1.5}, {"support": -1.0}):
         with pytest.raises(SapSomError):
             first.explore(1, **bad)
+
+
+def test_a_recipe_with_directed_exploration_explores_after_its_random_pushes() -> None:
+    # MountainCar's recipe decides from 16 neighbours; its explorer reads the chain alone.
+    task = get("MountainCar-v0")
+    recipe = replace(task.recipe, directed=Directed(episodes=4, support=5.0))
+    quick = recipe.scaled(pretrain_episodes=2, train_episodes=3)
+    assert quick.directed == Directed(episodes=1, support=5.0)
+    agent = train_agent(
+        quick, seed=3, env_id=task.env_id, action_repeat=task.action_repeat, progress=False
+    )
+    assert len(agent.explored) == quick.train_episodes + 1
+    assert recipe.to_dict()["directed"] == {"episodes": 4, "support": 5.0, "epsilon": 0.2}

@@ -409,7 +409,8 @@ class SapSomAgent:
         each acting on an explorer compiled on the model as it is when the
         episode begins (``SapSom.explorer``: the options whose transitions the
         readouts have counted least, planned for on the readout chain of
-        ``planning``, default the agent's, without its local controller) with
+        ``planning``, default the agent's, without its local controller or
+        neighbours) with
         probability ``1 - epsilon`` and at random otherwise; every episode is
         learned (map and transitions) before the next one is planned.
         ``support`` is the explorer's ``W_0``."""
@@ -418,7 +419,8 @@ class SapSomAgent:
                 f"episodes must be >= 1 and epsilon in [0, 1], got episodes={episodes}, "
                 f"epsilon={epsilon}"
             )
-        spec = replace(planning or self.planning, local=None).spec()
+        # The chain alone: the explorer decides by its own table, at the winner.
+        spec = replace(planning or self.planning, local=None, neighbours=None).spec()
         for k in _progress(range(episodes), total=episodes, label="explore", show=self.progress):
             choose = self._or_random(self.model.explorer(spec, support=support).act, epsilon)
             episode = exploration_episode(
