@@ -1198,7 +1198,6 @@ impl Planner {
         match self.kind.neighbours() {
             Some(k) if k > 1 => {
                 neighbours::interpolated_action(&self.som, &self.q, k, u, &mut scratch.neighbours)
-                    .unwrap_or_else(|| self.act_from_unit(self.som.winner(u, &mut [])))
             }
             _ => self.act_from_unit(self.som.winner(u, &mut scratch.distances)),
         }

@@ -32,21 +32,19 @@ pub(crate) struct NeighbourScratch {
 }
 
 /// `argmin_a Q~(u, a)` over the `k` units nearest the checked state `u`
-/// (see the module), with `q` the action values at `[a * N + s]`: the
-/// kernels of the policy artifact's decision
-/// ([`kernels::nearest_units`], [`kernels::interpolated_action`]), so that
-/// an `interpolated` artifact decides the same bits. None where a distance
-/// overflows f32 (the caller falls back to the winner's action).
+/// (see the module; the winner's values alone where a distance overflows
+/// f32), with `q` the action values at `[a * N + s]`: the policy artifact's
+/// decision ([`kernels::interpolated_decision`]), so that an `interpolated`
+/// artifact decides the same bits.
 pub(crate) fn interpolated_action(
     som: &Som,
     q: &[f64],
     k: usize,
     u: &[f32],
     scratch: &mut NeighbourScratch,
-) -> Option<usize> {
+) -> usize {
     let n = som.grid().len();
     let nearest = &mut scratch.nearest;
     nearest.resize(k.min(n), (0.0, 0));
-    kernels::nearest_units(som.codebook().as_slice(), n, som.weights(), u, nearest)?;
-    Some(kernels::interpolated_action(q, n, nearest))
+    kernels::interpolated_decision(som.codebook().as_slice(), n, som.weights(), u, q, nearest)
 }

@@ -61,7 +61,8 @@ impl PyExplorer {
         states: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let states = rows(states, "states", self.0.dim())?;
-        let actions = self.0.act_batch(&states).map_err(to_py)?;
+        let explorer = &self.0;
+        let actions = py.detach(|| explorer.act_batch(&states)).map_err(to_py)?;
         Ok(usizes(py, &actions))
     }
 

@@ -332,6 +332,24 @@ pub fn interpolated_action(values: &[f64], n: usize, nearest: &[(f32, usize)]) -
     best.1
 }
 
+/// The `interpolated` decision from `u`: [`interpolated_action`] over the
+/// `nearest.len()` units nearest `u` ([`nearest_units`], into `nearest`), or
+/// over the winner alone ([`winner`], in f64) where a distance overflows f32.
+/// What the planner and the policy artifact both decide by.
+pub fn interpolated_decision(
+    codebook: &[f32],
+    n: usize,
+    weights: Option<&[f32]>,
+    u: &[f32],
+    values: &[f64],
+    nearest: &mut [(f32, usize)],
+) -> usize {
+    match nearest_units(codebook, n, weights, u, nearest) {
+        Some(()) => interpolated_action(values, n, nearest),
+        None => interpolated_action(values, n, &[(0.0, winner(codebook, n, weights, u))]),
+    }
+}
+
 /// The winner by the blocked two-pass search (the portable path of
 /// [`winner`], and its x86-64 path before the fused search): the distances of
 /// [`BLOCK`] units at a time into a stack buffer, then [`argmin`] over it;

@@ -248,8 +248,7 @@ impl<'a> Policy<'a> {
     /// - `lookahead`: `argmin_a d(u'_a, g)` with `u'_a` the local linear
     ///   readout's prediction by the winner's maps;
     /// - `interpolated`: `argmin_a sum_s w_s(u) Q(s, a)` over the `k` units
-    ///   nearest `u` ([`kernels::nearest_units`],
-    ///   [`kernels::interpolated_action`]);
+    ///   nearest `u` ([`kernels::interpolated_decision`]);
     ///
     /// ties to the lowest action ([`local`] has the arithmetic). A
     /// `continuous_lqr` policy is an [`Error::WrongKind`].
@@ -288,13 +287,16 @@ impl<'a> Policy<'a> {
             Kind::Interpolated => {
                 let mut nearest = [(0.0f32, 0usize); format::MAX_NEIGHBOURS];
                 let nearest = &mut nearest[..usize::from(sections.neighbours[0])];
-                let n = self.n_units();
                 let (codebook, weights) = (sections.codebook, sections.weights);
-                match kernels::nearest_units(codebook, n, weights, u, nearest) {
-                    Some(()) => kernels::interpolated_action(sections.values, n, nearest),
-                    // A distance beyond f32: the winner's own values decide.
-                    None => kernels::interpolated_action(sections.values, n, &[(0.0, s)]),
-                }
+                let values = sections.values;
+                kernels::interpolated_decision(
+                    codebook,
+                    self.n_units(),
+                    weights,
+                    u,
+                    values,
+                    nearest,
+                )
             }
             Kind::ContinuousLqr => unreachable!("winner refuses continuous policies"),
         })
