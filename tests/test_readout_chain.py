@@ -27,21 +27,32 @@ def cartpole() -> SapSom:
 
 
 def follow(
-    model: SapSom, x: np.ndarray, s: int, a: int, *, hold: int, max_hold: int, discount: float
+    model: SapSom,
+    x: np.ndarray,
+    s: int,
+    a: int,
+    *,
+    hold: int,
+    max_hold: int,
+    discount: float,
+    step_cost: float = 0.0,
+    goal: Goal = UPRIGHT,
 ) -> tuple[float, int, float]:
     """The module's rule in float64 on the readout's own steps: the
-    discounted cost, the landing unit and the discounted surviving mass."""
-    target = UPRIGHT.target.astype(np.float64)
-    precision = UPRIGHT.precision.astype(np.float64)
+    discounted cost (each step's goal distance plus ``step_cost``), the
+    landing unit and the discounted surviving mass."""
+    target = goal.target.astype(np.float64)
+    precision = goal.precision.astype(np.float64)
     ends = model.ends
     assert ends is not None
-    stay = 1.0 / (1.0 - discount)
+    # What an end costs: the unit's cost at every step left, or nothing.
+    stay = 1.0 / (1.0 - discount) if goal.at_end == "stay" else 0.0
     cost, mass, beta, unit, current = 0.0, 1.0, 1.0, s, x
     for step in range(1, max_hold + 1):
         nxt = model.predict(current, [a], readout="local_linear")[0]
         unit = model.winner(nxt)
         tau = float(ends[unit])
-        c = float(np.sum(precision * (nxt.astype(np.float64) - target) ** 2))
+        c = float(np.sum(precision * (nxt.astype(np.float64) - target) ** 2)) + step_cost
         cost += beta * mass * c * (1.0 - tau + tau * stay)
         mass *= 1.0 - tau
         beta *= discount
@@ -51,19 +62,30 @@ def follow(
     return cost, unit, beta * mass
 
 
-@pytest.mark.parametrize(("hold", "max_hold"), [(1, 1), (2, 2), (2, 6)])
+@pytest.mark.parametrize(
+    ("hold", "max_hold", "step_cost", "at_end"),
+    [
+        (1, 1, 0.0, "stay"),
+        (2, 2, 0.0, "stay"),
+        (2, 6, 0.0, "stay"),
+        (2, 6, 3.0, "stay"),
+        (2, 6, 3.0, "stop"),
+    ],
+)
 def test_the_synthesised_chain_follows_each_prototype_by_the_rule(
-    cartpole: SapSom, hold: int, max_hold: int
+    cartpole: SapSom, hold: int, max_hold: int, step_cost: float, at_end: str
 ) -> None:
     discount = 0.95
+    goal = Goal(UPRIGHT.target, UPRIGHT.precision, imprint=False, at_end=at_end)
     planner = cartpole.planner(
-        UPRIGHT,
+        goal,
         "value",
         chain="readout",
         samples=1,
         hold=hold,
         max_hold=max_hold,
         discount=discount,
+        step_cost=step_cost,
     )
     chain = planner.readout_chain
     assert chain is not None
@@ -80,6 +102,8 @@ def test_the_synthesised_chain_follows_each_prototype_by_the_rule(
                 hold=hold,
                 max_hold=max_hold,
                 discount=discount,
+                step_cost=step_cost,
+                goal=goal,
             )
             np.testing.assert_allclose(chain["cost"][a, s], cost, rtol=1e-9, atol=1e-12)
             expected = np.zeros(n)
@@ -106,6 +130,26 @@ def test_the_values_are_the_fixed_point_of_the_semi_markov_chain(cartpole: SapSo
     np.testing.assert_allclose(planner.values, v, rtol=0, atol=tolerance)
     np.testing.assert_allclose(planner.q_values, q, rtol=0, atol=2 * tolerance)
     np.testing.assert_array_equal(planner.policy, np.argmin(planner.q_values, axis=0))
+
+
+@pytest.mark.parametrize("chain", ["counted", "readout"])
+def test_a_step_cost_is_paid_on_every_step(cartpole: SapSom, chain: str) -> None:
+    # With at_end="stay" every step pays kappa, ended or not: the values
+    # shift by kappa / (1 - beta) and the plan stays (kappa = 0: the paper's).
+    kappa, discount = 2.0, 0.9
+    paper = cartpole.planner(UPRIGHT, "value", chain=chain, discount=discount)
+    timed = cartpole.planner(UPRIGHT, "value", chain=chain, discount=discount, step_cost=kappa)
+    assert paper.spec.step_cost == 0.0
+    assert timed.spec.step_cost == kappa
+    np.testing.assert_allclose(timed.costs, paper.costs + kappa, rtol=1e-12)
+    tolerance = 1e-4 * np.abs(timed.values).max()
+    np.testing.assert_allclose(
+        timed.values, paper.values + kappa / (1 - discount), rtol=0, atol=2 * tolerance
+    )
+    gap = np.sort(paper.q_values, axis=0)
+    clear = gap[1] - gap[0] > 4 * tolerance
+    assert clear.sum() > cartpole.n_units // 2
+    np.testing.assert_array_equal(timed.policy[clear], paper.policy[clear])
 
 
 def test_a_unit_s_draws_are_in_its_cell_and_seeded(cartpole: SapSom) -> None:
@@ -245,6 +289,11 @@ def test_a_spec_fills_in_its_defaults_and_round_trips() -> None:
     assert pickle.loads(pickle.dumps(spec)) == spec
     assert PlannerSpec(**spec.to_dict()) == spec
     assert spec != PlannerSpec("value", chain="readout", hold=3)
+    assert spec.step_cost == 0.0
+    assert PlannerSpec("lqr").step_cost is None
+    timed = PlannerSpec("value", chain="readout", step_cost=0.5)
+    assert pickle.loads(pickle.dumps(timed)) == timed == PlannerSpec(**timed.to_dict())
+    assert timed != spec
     assert "readout" in repr(spec)
     assert PlannerSpec("value").chain == "counted"
     assert PlannerSpec("value").readout == "mode"
@@ -276,6 +325,10 @@ def test_a_spec_and_its_keywords_plan_the_same(cartpole: SapSom) -> None:
         ("value", {"local": "pid"}, "local"),
         ("lqr", {"local": "lqr"}, "only the value planner"),
         ("search", {"action_cost": 0.1}, "action cost"),
+        ("mpc", {"step_cost": 1.0}, "only the value planner takes a step cost"),
+        ("value", {"step_cost": -1.0}, "step_cost must be"),
+        ("value", {"step_cost": float("nan")}, "step_cost must be"),
+        ("value", {"step_cost": float("inf")}, "step_cost must be"),
     ],
 )
 def test_a_spec_refuses_what_its_planner_does_not_take(

@@ -74,6 +74,8 @@ class _PlannerOptions(TypedDict, total=False):
     blend: float | None
     seed: int | None
     local: Literal["lqr"] | None
+    neighbours: int | None
+    step_cost: float | None
 
 @final
 class PlannerSpec:
@@ -111,7 +113,14 @@ class PlannerSpec:
       ``Q~(u, a) = sum_s w_s(u) Q(s, a)``, and takes ``argmin_a Q~``
       (``k = 1``: the winner's own action, the table's; at most 1024). With
       ``k > 1`` the policy artifact is of kind ``"interpolated"`` (at most 64
-      neighbours).
+      neighbours);
+    - ``step_cost`` (value planner, default 0): ``kappa``, what every step
+      before the episode's end costs on top of the goal distance,
+      ``c(u) = d(u, g) + kappa``. The paper's cost fades near the goal, so
+      a plan towards a goal that ending reaches (``at_end="stop"``) hurries
+      less the closer it gets; ``kappa > 0`` counts the time to the end too
+      (a large ``kappa``: the shortest way to it). With ``at_end="stay"``
+      every step pays it, so the plans do not change.
     """
 
     def __new__(
@@ -131,6 +140,7 @@ class PlannerSpec:
         seed: int | None = None,
         local: Literal["lqr"] | None = None,
         neighbours: int | None = None,
+        step_cost: float | None = None,
     ) -> PlannerSpec: ...
     @property
     def planner(self) -> _PlannerName: ...
@@ -160,6 +170,8 @@ class PlannerSpec:
     def local(self) -> Literal["lqr"] | None: ...
     @property
     def neighbours(self) -> int | None: ...
+    @property
+    def step_cost(self) -> float | None: ...
     def to_dict(self) -> dict[str, Any]:
         """The keywords that build this spec again (those that apply to it)."""
 

@@ -73,6 +73,10 @@ class Planning:
     #: The units a value planner's decision interpolates (default 1: the
     #: winner's own action; :class:`sapsom_rs.PlannerSpec`).
     neighbours: int | None = None
+    #: ``kappa``: what every step before the episode's end costs a value
+    #: planner on top of the goal distance (default 0, the paper's cost;
+    #: :class:`sapsom_rs.PlannerSpec`).
+    step_cost: float | None = None
 
     def __post_init__(self) -> None:
         # Checked once, by the core (a continuous planning is checked when

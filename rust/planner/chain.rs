@@ -16,9 +16,9 @@
 //! m_i  = m_(i-1) (1 - tau_(j_i)),   m_0 = 1,
 //! ```
 //!
-//! the discounted goal cost paid on the way (`c(x) = sum_i pi_i (x_i - g_i)^2`
-//! of the state itself, so a chain step sees more than its units' codebook
-//! vectors; `tau_j` the learned chance that entering `j` ends the episode and
+//! the discounted goal cost paid on the way (`c(x) = sum_i pi_i (x_i - g_i)^2
+//! + kappa` of the state itself, `kappa` the value planner's step cost, so a
+//! chain step sees more than its units' codebook vectors; `tau_j` the learned chance that entering `j` ends the episode and
 //! `S` what an end costs, as in the value planner (`planner/value.rs`)), and the landing `j_k` with
 //! the discounted surviving mass `beta^k m_k`. Averaged over `X_s`:
 //!
@@ -310,6 +310,9 @@ pub(crate) struct Imagined<'a> {
     /// What an episode's end costs, and the learned `tau_s` if any.
     pub(crate) at_end: AtEnd,
     pub(crate) ends: Option<&'a [f32]>,
+    /// `kappa`, added to every step's goal distance (the value planner's
+    /// step cost).
+    pub(crate) step_cost: f64,
 }
 
 /// A chain synthesised by `synthesis` (see the module), every unit's points
@@ -495,7 +498,7 @@ impl<'a> Worker<'a> {
                 .som
                 .winner(&self.next, &mut self.scratch.distances);
             let tau = on.ends.map_or(0.0, |t| f64::from(t[unit]));
-            let c = weighted_distance(&self.next, on.target, on.precision);
+            let c = weighted_distance(&self.next, on.target, on.precision) + on.step_cost;
             cost += discount * mass * c * (1.0 - tau + tau * self.stay);
             mass *= 1.0 - tau;
             discount *= on.discount;

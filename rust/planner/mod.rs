@@ -219,6 +219,9 @@ pub struct PlannerOptions {
     /// The units a value planner's decision interpolates (default 1: the
     /// winner's own action).
     pub neighbours: Option<usize>,
+    /// `kappa`: what every step before the episode's end costs a value
+    /// planner on top of the goal distance (default 0, the paper's cost).
+    pub step_cost: Option<f64>,
 }
 
 /// Which planner, with its parameters.
@@ -254,6 +257,9 @@ pub enum PlannerKind {
         /// `k`: a decision interpolates the action values of the `k` units
         /// nearest the state (`planner/neighbours.rs`); 1 reads the winner's.
         neighbours: usize,
+        /// `kappa >= 0`: every step costs `c(u) = d(u, g) + kappa` (see
+        /// [`Self::step_cost`]); 0 is the paper's cost.
+        step_cost: f64,
     },
     /// LQR on the local linear model at the goal: `argmin_a V(u'_a)` with
     /// `V(u) = z^T P z` the discounted quadratic cost-to-go ([`lqr`]).
@@ -314,6 +320,7 @@ impl PlannerKind {
             seed,
             local,
             neighbours,
+            step_cost,
         } = options;
         let readout_chain = name == "value" && chain == Some(ChainKind::Readout);
         let refuse = |given: bool, what: &str, who: &str| {
@@ -354,6 +361,11 @@ impl PlannerKind {
         refuse(
             neighbours.is_some() && name != "value",
             "neighbours",
+            "the value planner",
+        )?;
+        refuse(
+            step_cost.is_some() && name != "value",
+            "a step cost",
             "the value planner",
         )?;
         let kind = match name {
@@ -401,6 +413,7 @@ impl PlannerKind {
                         action_cost: action_cost.unwrap_or(DEFAULT_ACTION_COST),
                     }),
                     neighbours: neighbours.unwrap_or(1),
+                    step_cost: step_cost.unwrap_or(0.0),
                 }
             }
             "lqr" => {
@@ -442,6 +455,7 @@ impl PlannerKind {
             chain: Chain::Counted,
             local: None,
             neighbours: 1,
+            step_cost: 0.0,
         }
     }
 
@@ -479,6 +493,22 @@ impl PlannerKind {
     pub fn local(&self) -> Option<Local> {
         match *self {
             Self::Value { local, .. } => local,
+            _ => None,
+        }
+    }
+
+    /// `kappa` of a value planner: what every step before the episode's end
+    /// costs on top of the goal distance, `c(u) = d(u, g) + kappa`. The
+    /// paper's cost (`kappa = 0`) fades as the state nears the goal, so a
+    /// plan towards a goal that ending reaches ([`AtEnd::Stop`]: the
+    /// mountain car's flag) is in less of a hurry the closer it gets; with
+    /// `kappa > 0` the time to the end counts too, and as `kappa` grows the
+    /// plan becomes the shortest way to the end. With
+    /// [`AtEnd::Stay`] every step costs `kappa` whether or not the
+    /// episode ended, so the plans do not change (the values shift).
+    pub fn step_cost(&self) -> Option<f64> {
+        match *self {
+            Self::Value { step_cost, .. } => Some(step_cost),
             _ => None,
         }
     }
@@ -582,8 +612,14 @@ impl PlannerKind {
                 chain,
                 local,
                 neighbours,
+                step_cost,
             } => {
                 check_discount(discount, horizon.is_some())?;
+                if !(step_cost.is_finite() && step_cost >= 0.0) {
+                    return Err(value_error!(
+                        "step_cost must be finite and >= 0, got {step_cost}"
+                    ));
+                }
                 if !(1..=MAX_NEIGHBOURS).contains(&neighbours) {
                     return Err(value_error!(
                         "neighbours must be in 1..={MAX_NEIGHBOURS}, got {neighbours}"
@@ -920,7 +956,9 @@ impl Planner {
         prediction: Option<Prediction<'_>>,
         ends: Option<&[f32]>,
     ) -> Result<Self> {
-        let (target, costs) = unit_costs(som, goal);
+        let (target, mut costs) = unit_costs(som, goal);
+        let step_cost = kind.step_cost().unwrap_or(0.0);
+        costs.iter_mut().for_each(|c| *c += step_cost);
         let n_actions = table.n_actions();
         // Asked for by the value planner, or by MPC's value terminal: once.
         let mut chain = Some(chain);
@@ -946,6 +984,7 @@ impl Planner {
             discount: kind.discount().unwrap_or(DEFAULT_VALUE_DISCOUNT),
             at_end: goal.at_end(),
             ends,
+            step_cost,
         });
         let mut synthesised = match (kind.chain(), &imagined) {
             (Some(Chain::Readout(synthesis)), Some(on)) => Some(chain::synthesise(on, synthesis)),

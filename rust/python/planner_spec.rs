@@ -20,8 +20,8 @@ pub(super) struct PyPlannerSpec(pub(super) PlannerSpec);
 impl PyPlannerSpec {
     #[new]
     #[pyo3(
-        signature = (planner = "search", *, horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, chain = None, hold = None, max_hold = None, blend = None, seed = None, local = None, neighbours = None),
-        text_signature = "(planner='search', *, horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, chain=None, hold=None, max_hold=None, blend=None, seed=None, local=None, neighbours=None)"
+        signature = (planner = "search", *, horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, chain = None, hold = None, max_hold = None, blend = None, seed = None, local = None, neighbours = None, step_cost = None),
+        text_signature = "(planner='search', *, horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, chain=None, hold=None, max_hold=None, blend=None, seed=None, local=None, neighbours=None, step_cost=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -39,6 +39,7 @@ impl PyPlannerSpec {
         seed: Option<Count>,
         local: Option<&str>,
         neighbours: Option<Count>,
+        step_cost: Option<f64>,
     ) -> PyResult<Self> {
         let count = |c: Option<Count>, name: &str| c.map(|c| c.usize(name)).transpose();
         let local = match local {
@@ -66,6 +67,7 @@ impl PyPlannerSpec {
             seed: seed.map(|s| s.get("seed")).transpose()?,
             local,
             neighbours: count(neighbours, "neighbours")?,
+            step_cost,
         };
         let readout = readout.map(Readout::from_name).transpose().map_err(to_py)?;
         PlannerSpec::from_name(planner, options, readout)
@@ -129,6 +131,10 @@ impl PyPlannerSpec {
     fn neighbours(&self) -> Option<usize> {
         self.0.kind.neighbours()
     }
+    #[getter]
+    fn step_cost(&self) -> Option<f64> {
+        self.0.kind.step_cost()
+    }
 
     /// The keywords that build this spec again (those that apply to it).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -158,6 +164,7 @@ impl PyPlannerSpec {
         put(&out, "seed", self.seed())?;
         put(&out, "local", self.local())?;
         put(&out, "neighbours", self.neighbours())?;
+        put(&out, "step_cost", self.step_cost())?;
         Ok(out)
     }
 
@@ -222,7 +229,7 @@ pub(super) fn spec_of(
 fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<PyPlannerSpec> {
     let (mut horizon, mut samples, mut hold, mut max_hold, mut seed, mut neighbours) =
         (None, None, None, None, None, None);
-    let (mut discount, mut action_cost, mut blend) = (None, None, None);
+    let (mut discount, mut action_cost, mut blend, mut step_cost) = (None, None, None, None);
     let (mut terminal, mut readout, mut chain, mut local) = (None, None, None, None);
     for (key, value) in keywords.into_iter().flat_map(|k| k.iter()) {
         let key = key.extract::<String>()?;
@@ -236,6 +243,7 @@ fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<P
             "discount" => discount = value.extract::<Option<f64>>()?,
             "action_cost" => action_cost = value.extract::<Option<f64>>()?,
             "blend" => blend = value.extract::<Option<f64>>()?,
+            "step_cost" => step_cost = value.extract::<Option<f64>>()?,
             "terminal" => terminal = value.extract::<Option<String>>()?,
             "readout" => readout = value.extract::<Option<String>>()?,
             "chain" => chain = value.extract::<Option<String>>()?,
@@ -262,5 +270,6 @@ fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<P
         seed,
         local.as_deref(),
         neighbours,
+        step_cost,
     )
 }

@@ -299,7 +299,9 @@ SWING_UP = replace(
 #: 24 x 24 map (about 22,000 environment steps; the flag ends an episode early),
 #: each decision from the action values of the 16 units nearest the state
 #: (``neighbours=16``): a unit's own action is the best for its whole cell,
-#: and a car near a cell's border often needs its neighbour's.
+#: and a car near a cell's border often needs its neighbour's. Every step
+#: before the flag costs 1 on top of the goal distance (``step_cost=1``): the
+#: distance alone fades near the flag, where the plan then hurries less.
 SWING_UP_MOUNTAIN_CAR = replace(
     SWING_UP,
     name="mountain car",
@@ -308,7 +310,7 @@ SWING_UP_MOUNTAIN_CAR = replace(
     pretrain_episodes=10,
     train_episodes=30,
     exploration_steps=250,
-    planning=replace(SWING_UP.planning, neighbours=16),
+    planning=replace(SWING_UP.planning, neighbours=16, step_cost=1.0),
 )
 
 #: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.998, and
