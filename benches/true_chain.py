@@ -7,7 +7,10 @@ point set into the environment; the same holds, the same cost, the same
 semi-Markov value iteration and the same decision between units), and both
 planners are scored on the task's evaluation resets. The gap between the two
 is what the readouts' errors cost; the gap between the true chain and the
-best policy is what the chain's cells and the goal's cost cost.
+best policy is what the chain's cells and the goal's cost cost. Each row
+also has the readouts' one-step errors against the true dynamics on the
+chain's points (``error_own``: each action's own readout; ``error_input``:
+the one that takes the action as an input), relative to the points' spread.
 
 ``--optimum`` (MountainCar-v0 only) adds the best policy: value iteration of
 the time to the flag on a 400 x 400 grid of the true dynamics, at the task's
@@ -181,6 +184,29 @@ def optimum(repeat: int, size: int = 400) -> Callable[[npt.ArrayLike], int]:
     return act
 
 
+def one_step_errors(model: SapSom, planner, step: Step) -> dict[str, float]:
+    """The readouts' one-step error against the true dynamics over the
+    chain's points and every action, each component's RMSE relative to the
+    points' spread in it, averaged over the components: each action's own
+    local linear readout, and (a model with action values) the one that
+    takes the action as an input."""
+    points = planner.readout_chain["points"]
+    spread = points.std(axis=0) + 1e-12
+    errors: dict[str, list[npt.NDArray[np.float64]]] = {"own": [], "input": []}
+    for x in points:
+        for a in range(model.n_actions):
+            truth = step(x.astype(np.float64), a)[0]
+            errors["own"].append(model.predict(x, [a], readout="local_linear")[0] - truth)
+            if model.action_values is not None:
+                v = model.action_values[a][None, :]
+                errors["input"].append(model.predict_inputs(x, v)[0] - truth)
+    return {
+        f"error_{name}": round(float(np.mean(np.sqrt(np.mean(np.square(e), axis=0)) / spread)), 4)
+        for name, e in errors.items()
+        if e
+    }
+
+
 def score(task: registry.Task, policy: Callable[[npt.ArrayLike], int], resets) -> float:
     """The mean return of ``policy`` on the task's evaluation ``resets``."""
     episodes = evaluate(task, lambda _: policy, resets).episodes
@@ -226,6 +252,7 @@ def main() -> None:
                 float(np.mean(q.argmin(0) == planner.q_values.argmin(0))), 3
             ),
         }
+        row |= one_step_errors(agent.model, planner, step)
         if best is not None:
             row["best_policy"] = score(task, best, resets)
         print(json.dumps(row), flush=True)

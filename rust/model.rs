@@ -997,7 +997,7 @@ impl SapSom {
                 &self.som,
                 &self.next_units(),
                 || self.chain(),
-                |readout| self.prediction(readout),
+                |readout, action_input| self.prediction(readout, action_input),
                 self.ends.as_ref().map(Ends::tau),
             )?,
             None => self.compile_planner_with(goal, spec)?,
@@ -1061,7 +1061,7 @@ impl SapSom {
     /// caches).
     pub fn compile_planner_with(&self, goal: &Goal, spec: PlannerSpec) -> Result<Planner> {
         let prediction = if spec.readout.is_continuous() {
-            Some(self.prediction(spec.readout)?)
+            Some(self.prediction(spec.readout, spec.kind.action_input())?)
         } else {
             None
         };
@@ -1076,8 +1076,21 @@ impl SapSom {
         )
     }
 
-    /// What a planner on the continuous `readout` predicts with.
-    fn prediction(&self, readout: Readout) -> Result<Prediction<'_>> {
+    /// What a planner on the continuous `readout` predicts with; with
+    /// `action_input`, also the readout that takes the action as an input
+    /// (a model without action values refuses it).
+    fn prediction(&self, readout: Readout, action_input: bool) -> Result<Prediction<'_>> {
+        let inputs = if action_input {
+            let values = self.params.action_values().ok_or_else(|| {
+                value_error!(
+                    "action_input=True steps the readout that takes the action as an input, \
+                     and this model has no action values (give action_values=...)"
+                )
+            })?;
+            Some((self.action_maps()?, values))
+        } else {
+            None
+        };
         Ok(Prediction {
             maps: self.local_maps()?,
             reading: self.reading(readout),
@@ -1085,6 +1098,7 @@ impl SapSom {
                 .readout
                 .as_ref()
                 .expect("local_maps fails without the readouts"),
+            inputs,
         })
     }
 

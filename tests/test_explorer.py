@@ -143,7 +143,12 @@ def test_a_recipe_with_directed_exploration_explores_after_its_random_pushes() -
     quick = recipe.scaled(pretrain_episodes=2, train_episodes=3)
     assert quick.directed == Directed(episodes=1, support=5.0)
     agent = train_agent(
-        quick, seed=3, env_id=task.env_id, action_repeat=task.action_repeat, progress=False
+        quick,
+        seed=3,
+        env_id=task.env_id,
+        action_repeat=task.action_repeat,
+        progress=False,
+        **task.model_options(),
     )
     assert len(agent.explored) == quick.train_episodes + 1
     assert recipe.to_dict()["directed"] == {"episodes": 4, "support": 5.0, "epsilon": 0.2}

@@ -26,6 +26,21 @@ def cartpole() -> SapSom:
     )
 
 
+@pytest.fixture(scope="module")
+def cartpole_forces() -> SapSom:
+    """The same pushes, learned by a model that knows the force each action
+    stands for (so it learns the readout on ``(u, v)`` too)."""
+    model = SapSom(
+        rows=6,
+        cols=6,
+        seed=4,
+        readout_ridge=1e-6,
+        learn_termination=True,
+        action_values=[-1.0, 1.0],
+    )
+    return train(model, 40, seed=2)
+
+
 def follow(
     model: SapSom,
     x: np.ndarray,
@@ -37,8 +52,10 @@ def follow(
     discount: float,
     step_cost: float = 0.0,
     goal: Goal = UPRIGHT,
+    action_input: bool = False,
 ) -> tuple[float, int, float]:
-    """The module's rule in float64 on the readout's own steps: the
+    """The module's rule in float64 on the readout's own steps (each
+    action's own, or with ``action_input`` the readout on ``(u, v_a)``): the
     discounted cost (each step's goal distance plus ``step_cost``), the
     landing unit and the discounted surviving mass."""
     target = goal.target.astype(np.float64)
@@ -49,7 +66,11 @@ def follow(
     stay = 1.0 / (1.0 - discount) if goal.at_end == "stay" else 0.0
     cost, mass, beta, unit, current = 0.0, 1.0, 1.0, s, x
     for step in range(1, max_hold + 1):
-        nxt = model.predict(current, [a], readout="local_linear")[0]
+        if action_input:
+            v = model.action_values[a][None, :]
+            nxt = model.predict_inputs(current, v, readout="local_linear")[0]
+        else:
+            nxt = model.predict(current, [a], readout="local_linear")[0]
         unit = model.winner(nxt)
         tau = float(ends[unit])
         c = float(np.sum(precision * (nxt.astype(np.float64) - target) ** 2)) + step_cost
@@ -110,6 +131,50 @@ def test_the_synthesised_chain_follows_each_prototype_by_the_rule(
             expected[landing] = mass
             np.testing.assert_allclose(chain["landing"][a, :, s], expected, rtol=1e-9, atol=1e-12)
     assert (chain["landing"].sum(axis=1) <= discount + 1e-12).all()
+
+
+@pytest.mark.parametrize("action_input", [False, True])
+def test_a_chain_steps_by_the_readout_that_takes_the_action_as_an_input(
+    cartpole_forces: SapSom, action_input: bool
+) -> None:
+    model, discount = cartpole_forces, 0.95
+    planner = model.planner(
+        UPRIGHT,
+        "value",
+        chain="readout",
+        samples=1,
+        hold=2,
+        max_hold=6,
+        discount=discount,
+        action_input=action_input,
+    )
+    assert planner.spec.action_input is action_input
+    chain = planner.readout_chain
+    assert chain is not None
+    for s in range(model.n_units):
+        for a in range(model.n_actions):
+            cost, landing, mass = follow(
+                model,
+                chain["points"][s],
+                s,
+                a,
+                hold=2,
+                max_hold=6,
+                discount=discount,
+                action_input=action_input,
+            )
+            np.testing.assert_allclose(chain["cost"][a, s], cost, rtol=1e-9, atol=1e-12)
+            assert chain["landing"][a, landing, s] == pytest.approx(mass, rel=1e-9, abs=1e-12)
+    # The two readouts are different fits: the chains differ.
+    spec = planner.spec.to_dict() | {"action_input": not action_input}
+    other = model.planner(UPRIGHT, PlannerSpec(**spec)).readout_chain
+    assert other is not None
+    assert not np.allclose(other["cost"], chain["cost"])
+
+
+def test_a_chain_on_the_action_input_needs_action_values(cartpole: SapSom) -> None:
+    with pytest.raises(ValueError, match="no action values"):
+        cartpole.planner(UPRIGHT, "value", chain="readout", action_input=True)
 
 
 def test_the_values_are_the_fixed_point_of_the_semi_markov_chain(cartpole: SapSom) -> None:
@@ -294,6 +359,11 @@ def test_a_spec_fills_in_its_defaults_and_round_trips() -> None:
     timed = PlannerSpec("value", chain="readout", step_cost=0.5)
     assert pickle.loads(pickle.dumps(timed)) == timed == PlannerSpec(**timed.to_dict())
     assert timed != spec
+    assert spec.action_input is False
+    assert PlannerSpec("value").action_input is None
+    pooled = PlannerSpec("value", chain="readout", action_input=True)
+    assert pickle.loads(pickle.dumps(pooled)) == pooled == PlannerSpec(**pooled.to_dict())
+    assert pooled != spec
     assert "readout" in repr(spec)
     assert PlannerSpec("value").chain == "counted"
     assert PlannerSpec("value").readout == "mode"
@@ -329,6 +399,8 @@ def test_a_spec_and_its_keywords_plan_the_same(cartpole: SapSom) -> None:
         ("value", {"step_cost": -1.0}, "step_cost must be"),
         ("value", {"step_cost": float("nan")}, "step_cost must be"),
         ("value", {"step_cost": float("inf")}, "step_cost must be"),
+        ("value", {"action_input": True}, "readout chain"),
+        ("mpc", {"action_input": False}, "readout chain"),
     ],
 )
 def test_a_spec_refuses_what_its_planner_does_not_take(

@@ -352,6 +352,11 @@ def test_registry() -> None:
     with pytest.raises(SapSomError, match="3 observation names for 2 components"):
         replace(WALK, observation_names=("x", "v", "a"))
     assert replace(WALK, observation_names=()).component_names() == ("u[0]", "u[1]")
+    # What a Discrete space's actions stand for reaches the model; a Box's are its own.
+    assert tasks.get("Acrobot-v1").model_options() == {"action_values": [[-1.0], [0.0], [1.0]]}
+    assert WALK.model_options() == {}
+    with pytest.raises(SapSomError, match="their own values"):
+        replace(tasks.get("Pendulum-v1"), action_values=(-2.0, 0.0, 2.0))
     upright = np.array([[1.0, 0.0, 0.0]] * 8, np.float32)
     down = upright * [-1, 1, 1]
     episode = Episode(np.vstack([down[:4], upright]), np.zeros(11, np.int64), False)
@@ -557,6 +562,8 @@ def test_every_task_runs_its_quick_budget(env_id: str) -> None:
     assert results["training"]["episodes"] == sum(task.quick) + practice
     assert results["training"]["env_steps"] > 0
     assert "mean return" in solve.summary(results)
+    if task.action_values is not None:
+        np.testing.assert_array_equal(solved.agent.model.action_values[:, 0], task.action_values)
 
 
 def test_a_study_runs_solve_over_seeds_with_task_overrides(

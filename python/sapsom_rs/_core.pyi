@@ -76,6 +76,7 @@ class _PlannerOptions(TypedDict, total=False):
     local: Literal["lqr"] | None
     neighbours: int | None
     step_cost: float | None
+    action_input: bool | None
 
 @final
 class PlannerSpec:
@@ -120,7 +121,12 @@ class PlannerSpec:
       a plan towards a goal that ending reaches (``at_end="stop"``) hurries
       less the closer it gets; ``kappa > 0`` counts the time to the end too
       (a large ``kappa``: the shortest way to it). With ``at_end="stay"``
-      every step pays it, so the plans do not change.
+      every step pays it, so the plans do not change;
+    - ``action_input`` (a readout chain, default False): step the chain's
+      points by the readout that takes the action as an input (one fit per
+      unit pooled over the actions, ``u' = u + D(u, v_a)`` with ``v_a`` the
+      action's value) instead of each action's own fit, which sees a third
+      of the data with three actions; needs a model with action values.
     """
 
     def __new__(
@@ -141,6 +147,7 @@ class PlannerSpec:
         local: Literal["lqr"] | None = None,
         neighbours: int | None = None,
         step_cost: float | None = None,
+        action_input: bool | None = None,
     ) -> PlannerSpec: ...
     @property
     def planner(self) -> _PlannerName: ...
@@ -172,6 +179,8 @@ class PlannerSpec:
     def neighbours(self) -> int | None: ...
     @property
     def step_cost(self) -> float | None: ...
+    @property
+    def action_input(self) -> bool | None: ...
     def to_dict(self) -> dict[str, Any]:
         """The keywords that build this spec again (those that apply to it)."""
 

@@ -34,6 +34,13 @@
 //! point: a column stays at `s` only if no held action moves any of its
 //! points out within `H` steps.
 //!
+//! **The action as an input.** A model whose actions stand for continuous
+//! ones (its action values `v_a`) also learns, per unit, one readout pooled
+//! over all actions on the input `(u, v)` (`readout.rs`). With
+//! `action_input` the points are stepped by it, `x_(i+1) = x_i + D(x_i,
+//! v_a)`, instead of by each action's own fit, which sees only that
+//! action's share of the unit's data.
+//!
 //! **Blending.** Where the counted chain is well supported, its column (one
 //! step, written in the same form: `C_a(s) = sum_s' P_a(s' | s) c~(s')`,
 //! `M_a(s', s) = P_a(s' | s) beta~(s')`, entries below [`BLEND_FLOOR`]
@@ -112,6 +119,10 @@ pub struct Synthesis {
     pub blend: Option<f64>,
     /// Seeds the draws.
     pub seed: u64,
+    /// Step by the readout that takes the action as an input (one fit per
+    /// unit pooled over the actions, `u' = u + D(u, v_a)`) instead of each
+    /// action's own (a model with action values only).
+    pub action_input: bool,
 }
 
 impl Synthesis {
@@ -313,6 +324,25 @@ pub(crate) struct Imagined<'a> {
     /// `kappa`, added to every step's goal distance (the value planner's
     /// step cost).
     pub(crate) step_cost: f64,
+    /// The readout that takes the action as an input, where the model has
+    /// one: what a synthesis with `action_input` steps by.
+    pub(crate) inputs: Option<Inputs<'a>>,
+}
+
+/// The readout on `(u, v)` and the continuous action `v_a` of each action.
+#[derive(Clone)]
+pub(crate) struct Inputs<'a> {
+    pub(crate) predictor: Predictor<'a>,
+    /// `v_a` at `[a * M..(a + 1) * M]`.
+    pub(crate) values: &'a [f64],
+}
+
+impl Inputs<'_> {
+    /// `v_a`.
+    fn value(&self, a: usize, n_actions: usize) -> &[f64] {
+        let m = self.values.len() / n_actions;
+        &self.values[a * m..(a + 1) * m]
+    }
 }
 
 /// A chain synthesised by `synthesis` (see the module), every unit's points
@@ -382,6 +412,7 @@ pub(crate) fn unit_points(on: &Imagined<'_>) -> (Vec<f32>, Vec<usize>) {
         samples: DEFAULT_CHAIN_SAMPLES,
         blend: None,
         seed: 0,
+        action_input: false,
     };
     let d = on.predictor.som.dim();
     let mut worker = Worker::new(on, &synthesis);
@@ -487,8 +518,17 @@ impl<'a> Worker<'a> {
         let (mut cost, mut mass, mut discount) = (0.0, 1.0f64, 1.0f64);
         let mut unit = s;
         for step in 1..=max_hold {
-            on.predictor
-                .step_from(&self.current, unit, a, &mut self.scratch, &mut self.next);
+            match (&on.inputs, self.synthesis.action_input) {
+                (Some(inputs), true) => inputs.predictor.step_input(
+                    &self.current,
+                    inputs.value(a, on.n_actions),
+                    &mut self.scratch,
+                    &mut self.next,
+                ),
+                _ => on
+                    .predictor
+                    .step_from(&self.current, unit, a, &mut self.scratch, &mut self.next),
+            };
             if !self.next.iter().all(|v| v.is_finite()) {
                 // A prediction that left the numbers: stay where it was.
                 break;
@@ -601,6 +641,7 @@ mod tests {
             samples: 16,
             blend: None,
             seed: 0,
+            action_input: false,
         };
         assert!(ok.check().is_ok());
         for bad in [

@@ -90,6 +90,9 @@ pub(crate) struct Prediction<'a> {
     pub(crate) maps: &'a LocalMaps,
     pub(crate) reading: Reading,
     pub(crate) stats: &'a ReadoutStats,
+    /// The readout that takes the action as an input and the action values
+    /// `v_a` (K x M), for a readout chain stepped by it.
+    pub(crate) inputs: Option<(&'a LocalMaps, &'a [f64])>,
 }
 
 /// Largest horizon accepted (the tables take `horizon * N` bytes).
@@ -222,6 +225,9 @@ pub struct PlannerOptions {
     /// `kappa`: what every step before the episode's end costs a value
     /// planner on top of the goal distance (default 0, the paper's cost).
     pub step_cost: Option<f64>,
+    /// Whether a readout chain steps by the readout that takes the action as
+    /// an input (default false: each action's own).
+    pub action_input: Option<bool>,
 }
 
 /// Which planner, with its parameters.
@@ -321,6 +327,7 @@ impl PlannerKind {
             local,
             neighbours,
             step_cost,
+            action_input,
         } = options;
         let readout_chain = name == "value" && chain == Some(ChainKind::Readout);
         let refuse = |given: bool, what: &str, who: &str| {
@@ -353,9 +360,13 @@ impl PlannerKind {
             "the value planner",
         )?;
         refuse(
-            (hold.is_some() || max_hold.is_some() || blend.is_some() || seed.is_some())
+            (hold.is_some()
+                || max_hold.is_some()
+                || blend.is_some()
+                || seed.is_some()
+                || action_input.is_some())
                 && !readout_chain,
-            "a hold, a blend or a seed",
+            "a hold, a blend, a seed or an action input",
             "a value planner on the readout chain (chain=\"readout\")",
         )?;
         refuse(
@@ -401,6 +412,7 @@ impl PlannerKind {
                         samples: samples.unwrap_or(chain::DEFAULT_CHAIN_SAMPLES),
                         blend,
                         seed: seed.unwrap_or(0),
+                        action_input: action_input.unwrap_or(false),
                     })
                 } else {
                     Chain::Counted
@@ -511,6 +523,14 @@ impl PlannerKind {
             Self::Value { step_cost, .. } => Some(step_cost),
             _ => None,
         }
+    }
+
+    /// Whether a readout chain steps by the readout that takes the action as
+    /// an input.
+    pub fn action_input(&self) -> bool {
+        self.chain()
+            .and_then(|c| c.synthesis())
+            .is_some_and(|s| s.action_input)
     }
 
     /// The units a value planner's decision interpolates.
@@ -924,11 +944,11 @@ impl Planner {
         som: &Som,
         table: &NextUnits,
         chain: impl FnOnce() -> Arc<MarkovChain>,
-        prediction: impl FnOnce(Readout) -> Result<Prediction<'m>>,
+        prediction: impl FnOnce(Readout, bool) -> Result<Prediction<'m>>,
         ends: Option<&[f32]>,
     ) -> Result<Self> {
         let prediction = if self.readout.is_continuous() {
-            Some(prediction(self.readout)?)
+            Some(prediction(self.readout, self.kind.action_input())?)
         } else {
             None
         };
@@ -985,6 +1005,14 @@ impl Planner {
             at_end: goal.at_end(),
             ends,
             step_cost,
+            inputs: p.inputs.map(|(maps, values)| chain::Inputs {
+                predictor: Predictor {
+                    som,
+                    maps,
+                    reading: p.reading,
+                },
+                values,
+            }),
         });
         let mut synthesised = match (kind.chain(), &imagined) {
             (Some(Chain::Readout(synthesis)), Some(on)) => Some(chain::synthesise(on, synthesis)),

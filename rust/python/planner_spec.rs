@@ -20,8 +20,8 @@ pub(super) struct PyPlannerSpec(pub(super) PlannerSpec);
 impl PyPlannerSpec {
     #[new]
     #[pyo3(
-        signature = (planner = "search", *, horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, chain = None, hold = None, max_hold = None, blend = None, seed = None, local = None, neighbours = None, step_cost = None),
-        text_signature = "(planner='search', *, horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, chain=None, hold=None, max_hold=None, blend=None, seed=None, local=None, neighbours=None, step_cost=None)"
+        signature = (planner = "search", *, horizon = None, discount = None, action_cost = None, samples = None, terminal = None, readout = None, chain = None, hold = None, max_hold = None, blend = None, seed = None, local = None, neighbours = None, step_cost = None, action_input = None),
+        text_signature = "(planner='search', *, horizon=None, discount=None, action_cost=None, samples=None, terminal=None, readout=None, chain=None, hold=None, max_hold=None, blend=None, seed=None, local=None, neighbours=None, step_cost=None, action_input=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -40,6 +40,7 @@ impl PyPlannerSpec {
         local: Option<&str>,
         neighbours: Option<Count>,
         step_cost: Option<f64>,
+        action_input: Option<bool>,
     ) -> PyResult<Self> {
         let count = |c: Option<Count>, name: &str| c.map(|c| c.usize(name)).transpose();
         let local = match local {
@@ -68,6 +69,7 @@ impl PyPlannerSpec {
             local,
             neighbours: count(neighbours, "neighbours")?,
             step_cost,
+            action_input,
         };
         let readout = readout.map(Readout::from_name).transpose().map_err(to_py)?;
         PlannerSpec::from_name(planner, options, readout)
@@ -135,6 +137,10 @@ impl PyPlannerSpec {
     fn step_cost(&self) -> Option<f64> {
         self.0.kind.step_cost()
     }
+    #[getter]
+    fn action_input(&self) -> Option<bool> {
+        self.synthesis().map(|s| s.action_input)
+    }
 
     /// The keywords that build this spec again (those that apply to it).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -165,6 +171,7 @@ impl PyPlannerSpec {
         put(&out, "local", self.local())?;
         put(&out, "neighbours", self.neighbours())?;
         put(&out, "step_cost", self.step_cost())?;
+        put(&out, "action_input", self.action_input())?;
         Ok(out)
     }
 
@@ -231,6 +238,7 @@ fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<P
         (None, None, None, None, None, None);
     let (mut discount, mut action_cost, mut blend, mut step_cost) = (None, None, None, None);
     let (mut terminal, mut readout, mut chain, mut local) = (None, None, None, None);
+    let mut action_input = None;
     for (key, value) in keywords.into_iter().flat_map(|k| k.iter()) {
         let key = key.extract::<String>()?;
         match key.as_str() {
@@ -248,6 +256,7 @@ fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<P
             "readout" => readout = value.extract::<Option<String>>()?,
             "chain" => chain = value.extract::<Option<String>>()?,
             "local" => local = value.extract::<Option<String>>()?,
+            "action_input" => action_input = value.extract::<Option<bool>>()?,
             other => {
                 return Err(pyo3::exceptions::PyTypeError::new_err(format!(
                     "PlannerSpec() got an unexpected keyword argument '{other}'"
@@ -271,5 +280,6 @@ fn from_keywords(name: &str, keywords: Option<&Bound<'_, PyDict>>) -> PyResult<P
         local.as_deref(),
         neighbours,
         step_cost,
+        action_input,
     )
 }

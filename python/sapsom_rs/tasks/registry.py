@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -150,6 +150,13 @@ class Task:
     #: The environment action of each model action (``Box`` action spaces:
     #: one number each, or one vector each for a space of several components).
     actions: tuple[float, ...] | tuple[tuple[float, ...], ...] | None = None
+    #: What each action of a ``Discrete`` action space stands for, one number
+    #: each (MountainCar's push and Acrobot's torque: -1, 0, 1): the model
+    #: learns them as its action values, and with them the readout that takes
+    #: the action as an input (:class:`sapsom_rs.PlannerSpec`'s
+    #: ``action_input``). None: the actions are labels (a ``Box`` space's
+    #: actions are their own values).
+    action_values: tuple[float, ...] | None = None
     #: Environment steps each model action is held for.
     action_repeat: int = 1
     #: The model's state for an environment observation (a feature map; the
@@ -231,6 +238,18 @@ class Task:
             )
         if self.max_steps < 1 or self.action_repeat < 1:
             raise SapSomError(f"{self.env_id}: max_steps and action_repeat must be >= 1")
+        if self.action_values is not None and self.actions is not None:
+            raise SapSomError(
+                f"{self.env_id}: action_values name what a Discrete space's actions stand for; "
+                "a Box space's actions are their own values"
+            )
+
+    def model_options(self) -> dict[str, Any]:
+        """The model's keywords the task fixes: its action values, where it
+        names them."""
+        if self.action_values is None:
+            return {}
+        return {"action_values": [[v] for v in self.action_values]}
 
 
 #: The registered tasks by environment id.
@@ -301,7 +320,10 @@ SWING_UP = replace(
 #: (``neighbours=16``): a unit's own action is the best for its whole cell,
 #: and a car near a cell's border often needs its neighbour's. Every step
 #: before the flag costs 1 on top of the goal distance (``step_cost=1``): the
-#: distance alone fades near the flag, where the plan then hurries less.
+#: distance alone fades near the flag, where the plan then hurries less. The
+#: chain steps by the readout that takes the push as an input
+#: (``action_input``: one fit per unit on all its data, where each push's own
+#: fit sees a third of it; the task names the pushes -1, 0, 1).
 SWING_UP_MOUNTAIN_CAR = replace(
     SWING_UP,
     name="mountain car",
@@ -310,14 +332,16 @@ SWING_UP_MOUNTAIN_CAR = replace(
     pretrain_episodes=10,
     train_episodes=30,
     exploration_steps=250,
-    planning=replace(SWING_UP.planning, neighbours=16, step_cost=1.0),
+    planning=replace(SWING_UP.planning, neighbours=16, step_cost=1.0, action_input=True),
 )
 
 #: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.998, and
 #: the chain from 256 points per unit: a unit's cell spans much of the 4-d
 #: state, and its action is the better chosen the more of its states it
 #: steps (with 32 points, 20 x 20 did best: larger cells were chosen worse);
-#: each decision from the action values of the 64 units nearest the state.
+#: each decision from the action values of the 64 units nearest the state;
+#: the chain steps by the readout that takes the torque as an input
+#: (``action_input``, as MountainCar's).
 SWING_UP_ACROBOT = replace(
     SWING_UP,
     name="acrobot",
@@ -327,7 +351,9 @@ SWING_UP_ACROBOT = replace(
     train_episodes=50,
     exploration_steps=250,
     transition_learning_rate=0.1,
-    planning=replace(SWING_UP.planning, discount=0.998, samples=256, neighbours=64),
+    planning=replace(
+        SWING_UP.planning, discount=0.998, samples=256, neighbours=64, action_input=True
+    ),
 )
 
 #: Pendulum-v1: 100 exploration episodes of 100 environment steps (the
@@ -370,6 +396,7 @@ register(
         max_steps=200,
         success=terminates,
         recipe=SWING_UP_MOUNTAIN_CAR,
+        action_values=(-1.0, 0.0, 1.0),
         action_repeat=4,
         at_end="stop",
         description="reach the flag (position 0.5) within 200 steps",
@@ -392,6 +419,7 @@ register(
         max_steps=500,
         success=terminates,
         recipe=SWING_UP_ACROBOT,
+        action_values=(-1.0, 0.0, 1.0),
         action_repeat=2,
         at_end="stop",
         description="swing the tip above the line within 500 steps",

@@ -148,6 +148,7 @@ def train(
         actions=task.actions,
         action_repeat=task.action_repeat,
         observation=task.observation,
+        **task.model_options(),
     )
     if recipe.practice_episodes:
         if task.goal_of is not None:
