@@ -525,9 +525,13 @@ impl<'a> Worker<'a> {
                     &mut self.scratch,
                     &mut self.next,
                 ),
-                _ => on
-                    .predictor
-                    .step_from(&self.current, unit, a, &mut self.scratch, &mut self.next),
+                _ => on.predictor.step_from(
+                    &self.current,
+                    unit,
+                    a,
+                    &mut self.scratch,
+                    &mut self.next,
+                ),
             };
             if !self.next.iter().all(|v| v.is_finite()) {
                 // A prediction that left the numbers: stay where it was.
