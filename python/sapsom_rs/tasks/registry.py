@@ -319,7 +319,7 @@ SWING_UP = replace(
 #: each decision from the action values of the 16 units nearest the state
 #: (``neighbours=16``): a unit's own action is the best for its whole cell,
 #: and a car near a cell's border often needs its neighbour's. Every step
-#: before the flag costs 1 on top of the goal distance (``step_cost=1``): the
+#: before the flag costs 2 on top of the goal distance (``step_cost=2``): the
 #: distance alone fades near the flag, where the plan then hurries less. The
 #: chain steps by the readout that takes the push as an input
 #: (``action_input``: one fit per unit on all its data, where each push's own
@@ -332,7 +332,7 @@ SWING_UP_MOUNTAIN_CAR = replace(
     pretrain_episodes=10,
     train_episodes=30,
     exploration_steps=250,
-    planning=replace(SWING_UP.planning, neighbours=16, step_cost=1.0, action_input=True),
+    planning=replace(SWING_UP.planning, neighbours=16, step_cost=2.0, action_input=True),
 )
 
 #: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.998, and
