@@ -25,13 +25,13 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
-from sapsom_rs import SapSom
+from sapsom_rs import Planner, SapSom
 from sapsom_rs.env import seeds_for
 from sapsom_rs.studies.grid import parse_seeds
 from sapsom_rs.tasks import registry
@@ -87,7 +87,7 @@ def mountain_car(
     return p, v, steps, done
 
 
-def true_chain_q(model: SapSom, planner, step: Step) -> npt.NDArray[np.float64]:
+def true_chain_q(model: SapSom, planner: Planner, step: Step) -> npt.NDArray[np.float64]:
     """The planner's readout chain with its points stepped by ``step``, and
     its action values by value iteration (the rule of ``planner/chain.rs``
     with the ends the environment gives, ``tau`` 1 where it ends)."""
@@ -184,7 +184,7 @@ def optimum(repeat: int, size: int = 400) -> Callable[[npt.ArrayLike], int]:
     return act
 
 
-def one_step_errors(model: SapSom, planner, step: Step) -> dict[str, float]:
+def one_step_errors(model: SapSom, planner: Planner, step: Step) -> dict[str, float]:
     """The readouts' one-step error against the true dynamics over the
     chain's points and every action, each component's RMSE relative to the
     points' spread in it, averaged over the components: each action's own
@@ -207,7 +207,9 @@ def one_step_errors(model: SapSom, planner, step: Step) -> dict[str, float]:
     }
 
 
-def score(task: registry.Task, policy: Callable[[npt.ArrayLike], int], resets) -> float:
+def score(
+    task: registry.Task, policy: Callable[[npt.ArrayLike], int], resets: Sequence[int]
+) -> float:
     """The mean return of ``policy`` on the task's evaluation ``resets``."""
     episodes = evaluate(task, lambda _: policy, resets).episodes
     return round(float(np.mean([e.rewards.sum() for e in episodes])), 1)

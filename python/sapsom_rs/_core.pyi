@@ -473,7 +473,8 @@ class Planner:
 
     @property
     def costs(self) -> npt.NDArray[np.float64]:
-        """``c(s)`` for every unit, shape (n_units,)."""
+        """``c(s)`` for every unit, shape (n_units,) (with a value planner's
+        ``step_cost``, ``d(w_s, g) + kappa``)."""
 
     @property
     def values(self) -> npt.NDArray[np.float64]:

@@ -16,11 +16,13 @@
 //! m_i  = m_(i-1) (1 - tau_(j_i)),   m_0 = 1,
 //! ```
 //!
-//! the discounted goal cost paid on the way (`c(x) = sum_i pi_i (x_i - g_i)^2
-//! + kappa` of the state itself, `kappa` the value planner's step cost, so a
-//! chain step sees more than its units' codebook vectors; `tau_j` the learned chance that entering `j` ends the episode and
-//! `S` what an end costs, as in the value planner (`planner/value.rs`)), and the landing `j_k` with
-//! the discounted surviving mass `beta^k m_k`. Averaged over `X_s`:
+//! the discounted goal cost paid on the way (the cost of the state itself,
+//! `c(x) = sum_i pi_i (x_i - g_i)^2 + kappa` with `kappa` the value planner's
+//! step cost, so a chain step sees more than its units' codebook vectors;
+//! `tau_j` the learned chance that entering `j` ends the episode and `S` what
+//! an end costs, as in the value planner (`planner/value.rs`)), and the
+//! landing `j_k` with the discounted surviving mass `beta^k m_k`. Averaged
+//! over `X_s`:
 //!
 //! ```text
 //! C_a(s) = mean_x C(x),      M_a(s', s) = mean_x beta^k(x) m_k(x) [j_k(x) = s'],
@@ -440,6 +442,10 @@ struct Worker<'a> {
 
 impl<'a> Worker<'a> {
     fn new(on: &'a Imagined<'a>, synthesis: &'a Synthesis) -> Self {
+        debug_assert!(
+            !synthesis.action_input || on.inputs.is_some(),
+            "a model without action values refuses action_input before a chain is synthesised"
+        );
         let d = on.predictor.som.dim();
         Self {
             on,
