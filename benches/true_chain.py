@@ -188,18 +188,18 @@ def one_step_errors(model: SapSom, planner: Planner, step: Step) -> dict[str, fl
     """The readouts' one-step error against the true dynamics over the
     chain's points and every action, each component's RMSE relative to the
     points' spread in it, averaged over the components: each action's own
-    local linear readout, and (a model with action values) the one that
-    takes the action as an input."""
-    points = planner.readout_chain["points"]
+    readout, and (a model with action values) the one that takes the action
+    as an input, both read as the planner reads them."""
+    points, readout = planner.readout_chain["points"], planner.spec.readout
     spread = points.std(axis=0) + 1e-12
     errors: dict[str, list[npt.NDArray[np.float64]]] = {"own": [], "input": []}
     for x in points:
         for a in range(model.n_actions):
             truth = step(x.astype(np.float64), a)[0]
-            errors["own"].append(model.predict(x, [a], readout="local_linear")[0] - truth)
+            errors["own"].append(model.predict(x, [a], readout=readout)[0] - truth)
             if model.action_values is not None:
                 v = model.action_values[a][None, :]
-                errors["input"].append(model.predict_inputs(x, v)[0] - truth)
+                errors["input"].append(model.predict_inputs(x, v, readout=readout)[0] - truth)
     return {
         f"error_{name}": round(float(np.mean(np.sqrt(np.mean(np.square(e), axis=0)) / spread)), 4)
         for name, e in errors.items()

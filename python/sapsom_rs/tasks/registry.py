@@ -341,7 +341,8 @@ SWING_UP_MOUNTAIN_CAR = replace(
 #: steps (with 32 points, 20 x 20 did best: larger cells were chosen worse);
 #: each decision from the action values of the 64 units nearest the state;
 #: the chain steps by the readout that takes the torque as an input
-#: (``action_input``, as MountainCar's).
+#: (``action_input``, as MountainCar's), in its density form (each step the
+#: units' predictions averaged under the state's recognition density).
 SWING_UP_ACROBOT = replace(
     SWING_UP,
     name="acrobot",
@@ -352,7 +353,12 @@ SWING_UP_ACROBOT = replace(
     exploration_steps=250,
     transition_learning_rate=0.1,
     planning=replace(
-        SWING_UP.planning, discount=0.998, samples=256, neighbours=64, action_input=True
+        SWING_UP.planning,
+        discount=0.998,
+        samples=256,
+        neighbours=64,
+        action_input=True,
+        readout="local_linear_density",
     ),
 )
 
