@@ -513,6 +513,20 @@ def test_solve_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "no task is registered" in capsys.readouterr().err
 
 
+def test_solve_evaluates_the_tasks_own_number_of_episodes_unless_told() -> None:
+    few = replace(WALK, evaluation_episodes=4)
+    results, _ = solve.run(solve.SolveConfig(WALK_ID, seed=2, quick=True), task=few)
+    assert results["evaluation"]["episodes"] == 4
+    results, _ = solve.run(solve.SolveConfig(WALK_ID, seed=2, episodes=3, quick=True), task=few)
+    assert results["evaluation"]["episodes"] == 3
+    assert tasks.get("dm_control/cartpole-swingup-v0").evaluation_episodes == 10
+    assert tasks.get("MountainCar-v0").evaluation_episodes == 100
+    with pytest.raises(SapSomError, match="evaluation_episodes"):
+        replace(WALK, evaluation_episodes=0)
+    with pytest.raises(SapSomError, match="episodes must be >= 1"):
+        solve.SolveConfig(WALK_ID, episodes=0)
+
+
 #: The observation's components as gymnasium's documentation of each environment names them.
 OBSERVATIONS = {
     "CartPole-v1": ("x", "x_dot", "theta", "theta_dot"),

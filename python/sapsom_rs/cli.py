@@ -135,7 +135,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("env_id", help="a registered task's environment id, e.g. MountainCar-v0")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole run (0)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--episodes", type=int, default=100, help="evaluation episodes (100)")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="evaluation episodes (default the task's: 100, 10 on dm_control's cartpole)",
+    )
     p.add_argument(
         "--backend",
         choices=BACKENDS,

@@ -172,6 +172,9 @@ class Task:
     at_end: Literal["stay", "stop"] = "stay"
     #: ``(pretrain episodes, train episodes)`` of the quick run (CI, ``--quick``).
     quick: tuple[int, int] = (20, 40)
+    #: Evaluation episodes of ``sapsom solve`` when none are given (fewer for
+    #: an environment slow to step).
+    evaluation_episodes: int = 100
     #: The environment's state for an observation (to render imagined
     #: observations: ``env.unwrapped.state = state_of(u)``); None: not renderable.
     state_of: Callable[[npt.NDArray[np.float32]], npt.NDArray[np.float64]] | None = None
@@ -236,8 +239,10 @@ class Task:
                 f"{self.env_id}: {len(self.observation_names)} observation names for "
                 f"{len(self.target)} components"
             )
-        if self.max_steps < 1 or self.action_repeat < 1:
-            raise SapSomError(f"{self.env_id}: max_steps and action_repeat must be >= 1")
+        if self.max_steps < 1 or self.action_repeat < 1 or self.evaluation_episodes < 1:
+            raise SapSomError(
+                f"{self.env_id}: max_steps, action_repeat and evaluation_episodes must be >= 1"
+            )
         if self.action_values is not None and self.actions is not None:
             raise SapSomError(
                 f"{self.env_id}: action_values name what a Discrete space's actions stand for; "
@@ -708,6 +713,9 @@ register(
         actions=(-1.0, 0.0, 1.0),
         observation=cartpole_swingup_state,
         quick=(1, 2),
+        # A step of dm_control's physics costs 0.5 to 2.4 ms here: ten
+        # episodes of 1000 steps keep `sapsom solve` near 20 s.
+        evaluation_episodes=10,
         target_return=800.0,
     )
 )

@@ -45,18 +45,19 @@ Policy = Callable[[npt.NDArray[np.float32]], int | npt.NDArray[np.float64]]
 @dataclass(frozen=True)
 class SolveConfig:
     """One ``sapsom solve`` run: the task's environment id, the seed, the
-    number of evaluation episodes, the exploration backend (``native`` is
-    CartPole's Rust simulator; evaluation is on gymnasium either way) and
-    whether to use the task's quick budgets."""
+    number of evaluation episodes (None: the task's
+    :attr:`~sapsom_rs.tasks.Task.evaluation_episodes`), the exploration
+    backend (``native`` is CartPole's Rust simulator; evaluation is on
+    gymnasium either way) and whether to use the task's quick budgets."""
 
     env_id: str
     seed: int = 0
-    episodes: int = 100
+    episodes: int | None = None
     backend: Backend = "gymnasium"
     quick: bool = False
 
     def __post_init__(self) -> None:
-        if self.episodes < 1:
+        if self.episodes is not None and self.episodes < 1:
             raise SapSomError(f"episodes must be >= 1, got {self.episodes}")
         if self.backend not in BACKENDS:
             raise SapSomError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
@@ -173,7 +174,8 @@ def run(
     agent, curve = train(task, recipe, config, progress)
     trained = time.perf_counter()
     log(f"trained on {agent.env_steps} environment steps in {trained - started:.1f} s")
-    seeds = seeds_for(config.seed, "evaluation", config.episodes)
+    episodes = task.evaluation_episodes if config.episodes is None else config.episodes
+    seeds = seeds_for(config.seed, "evaluation", episodes)
     model, planning = agent.model, agent.planning
     if planning.is_continuous:
         settings = planning.continuous_settings(agent.env)
