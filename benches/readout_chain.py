@@ -10,8 +10,14 @@ median is printed;
 decisions are timed over 10,000 states drawn from the explored ones, by
 ``act_batch`` (Rust's loop) and by ``act`` one at a time from Python.
 
+``--tasks ENV_ID ...`` times instead each task's own recipe (its model
+learned as ``sapsom solve`` learns it): the recipe's chain, and the same
+chain stepped by each action's own readout (without ``action_input``) and,
+where the recipe reads the density form, by the plain local linear one.
+
     .venv/bin/python benches/readout_chain.py
     .venv/bin/python benches/readout_chain.py --sizes 16 32 --seed 3
+    .venv/bin/python benches/readout_chain.py --tasks MountainCar-v0 Acrobot-v1 --seed 100
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import numpy as np
 from sapsom_rs import Goal, PlannerSpec, SapSom
 from sapsom_rs.recipes import train_agent
 from sapsom_rs.tasks import registry
+from sapsom_rs.tasks.solve import SolveConfig, train
 
 CHAIN = PlannerSpec("value", discount=0.99, chain="readout", hold=2)
 HYBRID = PlannerSpec("value", discount=0.99, chain="readout", hold=2, local="lqr")
@@ -46,11 +53,43 @@ WAYS: dict[str, Callable[[SapSom, Goal], Any]] = {
 }
 
 
+def median_compile_ms(model: SapSom, goal: Goal, spec: PlannerSpec) -> float:
+    """The median of five compiles of ``goal`` for ``spec``, in ms."""
+    times = []
+    for _ in range(5):
+        start = time.perf_counter()
+        compiled(model, goal, spec)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) * 1e3
+
+
+def recipe_chains(env_ids: list[str], seed: int) -> None:
+    """The ``--tasks`` table (see the module)."""
+    print("| task | chain | compile (median of 5) |")
+    print("|---|---|---|")
+    for env_id in env_ids:
+        task = registry.get(env_id)
+        agent, _ = train(task, task.recipe, SolveConfig(env_id, seed=seed), False)
+        model, goal, planning = agent.model, agent.planned(task.goal()), agent.planning
+        variants = {"the recipe's": planning}
+        if planning.action_input:
+            variants["each action's own readout"] = replace(planning, action_input=None)
+        if planning.readout == "local_linear_density":
+            variants["not the density form"] = replace(planning, readout=None)
+        for name, variant in variants.items():
+            ms = median_compile_ms(model, goal, variant.spec())
+            print(f"| {env_id} | {name} | {ms:.1f} ms |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[16, 24, 32])
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--tasks", nargs="+", help="time these tasks' own recipes instead")
     args = parser.parse_args()
+    if args.tasks:
+        recipe_chains(args.tasks, args.seed)
+        return
     task = registry.get("Pendulum-v1")
     print(
         "| map | way | points | compile (median of 5) | act_batch per decision | act from Python |"

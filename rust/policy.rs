@@ -16,11 +16,12 @@
 //! the artifact is exactly [`Planner::act`] (and [`ContinuousPlanner::decide`]
 //! to f32 rounding): both run the winner search of
 //! [`sapsom_infer::kernels::winner`] (or its `nearest_units` and
-//! `interpolated_action`) and the arithmetic of [`sapsom_infer::local`]. The other planners refuse, and say why: the
-//! model-predictive search samples sequences at each decision, longer rollout
-//! searches enumerate `K^H` sequences, the density readouts average their
-//! maps under the recognition density, and iLQR optimises a whole horizon
-//! of actions at each decision.
+//! `interpolated_action`) and the arithmetic of [`sapsom_infer::local`].
+//! The other planners refuse, and say why: the model-predictive search
+//! samples sequences at each decision, longer rollout searches enumerate
+//! `K^H` sequences, the density readouts average their maps under the
+//! recognition density, and iLQR optimises a whole horizon of actions at
+//! each decision.
 //!
 //! ```
 //! use sapsom_rs::{Goal, Params, PlannerKind, SapSom};

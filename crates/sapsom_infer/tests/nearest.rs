@@ -30,16 +30,7 @@ fn the_nearest_units_are_the_first_of_the_sort_ties_to_the_lowest() {
         for &dim in &[1usize, 3] {
             // Few distinct units copied all over the map: many exact ties.
             let distinct = 1 + coin.below(5);
-            let units: Vec<Vec<f32>> = (0..distinct)
-                .map(|_| (0..dim).map(|_| coin.uniform()).collect())
-                .collect();
-            let pick: Vec<usize> = (0..n).map(|_| coin.below(distinct)).collect();
-            let mut codebook = vec![0.0f32; n * dim];
-            for (j, &p) in pick.iter().enumerate() {
-                for i in 0..dim {
-                    codebook[i * n + j] = units[p][i];
-                }
-            }
+            let codebook = coin.tied_codebook(n, dim, distinct);
             for k in [1, 2, 5, 64].into_iter().filter(|&k| k <= n) {
                 let u: Vec<f32> = (0..dim).map(|_| coin.uniform()).collect();
                 let mut best = vec![(0.0f32, 0usize); k];

@@ -132,24 +132,16 @@ fn exact_ties_go_to_the_lowest_unit() {
                     // A few distinct units, copied all over the map: every
                     // distance appears many times, in every lane.
                     let distinct = 1 + coin.below(4);
-                    let units: Vec<Vec<f32>> = (0..distinct)
-                        .map(|_| (0..dim).map(|_| coin.uniform()).collect())
-                        .collect();
-                    let pick: Vec<usize> = (0..n).map(|_| coin.below(distinct)).collect();
-                    let mut codebook = vec![0.0f32; n * dim];
-                    for (j, &p) in pick.iter().enumerate() {
-                        for i in 0..dim {
-                            codebook[i * n + j] = units[p][i];
-                        }
-                    }
+                    let codebook = coin.tied_codebook(n, dim, distinct);
                     let w = weights(&mut coin, dim, kind);
                     for _ in 0..10 {
                         let u: Vec<f32> = (0..dim).map(|_| coin.uniform()).collect();
                         check(&codebook, n, w.as_deref(), &u, "ties");
                     }
                     // A state at one of the units: distance 0, many times.
-                    let at = coin.below(distinct);
-                    check(&codebook, n, w.as_deref(), &units[at], "ties at 0");
+                    let j = coin.below(n);
+                    let at: Vec<f32> = (0..dim).map(|i| codebook[i * n + j]).collect();
+                    check(&codebook, n, w.as_deref(), &at, "ties at 0");
                 }
                 // Every unit the same: unit 0.
                 let codebook = vec![0.25f32; n * dim];

@@ -713,8 +713,9 @@ register(
         actions=(-1.0, 0.0, 1.0),
         observation=cartpole_swingup_state,
         quick=(1, 2),
-        # A step of dm_control's physics costs 0.5 to 2.4 ms here: ten
-        # episodes of 1000 steps keep `sapsom solve` near 20 s.
+        # A step of dm_control's physics costs 0.5 to 2.4 ms here: with ten
+        # episodes of 1000 steps `sapsom solve` took 33 s (seed 10), with
+        # 100 up to 115 s.
         evaluation_episodes=10,
         target_return=800.0,
     )

@@ -22,6 +22,23 @@ impl Coin {
     pub fn below(&mut self, n: usize) -> usize {
         (self.bits() % n as u64) as usize
     }
+
+    /// A feature-major codebook of `n` units in `dim` features made of
+    /// `distinct` random units copied all over the map: every distance
+    /// appears many times (exact ties, in every lane).
+    pub fn tied_codebook(&mut self, n: usize, dim: usize, distinct: usize) -> Vec<f32> {
+        let units: Vec<Vec<f32>> = (0..distinct)
+            .map(|_| (0..dim).map(|_| self.uniform()).collect())
+            .collect();
+        let pick: Vec<usize> = (0..n).map(|_| self.below(distinct)).collect();
+        let mut codebook = vec![0.0f32; n * dim];
+        for (j, &p) in pick.iter().enumerate() {
+            for i in 0..dim {
+                codebook[i * n + j] = units[p][i];
+            }
+        }
+        codebook
+    }
 }
 
 /// 4-byte aligned bytes.
