@@ -173,6 +173,22 @@ def test_the_lead_in_plans_the_tasks_swing_up_on_a_lighter_chain() -> None:
     assert lead.steps == demo.score_from > 0
 
 
+def test_a_tasks_tail_is_its_searchs_and_lqr_refuses_one() -> None:
+    from sapsom_rs.imitation.run import TASK_DEFAULTS, ImitateConfig
+
+    demo = DEMOS / "pendulum_swing_hold.npz"
+    assert (
+        ImitateConfig("Pendulum-v1", demo).resolved().tail == TASK_DEFAULTS["Pendulum-v1"]["tail"]
+    )
+    # The task's tail goes with its search: time-varying LQR takes none.
+    assert ImitateConfig("Pendulum-v1", demo, planner="lqr").resolved().tail is None
+    assert ImitateConfig("Pendulum-v1", demo, tail=2).resolved().tail == 2
+    with pytest.raises(SapSomError, match="tail is the search's"):
+        ImitateConfig("Pendulum-v1", demo, planner="lqr", tail=3)
+    with pytest.raises(SapSomError, match="tail is the search's"):
+        ImitateConfig("CartPole-v1", demo, tail=3).resolved()
+
+
 # -- a whole run --------------------------------------------------------------------------
 
 

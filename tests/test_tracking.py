@@ -1,7 +1,7 @@
 """Tracking a trajectory goal: time-varying LQR against a float64 numpy
 computation of the same recursion on a small linear system (discrete and
 continuous actions), the tracking of that system's demonstrated path, the
-search over the moving window, and the trajectory's own checks."""
+search over the moving window and its tail, and the trajectory's own checks."""
 
 from __future__ import annotations
 
@@ -158,6 +158,45 @@ def test_the_search_over_the_window_tracks_from_off_the_path(linear: SapSom) -> 
     np.testing.assert_array_equal(searched, again)
     with pytest.raises(SapSomError, match="time-varying LQR only"):
         linear.tracker(trajectory, planner="mpc", continuous=True)
+
+
+def test_the_search_s_tail_is_time_varying_lqr_scored_to_its_end(linear: SapSom) -> None:
+    """With ``H = 1`` the search chooses the first action only, and a tail of
+    ``L`` steps carries each on by time-varying LQR's decisions: ``J(a) =
+    sum_{k<L} beta^k d_{t+k+1}(u_{k+1}) + beta^L V_{t+L+1}(u_{L+1})``, ``u_1``
+    the prediction of ``a``, computed here from the model's own predictions."""
+    path, _ = reachable_path(40)
+    trajectory = Trajectory(path, [1.0, 1.0])
+    tail = 6
+    settings = {"discount": BETA, "action_cost": RHO}
+    mpc = linear.tracker(trajectory, planner="mpc", horizon=1, samples=32, tail=tail, **settings)
+    lqr = linear.tracker(trajectory, **settings)
+    assert (mpc.tail, lqr.tail, linear.ends) == (tail, None, None)
+
+    def step(x: np.ndarray, a: int) -> np.ndarray:
+        return linear.predict(x, [a], readout="local_linear")[0]
+
+    untailed = linear.tracker(trajectory, planner="mpc", horizon=1, samples=32, **settings)
+    changed = 0
+    for t, offset in [(3, (0.1, -0.05)), (20, (0.3, 0.2)), (36, (0.3, 0.1)), (36, (-0.3, 0.3))]:
+        u = (path[t] + np.array(offset)).astype(np.float32)
+        costs = []
+        for a in range(3):
+            x, cost = step(u, a), 0.0
+            for k in range(1, tail + 1):
+                cost += BETA ** (k - 1) * trajectory.distance(t + k, x)
+                x = step(x, lqr.act(x, t + k))
+            costs.append(cost + BETA**tail * lqr.value(t + tail + 1, x))
+        ranked = np.sort(costs)
+        assert ranked[1] - ranked[0] > 1e-6 * ranked[0], costs  # no near-tie to misjudge
+        decision = mpc.act(u, t)
+        assert decision == int(np.argmin(costs)), (t, costs)
+        changed += decision != untailed.act(u, t)
+    assert changed >= 2  # near the path's end the tail sees what one step does not
+    with pytest.raises(SapSomError, match="lqr tracker takes no tail"):
+        linear.tracker(trajectory, tail=3)
+    with pytest.raises(SapSomError, match=r"tail must be in 0\.\.=1000"):
+        linear.tracker(trajectory, planner="mpc", tail=1001)
 
 
 def test_a_trajectory_checks_what_it_is_given() -> None:

@@ -663,7 +663,11 @@ class Tracker:
     - ``"mpc"`` (discrete actions): the cross-entropy search over ``horizon``
       steps scored by ``d_{t+k}`` along the moving window of targets, with
       ``V_{t+H}`` at its end and time-varying LQR's rollout as its first
-      sequence; draws seeded by the state.
+      sequence; draws seeded by the state. With a ``tail`` of ``L`` steps,
+      time-varying LQR carries every rollout on to ``t + H + L`` and
+      ``V_{t+H+L}`` is taken there: the horizon's end is then scored by
+      decisions among the model's actions, which may be too weak to hold
+      what the quadratic ``V`` would.
 
     It holds a copy of the map and the readout, so it decides without the model.
     """
@@ -674,6 +678,8 @@ class Tracker:
     def horizon(self) -> int | None: ...
     @property
     def samples(self) -> int | None: ...
+    @property
+    def tail(self) -> int | None: ...
     @property
     def continuous(self) -> bool:
         """Whether it decides continuous actions (arrays) or model actions (ints)."""
@@ -1037,6 +1043,7 @@ class SapSom:
         continuous: bool = False,
         horizon: int | None = None,
         samples: int | None = None,
+        tail: int | None = None,
         discount: float | None = None,
         action_cost: float | None = None,
         readout: _ReadoutName = "local_linear",
@@ -1046,8 +1053,8 @@ class SapSom:
         the model's discrete actions or, with ``continuous=True``, continuous
         ones on the readout on ``(u, v)`` (a model with action values;
         ``bounds`` as for :meth:`continuous_planner`). ``discount`` defaults
-        to 0.99, ``action_cost`` to 0.1, the search's ``horizon`` to 10 and
-        ``samples`` to 32."""
+        to 0.99, ``action_cost`` to 0.1, the search's ``horizon`` to 10,
+        ``samples`` to 32 and ``tail`` to 0."""
 
     def continuous_planner(
         self,

@@ -201,6 +201,12 @@ def parser() -> argparse.ArgumentParser:
         "imitating (default: the task's, else 0)",
     )
     p.add_argument("--horizon", type=int, help="the search's horizon (mpc; default 10)")
+    p.add_argument(
+        "--tail",
+        type=int,
+        help="steps time-varying LQR carries each of the search's rollouts past its horizon "
+        "(mpc; default: the task's, else 0)",
+    )
     p.add_argument("--action-cost", type=float, help="rho (default: the task's planning's)")
     p.add_argument("--quick", action="store_true", help="the task's quick budgets (tests, demos)")
     p.add_argument("--no-figures", action="store_true", help="no PNG or GIF")
@@ -354,6 +360,7 @@ def _imitate(args: argparse.Namespace, progress: bool | None, log: Callable[[str
         lead=args.lead,
         babble=args.babble,
         horizon=args.horizon,
+        tail=args.tail,
         action_cost=args.action_cost,
         quick=args.quick,
     )

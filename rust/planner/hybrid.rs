@@ -92,7 +92,7 @@ impl<'a> ClosedLoop<'a> {
     fn next_value(&mut self, u: &[f32]) -> f64 {
         let (a, _) = self
             .lqr
-            .choose(self.predictor, u, &mut self.scratch, &mut self.q);
+            .choose(self.predictor, u, None, &mut self.scratch, &mut self.q);
         self.predictor
             .step(u, a, self.scratch.predictor_mut(), &mut self.next);
         let v = self.lqr.value_f32(&self.next);

@@ -120,11 +120,13 @@ impl Lqr {
 
     /// The best action from `u` and `V` of its prediction (ties to the
     /// lowest action), with `q[a]` set to each action's `V`
-    /// ([`choose_by_cost_to_go`] on this goal's `P`).
+    /// ([`choose_by_cost_to_go`] on this goal's `P`; `winner`, `u`'s winner
+    /// where the caller knows it).
     pub(super) fn choose(
         &self,
         predictor: &Predictor<'_>,
         u: &[f32],
+        winner: Option<usize>,
         scratch: &mut LqrScratch,
         q: &mut [f64],
     ) -> (usize, f64) {
@@ -133,7 +135,7 @@ impl Lqr {
             target: &self.target,
             fallback: &self.at_goal,
         };
-        choose_by_cost_to_go(predictor, &cost_to_go, u, scratch, q)
+        choose_by_cost_to_go(predictor, &cost_to_go, u, winner, scratch, q)
     }
 }
 
@@ -153,12 +155,13 @@ pub(super) struct CostToGo<'a> {
 /// lowest action) and that `V`, with `q[a]` set to each action's `V`: the
 /// decision kernel [`local::lqr_choose`] that an exported `lqr` policy runs
 /// too. On the local linear readout each action's map is the winner's own
-/// ([`local::Affine::Unit`]); on the other readouts it is their
-/// linearisation at `u`.
+/// ([`local::Affine::Unit`]; `winner`, `u`'s winner where the caller knows
+/// it); on the other readouts it is their linearisation at `u`.
 pub(super) fn choose_by_cost_to_go(
     predictor: &Predictor<'_>,
     cost_to_go: &CostToGo<'_>,
     u: &[f32],
+    winner: Option<usize>,
     scratch: &mut LqrScratch,
     q: &mut [f64],
 ) -> (usize, f64) {
@@ -179,7 +182,7 @@ pub(super) fn choose_by_cost_to_go(
     let n_actions = q.len();
     let record = |a: usize, v: f64| q[a] = v;
     if predictor.reading.readout == Readout::LocalLinear {
-        let s = predictor.som.winner(u, &mut buffers.distances);
+        let s = winner.unwrap_or_else(|| predictor.som.winner(u, &mut buffers.distances));
         let maps = predictor.maps;
         let map = |a: usize| {
             if maps.known(a, s) {

@@ -1245,7 +1245,7 @@ impl Planner {
                     None => {
                         model
                             .lqr
-                            .choose(&predictor, u, lqr_scratch, &mut scratch.q)
+                            .choose(&predictor, u, None, lqr_scratch, &mut scratch.q)
                             .0
                     }
                     Some(sampler) => {

@@ -92,6 +92,7 @@ impl ModelControl {
                         .values,
                     ),
                 },
+                tail: 0,
             }),
             _ => None,
         };
@@ -147,7 +148,9 @@ impl ModelControl {
         let (mut unit, mut qa) = (vec![0.0; som.dim()], vec![0.0; n_actions]);
         for s in 0..n {
             som.unit_into(s, &mut unit);
-            let (a, v) = self.lqr.choose(predictor, &unit, &mut scratch, &mut qa);
+            let (a, v) = self
+                .lqr
+                .choose(predictor, &unit, None, &mut scratch, &mut qa);
             for (action, &value) in qa.iter().enumerate() {
                 q[action * n + s] = value;
             }

@@ -19,8 +19,17 @@
 //! `tau_k` the learned end probability of `u_k`'s unit (zero without learned
 //! ends); an end costs its unit's cost for every step left,
 //! `E = 1 / (1 - beta)` ([`AtEnd::Stay`]), or once, `E = 1`
-//! ([`AtEnd::Stop`]), as in the value planner. With `H = 1` and no ends this
-//! is the LQR planner's decision.
+//! ([`AtEnd::Stop`]), as in the value planner. With `H = 1`, no ends and no
+//! tail this is the LQR planner's decision.
+//!
+//! **A tail** of `L` steps (default 0) carries every rollout on past `a_H`
+//! by the first sequence's policy (each step the action the objective's
+//! first sequence takes from the state reached) and runs the sum to
+//! `H + L`, its terminal cost at `u_{H+L}`. The tail is not part of the plan
+//! and is not searched; it makes the cost at the horizon's end that of a
+//! policy held to the model's actions, where a quadratic `V` assumes any
+//! push is available (a pendulum carried past the angle its largest torque
+//! can hold shows its fall inside the tail, not beyond it).
 //!
 //! The search: per step a categorical distribution over the actions, uniform
 //! at first; each of [`CEM_ITERATIONS`] rounds draws `samples` sequences (the
@@ -58,6 +67,9 @@ pub(super) struct Sampler {
     pub(super) ends: Option<(Vec<f32>, f64)>,
     /// The value planner's `V(s)` per unit, when it gives the terminal cost.
     pub(super) terminal_values: Option<Vec<f64>>,
+    /// `L`: steps each rollout is carried past `H` by the objective's first
+    /// sequence (the tail, not part of the plan; `J` runs to `H + L`).
+    pub(super) tail: usize,
 }
 
 /// What a search scores against: the readout it rolls out on, and the
@@ -68,22 +80,24 @@ pub(super) struct Scored<'a, O: Objective> {
     pub(super) objective: O,
 }
 
-/// The costs a search adds up along a sequence, by step `k = 0..H-1` from
-/// the state the search starts at.
+/// The costs a search adds up along a sequence, by step `k = 0..H+L-1`
+/// from the state the search starts at.
 pub(super) trait Objective {
-    /// The first sequence's action at step `k` from `u` (`q`: one slot per
-    /// action for the decision's scores).
+    /// The first sequence's action at step `k` from `u` (`winner`, `u`'s
+    /// winner where the rollout knows it; `q`: one slot per action for the
+    /// decision's scores).
     fn warm(
         &self,
         predictor: &Predictor<'_>,
         k: usize,
         u: &[f32],
+        winner: Option<usize>,
         scratch: &mut LqrScratch,
         q: &mut [f64],
     ) -> usize;
     /// The cost `c_k(u)` of the state `u` the `k`-th step reaches.
     fn stage(&self, k: usize, u: &[f32]) -> f64;
-    /// The cost-to-go `V(u)` of the state `u` the last step, `k = H - 1`,
+    /// The cost-to-go `V(u)` of the state `u` the last step, `k = H + L - 1`,
     /// reaches.
     fn terminal(&self, k: usize, u: &[f32]) -> f64;
 }
@@ -102,10 +116,11 @@ impl Objective for AtGoal<'_> {
         predictor: &Predictor<'_>,
         _: usize,
         u: &[f32],
+        winner: Option<usize>,
         scratch: &mut LqrScratch,
         q: &mut [f64],
     ) -> usize {
-        self.lqr.choose(predictor, u, scratch, q).0
+        self.lqr.choose(predictor, u, winner, scratch, q).0
     }
 
     fn stage(&self, _: usize, u: &[f32]) -> f64 {
@@ -141,13 +156,20 @@ impl Sampler {
         let mut round: Vec<(f64, Vec<usize>)> = (0..self.samples)
             .map(|_| (0.0, Vec::with_capacity(h)))
             .collect();
-        let mut states = vec![0.0f32; h * d];
+        let mut states = vec![0.0f32; (h + self.tail) * d];
         let mut best = Best {
             actions: vec![0; h],
             states: vec![0.0; h * d],
             cost: f64::INFINITY,
         };
         let mut q = vec![0.0; k];
+        // Every rollout starts at `u`: its winner is searched once.
+        let first = carries_winners(&scored.predictor).then(|| {
+            scored
+                .predictor
+                .som
+                .winner(u, &mut scratch.predictor.distances)
+        });
         for iteration in 0..CEM_ITERATIONS {
             for (sample, (cost, actions)) in round.iter_mut().enumerate() {
                 let warm = iteration == 0 && sample == 0;
@@ -157,11 +179,19 @@ impl Sampler {
                         actions.push(draw(&probs[step * k..(step + 1) * k], &mut random));
                     }
                 }
-                *cost = self.roll(scored, u, actions, warm, &mut states, scratch, &mut q);
+                *cost = self.roll(
+                    scored,
+                    (u, first),
+                    actions,
+                    warm,
+                    &mut states,
+                    scratch,
+                    &mut q,
+                );
                 if *cost < best.cost || warm {
                     best.cost = *cost;
                     best.actions.copy_from_slice(actions);
-                    best.states.copy_from_slice(&states);
+                    best.states.copy_from_slice(&states[..h * d]);
                 }
             }
             round.sort_by(|x, y| x.0.total_cmp(&y.0));
@@ -177,13 +207,17 @@ impl Sampler {
         best
     }
 
-    /// Rolls `actions` out from `u` into `states` and returns `J`; with
-    /// `greedy`, `actions` is filled by the objective's first sequence instead.
+    /// Rolls `actions` out from `u` (with its winner, where known) into
+    /// `states` (`H + L` rows) and returns `J`; with `greedy`, `actions` is
+    /// filled by the objective's first sequence instead. The tail's `L` steps
+    /// take the first sequence's actions and are not pushed to `actions`.
+    /// The winner of each state reached is searched once, for its learned end
+    /// and its next step both.
     #[allow(clippy::too_many_arguments)]
     fn roll<O: Objective>(
         &self,
         scored: &Scored<'_, O>,
-        u: &[f32],
+        (u, mut winner): (&[f32], Option<usize>),
         actions: &mut Vec<usize>,
         greedy: bool,
         states: &mut [f32],
@@ -191,33 +225,41 @@ impl Sampler {
         q: &mut [f64],
     ) -> f64 {
         let (h, d) = (self.horizon, u.len());
+        let length = h + self.tail;
+        let carry = carries_winners(&scored.predictor);
         let (mut cost, mut alive, mut weight) = (0.0, 1.0, 1.0);
-        for step in 0..h {
+        for step in 0..length {
             let (done, rest) = states.split_at_mut(step * d);
             let current = if step == 0 {
                 u
             } else {
                 &done[(step - 1) * d..]
             };
-            if greedy {
-                let warm = scored
-                    .objective
-                    .warm(&scored.predictor, step, current, scratch, q);
-                actions.push(warm);
-            }
-            let next = &mut rest[..d];
-            scored
-                .predictor
-                .step(current, actions[step], &mut scratch.predictor, next);
-            let here = scored.objective.stage(step, next);
-            let last = step + 1 == h;
-            let unit =
-                (self.ends.is_some() || (last && self.terminal_values.is_some())).then(|| {
+            let action = if greedy || step >= h {
+                let warm =
                     scored
-                        .predictor
-                        .som
-                        .winner(next, &mut scratch.predictor.distances)
-                });
+                        .objective
+                        .warm(&scored.predictor, step, current, winner, scratch, q);
+                if step < h {
+                    actions.push(warm);
+                }
+                warm
+            } else {
+                actions[step]
+            };
+            let next = &mut rest[..d];
+            let predictor = &scored.predictor;
+            match winner {
+                Some(s) => predictor.step_from(current, s, action, &mut scratch.predictor, next),
+                None => predictor.step(current, action, &mut scratch.predictor, next),
+            };
+            let here = scored.objective.stage(step, next);
+            let last = step + 1 == length;
+            let unit = (self.ends.is_some()
+                || (last && self.terminal_values.is_some())
+                || (carry && !last))
+                .then(|| predictor.som.winner(next, &mut scratch.predictor.distances));
+            winner = unit.filter(|_| carry);
             let on = match (last, &self.terminal_values, unit) {
                 (false, _, _) => here,
                 (true, Some(values), Some(s)) => here + self.discount * values[s],
@@ -238,6 +280,13 @@ impl Sampler {
             f64::INFINITY
         }
     }
+}
+
+/// Whether a rollout carries each state's winner to its next step: on the
+/// readouts of the winner alone (the density forms recognise each state
+/// themselves).
+fn carries_winners(predictor: &Predictor<'_>) -> bool {
+    !predictor.reading.readout.is_density()
 }
 
 /// An index drawn from the categorical distribution `probs` (summing to 1).

@@ -37,7 +37,11 @@
 //! [`super::mpc`] over `H` steps, scored by `d_{t+k}` along the moving
 //! window of targets with `V_{t+H}` at its end, its first sequence the
 //! time-varying LQR's own rollout: for starts off the demonstration, where
-//! the linearisation along the path does not hold.
+//! the linearisation along the path does not hold. With a tail of `L`
+//! steps the time-varying LQR carries each rollout on to `t + H + L`, and
+//! `V_{t+H+L}` is taken there: the cost at the horizon's end is then that
+//! of decisions among the model's actions (which may be too weak to hold
+//! what the quadratic `V` would), not of the relaxation's.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -64,6 +68,9 @@ pub enum TrackingKind {
         horizon: usize,
         /// Sequences drawn per round, >= 1.
         samples: usize,
+        /// `L`, the steps each rollout is carried past `H` by the
+        /// time-varying LQR (its tail, [`super::mpc`]), in `0..=MAX_HORIZON`.
+        tail: usize,
     },
 }
 
@@ -156,12 +163,17 @@ impl Tracker {
             action_cost,
             sampler: match kind {
                 TrackingKind::Lqr => None,
-                TrackingKind::Mpc { horizon, samples } => Some(Sampler {
+                TrackingKind::Mpc {
+                    horizon,
+                    samples,
+                    tail,
+                } => Some(Sampler {
                     horizon,
                     samples,
                     discount,
                     ends: ends.map(|tau| (tau.to_vec(), Sampler::end_scale(AtEnd::Stay, discount))),
                     terminal_values: None,
+                    tail,
                 }),
             },
         })
@@ -318,7 +330,7 @@ impl Tracker {
         Ok(match &self.sampler {
             None => {
                 let mut q = vec![0.0; along[0].n_actions()];
-                self.lqr_choice(&predictor, along, u, t, &mut scratch, &mut q)
+                self.lqr_choice(&predictor, along, u, None, t, &mut scratch, &mut q)
                     .0
             }
             Some(sampler) => {
@@ -337,12 +349,14 @@ impl Tracker {
     }
 
     /// The time-varying LQR's discrete action at step `t` and `V_{t+1}` of
-    /// its prediction.
+    /// its prediction (`winner`, `u`'s where the caller knows it).
+    #[allow(clippy::too_many_arguments)]
     fn lqr_choice(
         &self,
         predictor: &Predictor<'_>,
         along: &[Linearisation],
         u: &[f32],
+        winner: Option<usize>,
         t: usize,
         scratch: &mut LqrScratch,
         q: &mut [f64],
@@ -353,7 +367,7 @@ impl Tracker {
             target: self.target(next),
             fallback: &along[t.min(along.len() - 1)],
         };
-        choose_by_cost_to_go(predictor, &cost_to_go, u, scratch, q)
+        choose_by_cost_to_go(predictor, &cost_to_go, u, winner, scratch, q)
     }
 
     /// The continuous action at step `t` from state `u`:
@@ -400,11 +414,12 @@ impl Objective for Tracking<'_> {
         predictor: &Predictor<'_>,
         k: usize,
         u: &[f32],
+        winner: Option<usize>,
         scratch: &mut LqrScratch,
         q: &mut [f64],
     ) -> usize {
         self.tracker
-            .lqr_choice(predictor, self.along, u, self.start + k, scratch, q)
+            .lqr_choice(predictor, self.along, u, winner, self.start + k, scratch, q)
             .0
     }
 
@@ -435,10 +450,21 @@ fn check_settings(
         return Err(value_error!("discount must be in (0, 1], got {discount}"));
     }
     positive("action_cost", action_cost)?;
-    if let TrackingKind::Mpc { horizon, samples } = kind {
+    if let TrackingKind::Mpc {
+        horizon,
+        samples,
+        tail,
+    } = kind
+    {
         if !(1..=super::MAX_HORIZON).contains(&horizon) {
             return Err(value_error!(
                 "horizon must be in 1..={}, got {horizon}",
+                super::MAX_HORIZON
+            ));
+        }
+        if tail > super::MAX_HORIZON {
+            return Err(value_error!(
+                "tail must be in 0..={}, got {tail}",
                 super::MAX_HORIZON
             ));
         }

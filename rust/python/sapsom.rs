@@ -81,22 +81,41 @@ fn local_or_search<K>(
 }
 
 /// The tracker named `name` (`"lqr"`, `"mpc"`); only the search takes a
-/// horizon (default [`DEFAULT_MPC_HORIZON`]) and samples (default
-/// [`DEFAULT_MPC_SAMPLES`]).
+/// horizon (default [`DEFAULT_MPC_HORIZON`]), samples (default
+/// [`DEFAULT_MPC_SAMPLES`]) and a tail (default 0).
 fn tracking_kind(
     name: &str,
     horizon: Option<Count>,
     samples: Option<Count>,
+    tail: Option<Count>,
 ) -> PyResult<TrackingKind> {
-    local_or_search(
+    let kind = local_or_search(
         name,
         "tracker",
         ("lqr", TrackingKind::Lqr),
         "mpc",
         ("horizon", horizon, DEFAULT_MPC_HORIZON),
         ("samples", samples, DEFAULT_MPC_SAMPLES),
-        |horizon, samples| TrackingKind::Mpc { horizon, samples },
-    )
+        |horizon, samples| TrackingKind::Mpc {
+            horizon,
+            samples,
+            tail: 0,
+        },
+    )?;
+    match (kind, tail) {
+        (_, None) => Ok(kind),
+        (TrackingKind::Lqr, Some(_)) => Err(value_err("the lqr tracker takes no tail".into())),
+        (
+            TrackingKind::Mpc {
+                horizon, samples, ..
+            },
+            Some(tail),
+        ) => Ok(TrackingKind::Mpc {
+            horizon,
+            samples,
+            tail: tail.usize("tail")?,
+        }),
+    }
 }
 
 /// The continuous planner named `name` (`"lqr"`, `"ilqr"`); only iLQR takes
@@ -701,8 +720,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (trajectory, *, planner = "lqr", continuous = false, horizon = None, samples = None, discount = None, action_cost = None, readout = "local_linear", bounds = None),
-        text_signature = "(self, trajectory, *, planner='lqr', continuous=False, horizon=None, samples=None, discount=None, action_cost=None, readout='local_linear', bounds=None)"
+        signature = (trajectory, *, planner = "lqr", continuous = false, horizon = None, samples = None, tail = None, discount = None, action_cost = None, readout = "local_linear", bounds = None),
+        text_signature = "(self, trajectory, *, planner='lqr', continuous=False, horizon=None, samples=None, tail=None, discount=None, action_cost=None, readout='local_linear', bounds=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn tracker(
@@ -713,12 +732,13 @@ impl PySapSom {
         continuous: bool,
         horizon: Option<Count>,
         samples: Option<Count>,
+        tail: Option<Count>,
         discount: Option<f64>,
         action_cost: Option<f64>,
         readout: &str,
         bounds: Bounds<'_>,
     ) -> PyResult<PyTracker> {
-        let kind = tracking_kind(planner, horizon, samples)?;
+        let kind = tracking_kind(planner, horizon, samples, tail)?;
         let readout = self::readout(readout)?;
         let trajectory = trajectory.get().0.clone();
         let discount = discount.unwrap_or(DEFAULT_LQR_DISCOUNT);

@@ -47,6 +47,13 @@ impl PyTracker {
         }
     }
     #[getter]
+    fn tail(&self) -> Option<usize> {
+        match self.0.kind() {
+            TrackingKind::Lqr => None,
+            TrackingKind::Mpc { tail, .. } => Some(tail),
+        }
+    }
+    #[getter]
     fn continuous(&self) -> bool {
         self.0.is_continuous()
     }

@@ -87,10 +87,12 @@ DEFAULTS: dict[str, Any] = {"planner": "lqr", "precision": "spread", "babble": 0
 #: - Pendulum-v1: the swing-up made by the task's own planner (``lead``),
 #:   then the search over the moving window with the task's precision: three
 #:   torques held two steps each cannot follow a hold between them by a
-#:   linearisation.
+#:   linearisation. Its rollouts carry a tail of 5 steps (``tail``): a hold
+#:   near the largest angle the torques can hold is scored by what they can
+#:   do, not by the relaxation's quadratic cost-to-go.
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "InvertedPendulum-v5": {"babble": 6000},
-    "Pendulum-v1": {"lead": "goal", "planner": "mpc", "precision": "task"},
+    "Pendulum-v1": {"lead": "goal", "planner": "mpc", "precision": "task", "tail": 5},
 }
 
 
@@ -110,6 +112,8 @@ class ImitateConfig:
     precision: str | tuple[float, ...] | None = None
     horizon: int | None = None
     samples: int | None = None
+    #: The search's tail (planner ``"mpc"``; :meth:`sapsom_rs.SapSom.tracker`).
+    tail: int | None = None
     discount: float | None = None
     action_cost: float | None = None
     quick: bool = False
@@ -126,11 +130,15 @@ class ImitateConfig:
         """The config with every unset setting filled in for its task."""
         chosen = {**DEFAULTS, **TASK_DEFAULTS.get(self.env_id, {})}
         unset = {k: v for k, v in chosen.items() if getattr(self, k) is None}
+        if (self.planner or chosen["planner"]) != "mpc":
+            unset.pop("tail", None)  # a task's tail is its search's
         return replace(self, **unset)
 
     def __post_init__(self) -> None:
         if self.planner not in (None, "lqr", "mpc"):
             raise SapSomError(f"planner must be 'lqr' or 'mpc', got {self.planner!r}")
+        if self.tail is not None and self.planner == "lqr":
+            raise SapSomError("tail is the search's (planner 'mpc'), not time-varying LQR's")
         if self.episodes < 1:
             raise SapSomError(f"episodes must be >= 1, got {self.episodes}")
         if self.practice < 0 or (self.babble is not None and self.babble < 0):
@@ -280,6 +288,8 @@ def compile_tracker(
         "horizon": config.horizon,
         "samples": config.samples,
     }
+    if config.tail is not None:
+        settings["tail"] = config.tail
     if continuous and isinstance(env, GymnasiumEnvironment) and env.action_bounds is not None:
         settings["bounds"] = env.action_bounds
     return agent.model.tracker(trajectory, **settings)
@@ -361,6 +371,7 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
             "action_cost": tracker.action_cost,
             "horizon": tracker.horizon,
             "samples": tracker.samples,
+            "tail": tracker.tail,
             "targets": len(trajectory),
             "precision": [float(p) for p in trajectory.precisions[0]],
         },
