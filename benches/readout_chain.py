@@ -1,6 +1,7 @@
 """What a value planner on a chain from the readouts costs: compiling it (the
 synthesis, the value iteration and, with a local LQR, its region) and one
-decision, by map size; and the same for an explorer on that chain
+decision, by map size; the same for the point chain of 64 points a unit
+(Pendulum's recipe), and for an explorer on the readout chain
 (``SapSom.explorer``: the synthesis and the value iteration of its novelty).
 
 For each map size a model learns Pendulum-v1 by its task's recipe
@@ -37,6 +38,7 @@ from sapsom_rs.tasks.solve import SolveConfig, train
 
 CHAIN = PlannerSpec("value", discount=0.99, chain="readout", hold=2)
 HYBRID = PlannerSpec("value", discount=0.99, chain="readout", hold=2, local="lqr")
+POINTS = PlannerSpec("value", discount=0.99, chain="points", samples=64)
 
 
 def compiled(model: SapSom, goal: Goal, spec: PlannerSpec) -> Any:
@@ -50,6 +52,7 @@ WAYS: dict[str, Callable[[SapSom, Goal], Any]] = {
     "chain": lambda model, goal: compiled(model, goal, CHAIN),
     "chain + local lqr": lambda model, goal: compiled(model, goal, HYBRID),
     "explorer": lambda model, _: model.explorer(CHAIN),
+    "point chain, 64 points a unit": lambda model, goal: compiled(model, goal, POINTS),
 }
 
 
@@ -128,7 +131,11 @@ def main() -> None:
             single = (time.perf_counter() - start) / 2000
             # The explorer steps the points of the same chain.
             chain = getattr(planner, "readout_chain", None)
-            points = len(chain["point_units"]) if chain is not None else points
+            on_points = getattr(planner, "point_chain", None)
+            if chain is not None:
+                points = len(chain["point_units"])
+            elif on_points is not None:
+                points = len(on_points["values"])
             print(
                 f"| {size} x {size} | {name} | {points} | {statistics.median(times) * 1e3:.1f} ms "
                 f"| {batch * 1e6:.2f} us | {single * 1e6:.2f} us |",

@@ -44,6 +44,7 @@ use sapsom_infer::format::{self, Kind, Sections};
 
 use crate::error::{Result, value_error};
 use crate::file::write_atomically;
+use crate::planner::chain::Chain;
 use crate::planner::continuous::{ContinuousKind, ContinuousPlanner};
 use crate::planner::{Planner, PlannerKind};
 use crate::readout::Readout;
@@ -65,6 +66,16 @@ impl Planner {
         let kind = match self.kind() {
             PlannerKind::Lqr { .. } => Kind::Lqr,
             PlannerKind::Search { horizon: 1 } => Kind::Lookahead,
+            PlannerKind::Value {
+                chain: Chain::Points(_),
+                ..
+            } => {
+                return Err(value_error!(
+                    "the value planner on the point chain reads its points' values through a \
+                     nearest-neighbour search at each decision, which no policy artifact holds; \
+                     its goal on chain=\"readout\" exports as a table"
+                ));
+            }
             PlannerKind::Value { local: Some(_), .. } => {
                 return Err(value_error!(
                     "the value planner with a local lqr switches between its table and LQR at \

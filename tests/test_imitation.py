@@ -165,11 +165,13 @@ def test_the_lead_in_plans_the_tasks_swing_up_on_a_lighter_chain() -> None:
     demo = load(DEMOS / "pendulum_swing_hold.npz")
     lead = lead_in(task, agent, trajectory_of(task, agent, demo, "task"), demo)
     spec = lead.policy.__self__.spec  # type: ignore[attr-defined]
-    # The task's own planner (its chain, holds and local LQR), from fewer points a unit.
-    assert task.recipe.planning.samples != LEAD_CHAIN_SAMPLES
+    # The task's own planner (its chain, holds and local controller), from fewer points a unit.
+    planning = task.recipe.planning
+    assert planning.samples != LEAD_CHAIN_SAMPLES
     assert spec.samples == LEAD_CHAIN_SAMPLES
-    assert (spec.planner, spec.chain, spec.local) == ("value", "readout", "lqr")
-    assert spec.hold == task.recipe.planning.hold
+    assert (spec.planner, spec.chain, spec.local) == ("value", planning.chain, planning.local)
+    assert spec.chain == "points"
+    assert spec.hold == (planning.hold or 2)
     assert lead.steps == demo.score_from > 0
 
 

@@ -53,11 +53,11 @@ def follow(
     step_cost: float = 0.0,
     goal: Goal = UPRIGHT,
     action_input: bool = False,
-) -> tuple[float, int, float]:
+) -> tuple[float, int, float, np.ndarray]:
     """The module's rule in float64 on the readout's own steps (each
     action's own, or with ``action_input`` the readout on ``(u, v_a)``): the
     discounted cost (each step's goal distance plus ``step_cost``), the
-    landing unit and the discounted surviving mass."""
+    landing unit, the discounted surviving mass and the landing state."""
     target = goal.target.astype(np.float64)
     precision = goal.precision.astype(np.float64)
     ends = model.ends
@@ -80,7 +80,7 @@ def follow(
         current = nxt
         if (step >= hold and unit != s) or mass <= 0.0:
             break
-    return cost, unit, beta * mass
+    return cost, unit, beta * mass, current
 
 
 @pytest.mark.parametrize(
@@ -115,7 +115,7 @@ def test_the_synthesised_chain_follows_each_prototype_by_the_rule(
     np.testing.assert_array_equal(chain["point_units"], np.arange(n))
     for s in range(n):
         for a in range(k):
-            cost, landing, mass = follow(
+            cost, landing, mass, _ = follow(
                 cartpole,
                 chain["points"][s],
                 s,
@@ -153,7 +153,7 @@ def test_a_chain_steps_by_the_readout_that_takes_the_action_as_an_input(
     assert chain is not None
     for s in range(model.n_units):
         for a in range(model.n_actions):
-            cost, landing, mass = follow(
+            cost, landing, mass, _ = follow(
                 model,
                 chain["points"][s],
                 s,
@@ -307,7 +307,14 @@ def test_without_a_local_lqr_there_is_no_region(cartpole: SapSom) -> None:
 # -- Pendulum: rest is not a fixed point -------------------------------------------------------
 
 
-def test_the_resting_pendulum_is_not_a_fixed_point_of_the_plan() -> None:
+@pytest.mark.parametrize(
+    "chain",
+    [
+        {"chain": "readout", "hold": 2, "max_hold": 20},
+        {"chain": "points", "hold": 1, "samples": 8},
+    ],
+)
+def test_the_resting_pendulum_is_not_a_fixed_point_of_the_plan(chain: dict[str, object]) -> None:
     env = gym.make("Pendulum-v1")
     rng = np.random.default_rng(3)
     model = SapSom(rows=10, cols=10, dim=3, n_actions=3, seed=2, readout_ridge=1e-6)
@@ -322,7 +329,7 @@ def test_the_resting_pendulum_is_not_a_fixed_point_of_the_plan() -> None:
             actions.append(a)
         model.train_episode(np.array(states), np.array(actions))
     goal = Goal([1.0, 0.0, 0.0], [1.0, 1.0, 0.1], imprint=False)
-    planner = model.planner(goal, "value", chain="readout", hold=2, max_hold=20, discount=0.99)
+    planner = model.planner(goal, "value", discount=0.99, **chain)  # type: ignore[arg-type]
     env.reset(seed=0)
     env.unwrapped.state = np.array([np.pi, 0.0])
     obs = np.array([-1.0, 0.0, 0.0], dtype=np.float32)

@@ -68,7 +68,7 @@ class _PlannerOptions(TypedDict, total=False):
     samples: int | None
     terminal: Literal["lqr", "value"] | None
     readout: _PlanReadoutName | None
-    chain: Literal["counted", "readout"] | None
+    chain: Literal["counted", "readout", "points"] | None
     hold: int | None
     max_hold: int | None
     blend: float | None
@@ -105,10 +105,17 @@ class PlannerSpec:
       default ``hold``; see the method page), blended with the counted chain
       by the support ``blend`` (``W / (W + blend)`` on the counted column of
       ``W`` learned transitions; None: not blended), the draws seeded by
-      ``seed`` (default 0);
+      ``seed`` (default 0); or ``"points"``, the same points followed the
+      same way but themselves the chain's states: each landing's value is
+      Shepard's interpolation over its ``neighbours`` nearest points (default
+      16), and a decision follows the state itself under each action and
+      takes the least ``C_a(u) + m_a(u) V~(y_a(u))`` (values at the points'
+      resolution, not the units'; no blend, no ``action_input``, no policy
+      artifact; :attr:`Planner.point_chain`);
     - ``local``: ``"lqr"`` holds the goal with LQR where the model says it
       holds (:attr:`Planner.region`), the chain's plan elsewhere;
-    - ``neighbours`` (value planner, default 1): a decision interpolates the
+    - ``neighbours`` (value planner, default 1; on the point chain the
+      points a landing's value is read from, default 16): a decision interpolates the
       action values of the ``k`` units nearest the state, weighted by inverse
       squared distance in the recognition metric,
       ``Q~(u, a) = sum_s w_s(u) Q(s, a)``, and takes ``argmin_a Q~``
@@ -139,7 +146,7 @@ class PlannerSpec:
         samples: int | None = None,
         terminal: Literal["lqr", "value"] | None = None,
         readout: _PlanReadoutName | None = None,
-        chain: Literal["counted", "readout"] | None = None,
+        chain: Literal["counted", "readout", "points"] | None = None,
         hold: int | None = None,
         max_hold: int | None = None,
         blend: float | None = None,
@@ -164,7 +171,7 @@ class PlannerSpec:
     @property
     def terminal(self) -> Literal["lqr", "value"] | None: ...
     @property
-    def chain(self) -> Literal["counted", "readout"] | None: ...
+    def chain(self) -> Literal["counted", "readout", "points"] | None: ...
     @property
     def hold(self) -> int | None: ...
     @property
@@ -458,6 +465,12 @@ class Planner:
         probability times discount, each column summing to at most
         ``discount``), the ``points`` (P, dim) it was synthesised from and the
         unit of each (``point_units``, (P,)); None for the other planners."""
+
+    @property
+    def point_chain(self) -> dict[str, npt.NDArray[Any]] | None:
+        """A value planner on the point chain: its ``points`` (P, dim), every
+        unit's points in unit order, and their values ``V(x_i)``
+        (``values``, (P,)); None for the other planners."""
 
     @property
     def region(self) -> float | None:

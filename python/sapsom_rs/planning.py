@@ -58,9 +58,10 @@ class Planning:
     #: Most iterations of ``"ilqr"`` (default 10).
     iterations: int | None = None
     #: The value planner's chain: ``"counted"`` (the paper's ``T_a``, the
-    #: default) or ``"readout"`` (synthesised from the continuous readout;
+    #: default), ``"readout"`` (synthesised from the continuous readout) or
+    #: ``"points"`` (the readout chain's points as its states;
     #: :class:`sapsom_rs.PlannerSpec`).
-    chain: Literal["counted", "readout"] | None = None
+    chain: Literal["counted", "readout", "points"] | None = None
     #: A readout chain's least and longest hold, its blend with the counted
     #: chain and the seed of its draws (:class:`sapsom_rs.PlannerSpec`).
     hold: int | None = None

@@ -58,6 +58,7 @@ use super::{Tables, value};
 use crate::error::{Result, value_error};
 use crate::readout::{Predictor, PredictorScratch, ReadoutStats};
 use crate::rng::Random;
+use crate::som::Som;
 use crate::transitions::MarkovChain;
 
 /// Largest hold (readout steps a chain step may take).
@@ -87,22 +88,27 @@ pub enum Chain {
     Counted,
     /// Synthesised from the continuous readouts (see the module).
     Readout(Synthesis),
+    /// The same points and follows, the points themselves the chain's
+    /// states (`planner/points.rs`).
+    Points(Synthesis),
 }
 
 impl Chain {
-    /// The chain's name, as Python spells it (`"counted"`, `"readout"`).
+    /// The chain's name, as Python spells it (`"counted"`, `"readout"`,
+    /// `"points"`).
     pub fn name(&self) -> &'static str {
         match self {
             Self::Counted => "counted",
             Self::Readout(_) => "readout",
+            Self::Points(_) => "points",
         }
     }
 
-    /// The synthesis of a readout chain.
+    /// The synthesis of a readout or point chain.
     pub fn synthesis(&self) -> Option<&Synthesis> {
         match self {
             Self::Counted => None,
-            Self::Readout(s) => Some(s),
+            Self::Readout(s) | Self::Points(s) => Some(s),
         }
     }
 }
@@ -232,6 +238,27 @@ impl SemiChain {
             start,
             landing,
         }
+    }
+
+    /// The chain of `n_units` states (units, or a point chain's points) from
+    /// its columns in cell order (`a * N + s`), each a cost and its landings
+    /// in any order (one state's landings are added up).
+    pub(crate) fn from_landings(
+        n_units: usize,
+        columns: impl IntoIterator<Item = (f64, Vec<(u32, f64)>)>,
+    ) -> Self {
+        Self::from_columns(
+            n_units,
+            columns.into_iter().map(|(cost, landing)| {
+                let mut column = Column {
+                    cost,
+                    landing,
+                    points: 0,
+                };
+                column.merge();
+                column
+            }),
+        )
     }
 
     /// This chain mixed with `counted` column by column: weight
@@ -404,20 +431,11 @@ pub(crate) fn synthesise(
     (SemiChain::from_columns(n, columns), points, units)
 }
 
-/// Every unit's points (see [`Worker::points`]) by the default synthesis,
-/// unit by unit (rows of D, flat): the starts of a hybrid on the counted
-/// chain.
-pub(crate) fn unit_points(on: &Imagined<'_>) -> (Vec<f32>, Vec<usize>) {
-    let synthesis = Synthesis {
-        hold: DEFAULT_HOLD,
-        max_hold: DEFAULT_HOLD,
-        samples: DEFAULT_CHAIN_SAMPLES,
-        blend: None,
-        seed: 0,
-        action_input: false,
-    };
+/// Every unit's points (see [`Worker::points`]) by `synthesis`, unit by
+/// unit (rows of D, flat), and the unit of each.
+pub(crate) fn points_of(on: &Imagined<'_>, synthesis: &Synthesis) -> (Vec<f32>, Vec<usize>) {
     let d = on.predictor.som.dim();
-    let mut worker = Worker::new(on, &synthesis);
+    let mut worker = Worker::new(on, synthesis);
     let (mut points, mut units) = (Vec::new(), Vec::new());
     for s in 0..on.predictor.som.grid().len() {
         let xs = worker.points(s);
@@ -427,36 +445,160 @@ pub(crate) fn unit_points(on: &Imagined<'_>) -> (Vec<f32>, Vec<usize>) {
     (points, units)
 }
 
+/// Every unit's points by the default synthesis: the starts of a hybrid on
+/// the counted chain.
+pub(crate) fn unit_points(on: &Imagined<'_>) -> (Vec<f32>, Vec<usize>) {
+    let synthesis = Synthesis {
+        hold: DEFAULT_HOLD,
+        max_hold: DEFAULT_HOLD,
+        samples: DEFAULT_CHAIN_SAMPLES,
+        blend: None,
+        seed: 0,
+        action_input: false,
+    };
+    points_of(on, &synthesis)
+}
+
+/// How a point is followed under a held action (see the module): what it
+/// is stepped by and what its steps cost. The synthesis of a chain and the
+/// point chain's decisions (`planner/points.rs`) follow the same way.
+pub(crate) struct Follow<'a> {
+    pub(crate) predictor: &'a Predictor<'a>,
+    /// The readout on `(u, v)` to step by instead of each action's own.
+    pub(crate) inputs: Option<&'a Inputs<'a>>,
+    pub(crate) n_actions: usize,
+    pub(crate) target: &'a [f32],
+    pub(crate) precision: &'a [f32],
+    /// `beta` per readout step.
+    pub(crate) discount: f64,
+    /// `S`: the cost multiple of an end.
+    pub(crate) stay: f64,
+    pub(crate) ends: Option<&'a [f32]>,
+    /// `kappa`.
+    pub(crate) step_cost: f64,
+    /// `h` and `H`.
+    pub(crate) hold: usize,
+    pub(crate) max_hold: usize,
+}
+
+/// `S` of [`super::value`]: what an end costs, in units of its state's cost.
+pub(crate) fn end_multiple(at_end: AtEnd, discount: f64) -> f64 {
+    match at_end {
+        AtEnd::Stay => 1.0 / (1.0 - discount),
+        AtEnd::Stop => 0.0,
+    }
+}
+
+impl<'a> Follow<'a> {
+    /// The follow of a synthesis on `on`.
+    pub(crate) fn of(on: &'a Imagined<'a>, synthesis: &Synthesis) -> Self {
+        debug_assert!(
+            !synthesis.action_input || on.inputs.is_some(),
+            "a model without action values refuses action_input before a chain is synthesised"
+        );
+        Self {
+            predictor: &on.predictor,
+            inputs: on.inputs.as_ref().filter(|_| synthesis.action_input),
+            n_actions: on.n_actions,
+            target: on.target,
+            precision: on.precision,
+            discount: on.discount,
+            stay: end_multiple(on.at_end, on.discount),
+            ends: on.ends,
+            step_cost: on.step_cost,
+            hold: synthesis.hold,
+            max_hold: synthesis.max_hold,
+        }
+    }
+
+    /// Follows the point `x` of unit `s` under action `a` (see the module):
+    /// its discounted cost, landing unit and discounted surviving mass; the
+    /// landing state is left in `buffers.current`.
+    pub(crate) fn follow(
+        &self,
+        buffers: &mut FollowScratch,
+        s: usize,
+        a: usize,
+        x: &[f32],
+    ) -> (f64, usize, f64) {
+        buffers.current.copy_from_slice(x);
+        let (mut cost, mut mass, mut discount) = (0.0, 1.0f64, 1.0f64);
+        let mut unit = s;
+        for step in 1..=self.max_hold {
+            let FollowScratch {
+                scratch,
+                current,
+                next,
+            } = buffers;
+            match self.inputs {
+                Some(inputs) => inputs.predictor.step_input(
+                    current,
+                    inputs.value(a, self.n_actions),
+                    scratch,
+                    next,
+                ),
+                None => self.predictor.step_from(current, unit, a, scratch, next),
+            };
+            if !next.iter().all(|v| v.is_finite()) {
+                // A prediction that left the numbers: stay where it was.
+                break;
+            }
+            unit = self.predictor.som.winner(next, &mut scratch.distances);
+            let tau = self.ends.map_or(0.0, |t| f64::from(t[unit]));
+            let c = weighted_distance(next, self.target, self.precision) + self.step_cost;
+            cost += discount * mass * c * (1.0 - tau + tau * self.stay);
+            mass *= 1.0 - tau;
+            discount *= self.discount;
+            std::mem::swap(current, next);
+            if (step >= self.hold && unit != s) || mass <= 0.0 {
+                break;
+            }
+        }
+        (cost, unit, discount * mass)
+    }
+}
+
+/// The buffers of a [`Follow`]; `current` holds the landing state after one.
+#[derive(Clone, Debug)]
+pub(crate) struct FollowScratch {
+    scratch: PredictorScratch,
+    pub(crate) current: Vec<f32>,
+    next: Vec<f32>,
+}
+
+impl FollowScratch {
+    pub(crate) fn new(som: &Som) -> Self {
+        Self {
+            scratch: PredictorScratch::new(som),
+            current: vec![0.0; som.dim()],
+            next: vec![0.0; som.dim()],
+        }
+    }
+
+    /// The winner search's buffer.
+    pub(crate) fn distances(&mut self) -> &mut Vec<f32> {
+        &mut self.scratch.distances
+    }
+}
+
 /// One thread's buffers.
 struct Worker<'a> {
     on: &'a Imagined<'a>,
     synthesis: &'a Synthesis,
-    scratch: PredictorScratch,
-    /// The cost multiple of an end (`S` of [`super::value`]).
-    stay: f64,
-    current: Vec<f32>,
-    next: Vec<f32>,
+    follow: Follow<'a>,
+    buffers: FollowScratch,
     mean: Vec<f64>,
     cov: Vec<f64>,
 }
 
 impl<'a> Worker<'a> {
     fn new(on: &'a Imagined<'a>, synthesis: &'a Synthesis) -> Self {
-        debug_assert!(
-            !synthesis.action_input || on.inputs.is_some(),
-            "a model without action values refuses action_input before a chain is synthesised"
-        );
         let d = on.predictor.som.dim();
         Self {
             on,
             synthesis,
-            scratch: PredictorScratch::new(on.predictor.som),
-            stay: match on.at_end {
-                AtEnd::Stay => 1.0 / (1.0 - on.discount),
-                AtEnd::Stop => 0.0,
-            },
-            current: vec![0.0; d],
-            next: vec![0.0; d],
+            follow: Follow::of(on, synthesis),
+            buffers: FollowScratch::new(on.predictor.som),
             mean: vec![0.0; d],
             cov: vec![0.0; d * d],
         }
@@ -488,7 +630,7 @@ impl<'a> Worker<'a> {
                 let spread: f64 = (0..=i).map(|k| root[i * d + k] * z[k]).sum();
                 x[i] = (self.mean[i] + spread) as f32;
             }
-            if x.iter().all(|v| v.is_finite()) && som.winner(&x, &mut self.scratch.distances) == s {
+            if x.iter().all(|v| v.is_finite()) && som.winner(&x, self.buffers.distances()) == s {
                 points.extend_from_slice(&x);
             }
         }
@@ -497,15 +639,14 @@ impl<'a> Worker<'a> {
 
     /// Column `(a, s)` from unit `s`'s points `xs`.
     fn column(&mut self, s: usize, a: usize, xs: &[f32]) -> Column {
-        let on = self.on;
-        let d = on.predictor.som.dim();
+        let d = self.on.predictor.som.dim();
         let share = 1.0 / (xs.len() / d) as f64;
         let mut column = Column {
             points: xs.len() / d,
             ..Column::default()
         };
         for x in xs.chunks_exact(d) {
-            let (cost, landing, mass) = self.follow(s, a, x);
+            let (cost, landing, mass) = self.follow.follow(&mut self.buffers, s, a, x);
             column.cost += share * cost;
             if mass > 0.0 {
                 column.landing.push((landing as u32, share * mass));
@@ -513,51 +654,6 @@ impl<'a> Worker<'a> {
         }
         column.merge();
         column
-    }
-
-    /// Follows the point `x` of unit `s` under action `a` (see the module):
-    /// its discounted cost, landing unit and discounted surviving mass.
-    fn follow(&mut self, s: usize, a: usize, x: &[f32]) -> (f64, usize, f64) {
-        let on = self.on;
-        let Synthesis { hold, max_hold, .. } = *self.synthesis;
-        self.current.copy_from_slice(x);
-        let (mut cost, mut mass, mut discount) = (0.0, 1.0f64, 1.0f64);
-        let mut unit = s;
-        for step in 1..=max_hold {
-            match (&on.inputs, self.synthesis.action_input) {
-                (Some(inputs), true) => inputs.predictor.step_input(
-                    &self.current,
-                    inputs.value(a, on.n_actions),
-                    &mut self.scratch,
-                    &mut self.next,
-                ),
-                _ => on.predictor.step_from(
-                    &self.current,
-                    unit,
-                    a,
-                    &mut self.scratch,
-                    &mut self.next,
-                ),
-            };
-            if !self.next.iter().all(|v| v.is_finite()) {
-                // A prediction that left the numbers: stay where it was.
-                break;
-            }
-            unit = on
-                .predictor
-                .som
-                .winner(&self.next, &mut self.scratch.distances);
-            let tau = on.ends.map_or(0.0, |t| f64::from(t[unit]));
-            let c = weighted_distance(&self.next, on.target, on.precision) + on.step_cost;
-            cost += discount * mass * c * (1.0 - tau + tau * self.stay);
-            mass *= 1.0 - tau;
-            discount *= on.discount;
-            std::mem::swap(&mut self.current, &mut self.next);
-            if (step >= hold && unit != s) || mass <= 0.0 {
-                break;
-            }
-        }
-        (cost, unit, discount * mass)
     }
 }
 

@@ -59,6 +59,7 @@ pub mod lqr;
 mod model_based;
 pub mod mpc;
 mod neighbours;
+mod points;
 pub mod riccati;
 pub mod rollout;
 mod search;
@@ -71,6 +72,7 @@ pub use explorer::Explorer;
 pub(crate) use goal::weighted_distance;
 pub use goal::{AtEnd, Goal};
 pub use neighbours::MAX_NEIGHBOURS;
+pub use points::DEFAULT_POINT_NEIGHBOURS;
 
 use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::linear::Linearisation;
@@ -170,16 +172,19 @@ pub enum ChainKind {
     Counted,
     /// Synthesised from the readouts ([`Chain::Readout`]).
     Readout,
+    /// The readout chain's points as its states ([`Chain::Points`]).
+    Points,
 }
 
 impl ChainKind {
-    /// `"counted"` or `"readout"`.
+    /// `"counted"`, `"readout"` or `"points"`.
     pub fn from_name(name: &str) -> Result<Self> {
         match name {
             "counted" => Ok(Self::Counted),
             "readout" => Ok(Self::Readout),
+            "points" => Ok(Self::Points),
             other => Err(value_error!(
-                "chain must be \"counted\" or \"readout\", got {other:?}"
+                "chain must be \"counted\", \"readout\" or \"points\", got {other:?}"
             )),
         }
     }
@@ -329,7 +334,8 @@ impl PlannerKind {
             step_cost,
             action_input,
         } = options;
-        let readout_chain = name == "value" && chain == Some(ChainKind::Readout);
+        let on_points = name == "value" && chain == Some(ChainKind::Points);
+        let readout_chain = on_points || (name == "value" && chain == Some(ChainKind::Readout));
         let refuse = |given: bool, what: &str, who: &str| {
             if given {
                 Err(value_error!(
@@ -369,6 +375,12 @@ impl PlannerKind {
             "a hold, a blend, a seed or an action input",
             "a value planner on the readout chain (chain=\"readout\")",
         )?;
+        if on_points && (blend.is_some() || action_input == Some(true)) {
+            return Err(value_error!(
+                "a point chain steps each action's own readout and blends with no counted \
+                 chain: give neither a blend nor action_input (chain=\"readout\" takes them)"
+            ));
+        }
         refuse(
             neighbours.is_some() && name != "value",
             "neighbours",
@@ -406,14 +418,19 @@ impl PlannerKind {
                         ));
                     }
                     let hold = hold.unwrap_or(chain::DEFAULT_HOLD);
-                    Chain::Readout(Synthesis {
+                    let synthesis = Synthesis {
                         hold,
                         max_hold: max_hold.unwrap_or(hold),
                         samples: samples.unwrap_or(chain::DEFAULT_CHAIN_SAMPLES),
                         blend,
                         seed: seed.unwrap_or(0),
                         action_input: action_input.unwrap_or(false),
-                    })
+                    };
+                    if on_points {
+                        Chain::Points(synthesis)
+                    } else {
+                        Chain::Readout(synthesis)
+                    }
                 } else {
                     Chain::Counted
                 };
@@ -424,7 +441,11 @@ impl PlannerKind {
                     local: local.then(|| Local {
                         action_cost: action_cost.unwrap_or(DEFAULT_ACTION_COST),
                     }),
-                    neighbours: neighbours.unwrap_or(1),
+                    neighbours: neighbours.unwrap_or(if on_points {
+                        DEFAULT_POINT_NEIGHBOURS
+                    } else {
+                        1
+                    }),
                     step_cost: step_cost.unwrap_or(0.0),
                 }
             }
@@ -549,7 +570,7 @@ impl PlannerKind {
             || matches!(
                 self,
                 Self::Value {
-                    chain: Chain::Readout(_),
+                    chain: Chain::Readout(_) | Chain::Points(_),
                     ..
                 }
             )
@@ -562,7 +583,7 @@ impl PlannerKind {
         match self {
             Self::Mpc { samples, .. } => Some(*samples),
             Self::Value {
-                chain: Chain::Readout(synthesis),
+                chain: Chain::Readout(synthesis) | Chain::Points(synthesis),
                 ..
             } => Some(synthesis.samples),
             _ => None,
@@ -591,6 +612,10 @@ impl PlannerKind {
                 chain: Chain::Readout(_),
                 ..
             } => "value planner on the readout chain".into(),
+            Self::Value {
+                chain: Chain::Points(_),
+                ..
+            } => "value planner on the point chain".into(),
             Self::Value { local: Some(_), .. } => "value planner with a local lqr".into(),
             other => format!("{} planner", other.name()),
         }
@@ -650,10 +675,10 @@ impl PlannerKind {
                 }
                 match chain {
                     Chain::Counted => Ok(()),
-                    Chain::Readout(_) if horizon.is_some() => Err(value_error!(
+                    Chain::Readout(_) | Chain::Points(_) if horizon.is_some() => Err(value_error!(
                         "a value planner on the readout chain takes no horizon"
                     )),
-                    Chain::Readout(synthesis) => synthesis.check(),
+                    Chain::Readout(synthesis) | Chain::Points(synthesis) => synthesis.check(),
                 }
             }
             Self::Lqr {
@@ -833,6 +858,8 @@ pub struct Planner {
     readout: Readout,
     /// A readout chain and the points it was synthesised from.
     synthesised: Option<Arc<Synthesised>>,
+    /// A point chain's points and values.
+    points: Option<Arc<points::PointValues>>,
     /// The continuous predictions a rollout, LQR, model-predictive or
     /// hybrid planner decides on.
     rollouts: Option<Rollouts>,
@@ -893,6 +920,7 @@ pub(crate) struct Scratch {
     lqr: Option<LqrScratch>,
     q: Vec<f64>,
     neighbours: NeighbourScratch,
+    points: Option<points::PointScratch>,
 }
 
 impl Planner {
@@ -986,7 +1014,15 @@ impl Planner {
         let readout = prediction.map_or(Readout::Mode, |p| p.reading.readout);
         // Every planner on a continuous readout decides on it, but for the
         // value planner, whose readout chain leaves it a table.
-        let decides_on_readout = !matches!(kind, PlannerKind::Value { local: None, .. });
+        // A point chain decides on the readout too.
+        let decides_on_readout = !matches!(
+            kind,
+            PlannerKind::Value {
+                local: None,
+                chain: Chain::Counted | Chain::Readout(_),
+                ..
+            }
+        );
         let rollouts = prediction.filter(|_| decides_on_readout).map(|p| Rollouts {
             maps: p.maps.clone(),
             reading: p.reading,
@@ -1018,7 +1054,11 @@ impl Planner {
             (Some(Chain::Readout(synthesis)), Some(on)) => Some(chain::synthesise(on, synthesis)),
             _ => None,
         };
-        let mut kept = None;
+        let mut point_set = match (kind.chain(), &imagined) {
+            (Some(Chain::Points(synthesis)), Some(on)) => Some(chain::points_of(on, synthesis)),
+            _ => None,
+        };
+        let (mut kept, mut point_values) = (None, None);
         let model = match (kind, &imagined) {
             (PlannerKind::Lqr { .. } | PlannerKind::Mpc { .. }, Some(on)) => {
                 let on = model_based::On {
@@ -1033,9 +1073,9 @@ impl Planner {
                 // The chain's own points, or (on the counted chain) the
                 // points a readout chain would step.
                 let unit_points;
-                let starts: &[f32] = match &synthesised {
-                    Some((_, points, _)) => points,
-                    None => {
+                let starts: &[f32] = match (&synthesised, &point_set) {
+                    (Some((_, points, _)), _) | (None, Some((points, _))) => points,
+                    (None, None) => {
                         unit_points = chain::unit_points(on).0;
                         &unit_points
                     }
@@ -1048,6 +1088,24 @@ impl Planner {
             (PlannerKind::Search { horizon }, _) => search::final_cost(table, &costs, horizon),
             (PlannerKind::Path { horizon, discount }, _) => {
                 search::path_cost(table, &costs, horizon, discount)
+            }
+            (
+                PlannerKind::Value {
+                    discount,
+                    chain: Chain::Points(synthesis),
+                    neighbours,
+                    ..
+                },
+                _,
+            ) => {
+                let on = imagined.as_ref().expect("a point chain plans on a readout");
+                let (points, units) = point_set.take().expect("drawn above");
+                let follow = chain::Follow::of(on, &synthesis);
+                let (values, tables) = points::PointValues::compile(
+                    &follow, som, points, &units, neighbours, discount,
+                );
+                point_values = Some(Arc::new(values));
+                tables
             }
             (
                 PlannerKind::Value {
@@ -1098,6 +1156,7 @@ impl Planner {
             iterations: tables.iterations,
             readout,
             synthesised: kept,
+            points: point_values,
             rollouts,
             model,
         })
@@ -1125,6 +1184,12 @@ impl Planner {
     /// The readout chain this value planner planned on, and its points.
     pub fn synthesised(&self) -> Option<&Synthesised> {
         self.synthesised.as_deref()
+    }
+
+    /// A point chain's points (rows of D) and their values `V(x_i)`
+    /// (`planner/points.rs`).
+    pub fn point_chain(&self) -> Option<(&[f32], &[f64])> {
+        self.points.as_deref().map(|p| (p.points(), p.values()))
     }
 
     /// The hybrid's level `l`: decisions from states of LQR cost-to-go
@@ -1220,6 +1285,7 @@ impl Planner {
             lqr: None,
             q: vec![0.0; self.table.n_actions()],
             neighbours: NeighbourScratch::default(),
+            points: None,
         }
     }
 
@@ -1227,6 +1293,7 @@ impl Planner {
     pub(crate) fn decide(&self, u: &[f32], scratch: &mut Scratch) -> usize {
         match (&self.rollouts, &self.model) {
             (None, _) => self.act_from_cell(u, scratch),
+            (Some(_), None) if self.points.is_some() => self.act_from_cell(u, scratch),
             (Some(rollouts), None) => self.search_rollouts(rollouts, u).actions[0],
             (Some(_), Some(model))
                 if model
@@ -1260,13 +1327,50 @@ impl Planner {
 
     /// The table's action for checked state `u`: the winner's, or with
     /// `neighbours > 1` the action of the interpolated action values
-    /// ([`neighbours`]).
+    /// ([`neighbours`]); a point chain's decision from `u` itself
+    /// (`planner/points.rs`).
     fn act_from_cell(&self, u: &[f32], scratch: &mut Scratch) -> usize {
+        if let (Some(values), Some(rollouts)) = (&self.points, &self.rollouts) {
+            let predictor = rollouts.predictor(&self.som);
+            let follow = self.point_follow(&predictor, values);
+            let buffers = scratch
+                .points
+                .get_or_insert_with(|| points::PointScratch::new(&self.som));
+            return values.act(&follow, u, buffers, &mut scratch.q);
+        }
         match self.kind.neighbours() {
             Some(k) if k > 1 => {
                 neighbours::interpolated_action(&self.som, &self.q, k, u, &mut scratch.neighbours)
             }
             _ => self.act_from_unit(self.som.winner(u, &mut scratch.distances)),
+        }
+    }
+
+    /// How a point chain's decisions follow a state: as its points were
+    /// followed when it was compiled.
+    fn point_follow<'a>(
+        &'a self,
+        predictor: &'a Predictor<'a>,
+        values: &'a points::PointValues,
+    ) -> chain::Follow<'a> {
+        let synthesis = self
+            .kind
+            .chain()
+            .and_then(|c| c.synthesis().copied())
+            .expect("a point chain has its synthesis");
+        let discount = self.kind.discount().unwrap_or(DEFAULT_VALUE_DISCOUNT);
+        chain::Follow {
+            predictor,
+            inputs: None,
+            n_actions: self.table.n_actions(),
+            target: &self.target,
+            precision: self.goal.precision(),
+            discount,
+            stay: chain::end_multiple(self.goal.at_end(), discount),
+            ends: values.ends(),
+            step_cost: self.kind.step_cost().unwrap_or(0.0),
+            hold: synthesis.hold,
+            max_hold: synthesis.max_hold,
         }
     }
 
@@ -1353,7 +1457,23 @@ impl Planner {
                         "a plan of the lqr planner takes 1..={MAX_HORIZON} steps, got {steps}"
                     ));
                 }
-                self.lqr_rollout(rollouts, &model.lqr, u, steps)
+                self.decision_rollout(rollouts, u, steps, model.lqr.value_f32(u))
+            }
+            None if self.points.is_some() => {
+                let steps = steps.ok_or_else(|| {
+                    value_error!(
+                        "the value planner on the point chain plans any number of steps; give steps"
+                    )
+                })?;
+                if steps == 0 || steps > MAX_HORIZON {
+                    return Err(value_error!(
+                        "a plan of the value planner takes 1..={MAX_HORIZON} steps, got {steps}"
+                    ));
+                }
+                let mut first = self.scratch();
+                self.act_from_cell(u, &mut first);
+                let cost = first.q.iter().copied().fold(f64::INFINITY, f64::min);
+                self.decision_rollout(rollouts, u, steps, cost)
             }
             _ => {
                 let horizon = self.kind.horizon().unwrap_or(1);

@@ -184,14 +184,14 @@ impl Planner {
         }
     }
 
-    /// The decisions (LQR's, or the hybrid's) from `u` for `steps` steps on
-    /// the readout, and LQR's cost-to-go of the start.
-    pub(super) fn lqr_rollout(
+    /// The decisions (LQR's, the hybrid's or a point chain's) from `u` for
+    /// `steps` steps on the readout, with `cost` the start's.
+    pub(super) fn decision_rollout(
         &self,
         rollouts: &Rollouts,
-        lqr: &Lqr,
         u: &[f32],
         steps: usize,
+        cost: f64,
     ) -> rollout::Best {
         let predictor = rollouts.predictor(&self.som);
         let d = self.som.dim();
@@ -209,7 +209,7 @@ impl Planner {
         rollout::Best {
             actions,
             states,
-            cost: lqr.value_f32(u),
+            cost,
         }
     }
 }

@@ -98,6 +98,20 @@ impl PyPlanner {
         Ok(Some(out))
     }
     #[getter]
+    fn point_chain<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some((points, values)) = self.0.point_chain() else {
+            return Ok(None);
+        };
+        let out = PyDict::new(py);
+        let d = self.0.som().dim();
+        out.set_item(
+            "points",
+            PyArray1::from_slice(py, points).reshape([values.len(), d])?,
+        )?;
+        out.set_item("values", PyArray1::from_slice(py, values))?;
+        Ok(Some(out))
+    }
+    #[getter]
     fn goal(&self) -> PyGoal {
         PyGoal(self.0.goal().clone())
     }

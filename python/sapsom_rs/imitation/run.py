@@ -67,11 +67,11 @@ PRECISIONS = ("spread", "task")
 #: demonstrated swing cannot follow), the tracker taking over there.
 LEADS = ("track", "goal")
 
-#: Points per unit of the lead-in's readout chain where the task's planner
-#: plans on one: the swing-up towards one state is not scored, and 16 points
-#: compile it within a new demonstration's budget (Pendulum's recipe, 64
-#: points: 91 to 117 ms; 16: 30 to 38 ms, its imitations as close on the
-#: tuning seeds, 0.27 rad against 0.30).
+#: Points per unit of the lead-in's readout or point chain where the task's
+#: planner plans on one: the swing-up towards one state is not scored, and
+#: fewer points compile it sooner. Pendulum's point chain from 16 points a
+#: unit compiles in about 93 ms (64, the recipe's: about 370 ms; 8: 53 ms,
+#: its imitations 0.188 rad on the tuning seeds against 16's 0.175).
 LEAD_CHAIN_SAMPLES = 16
 
 #: The settings a run takes where it gives none.
@@ -248,8 +248,8 @@ def babble_toward(task: Task, agent: SapSomAgent, trajectory: Trajectory, env_st
 def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demonstration) -> Lead:
     """The task's own planner (its recipe's planning, continuous or not)
     towards the first scored target, with the task's goal precision, until
-    ``score_from``; a readout chain from :data:`LEAD_CHAIN_SAMPLES` points
-    per unit."""
+    ``score_from``; a readout or point chain from :data:`LEAD_CHAIN_SAMPLES`
+    points per unit."""
     target = trajectory.targets[demo.score_from // task.action_repeat]
     goal = agent.planned(Goal(target, list(task.precision), imprint=False, at_end=task.at_end))
     planning, model = task.recipe.planning, agent.model
@@ -257,7 +257,7 @@ def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demons
         planner = model.continuous_planner(goal, **planning.continuous_settings(agent.env))
         box = isinstance(agent.env, GymnasiumEnvironment) and agent.env.action_values is not None
         return Lead(planner.act if box else planner.act_discrete, demo.score_from)
-    if planning.chain == "readout":
+    if planning.chain in ("readout", "points"):
         planning = replace(planning, samples=LEAD_CHAIN_SAMPLES)
     return Lead(model.planner(goal, planning.spec()).act, demo.score_from)
 

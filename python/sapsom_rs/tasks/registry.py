@@ -368,10 +368,10 @@ SWING_UP_ACROBOT = replace(
 )
 
 #: Pendulum-v1: 100 exploration episodes of 100 environment steps (the
-#: task acts on every step) on a 22 x 22 map, two replays, the chain held 4
-#: steps from 64 points per unit, and the goal held by LQR where the model
-#: says LQR holds it (``local="lqr"``: the chain's units are too coarse to
-#: balance on).
+#: task acts on every step) on a 22 x 22 map, two replays, and the value
+#: planner on the point chain (``chain="points"``): 64 points per unit, each
+#: followed 2 steps under each torque, the values at the points themselves
+#: (a unit's cell is too coarse to time a swing or to balance on).
 SWING_UP_PENDULUM = replace(
     SWING_UP,
     name="pendulum",
@@ -381,7 +381,7 @@ SWING_UP_PENDULUM = replace(
     train_episodes=80,
     exploration_steps=100,
     replays=2,
-    planning=Planning("value", discount=0.99, chain="readout", hold=4, samples=64, local="lqr"),
+    planning=Planning("value", discount=0.99, chain="points", samples=64),
 )
 
 register(

@@ -1,0 +1,143 @@
+"""The value planner on the point chain: its points' values against a float64
+numpy solve of the same rule (the readout chain's follows, Shepard's weights
+over the nearest points, value iteration), its decisions and unit tables from
+those values, and what it refuses (Pendulum's resting state is
+tested beside the readout chain's).
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sapsom_rs import Goal, PlannerSpec, SapSom
+from test_model_control import train
+from test_readout_chain import UPRIGHT, follow
+
+
+@pytest.fixture(scope="module")
+def cartpole() -> SapSom:
+    return train(
+        SapSom(rows=6, cols=6, seed=4, readout_ridge=1e-6, learn_termination=True), 40, seed=2
+    )
+
+
+def shepard(model: SapSom, points: np.ndarray, y: np.ndarray, k: int) -> dict[int, float]:
+    """The ``k`` points nearest ``y`` in the recognition metric (ties by
+    index) and their inverse-distance weights; a point at distance 0 alone."""
+    weights = model.recognition_weights
+    lam = np.ones(points.shape[1]) if weights is None else np.asarray(weights, np.float64)
+    d = (lam * (points.astype(np.float64) - y.astype(np.float64)) ** 2).sum(axis=1)
+    near = np.lexsort((np.arange(len(d)), d))[:k]
+    if d[near[0]] == 0.0:
+        return {int(near[0]): 1.0}
+    w = 1.0 / d[near]
+    return {int(j): float(v) for j, v in zip(near, w / w.sum(), strict=True)}
+
+
+@pytest.mark.parametrize(("hold", "max_hold", "at_end"), [(1, 1, "stay"), (2, 4, "stop")])
+def test_the_point_values_are_the_fixed_point_of_the_numpy_rule(
+    cartpole: SapSom, hold: int, max_hold: int, at_end: str
+) -> None:
+    model, discount, k = cartpole, 0.95, 3
+    goal = Goal(UPRIGHT.target, UPRIGHT.precision, imprint=False, at_end=at_end)
+    options = {"samples": 4, "hold": hold, "max_hold": max_hold, "discount": discount}
+    planner = model.planner(goal, "value", chain="points", neighbours=k, **options)
+    chain = planner.point_chain
+    assert chain is not None
+    assert planner.readout_chain is None
+    # The points are the readout chain's of the same synthesis.
+    readout = model.planner(goal, "value", chain="readout", **options).readout_chain
+    assert readout is not None
+    points, units = chain["points"], readout["point_units"]
+    np.testing.assert_array_equal(points, readout["points"])
+    n_points, n_actions = len(points), model.n_actions
+    rule = {"hold": hold, "max_hold": max_hold, "discount": discount, "goal": goal}
+
+    def outcome(x: np.ndarray, s: int, a: int) -> tuple[float, dict[int, float]]:
+        cost, _, mass, landing = follow(model, x, s, a, **rule)
+        if mass <= 0.0:
+            return cost, {}
+        return cost, {j: mass * w for j, w in shepard(model, points, landing, k).items()}
+
+    cost = np.zeros((n_actions, n_points))
+    landing = np.zeros((n_actions, n_points, n_points))
+    for i in range(n_points):
+        for a in range(n_actions):
+            cost[a, i], weights = outcome(points[i], int(units[i]), a)
+            for j, m in weights.items():
+                landing[a, i, j] = m
+    assert (landing.sum(axis=2) <= discount + 1e-12).all()
+    v = np.zeros(n_points)
+    for _ in range(20_000):
+        new = (cost + landing @ v).min(axis=0)
+        if np.max(np.abs(new - v)) < 1e-12:
+            break
+        v = new
+    # Value iteration stops within 1e-4 of the largest value (its bound).
+    tolerance = 1e-4 * np.abs(v).max()
+    np.testing.assert_allclose(chain["values"], v, rtol=0, atol=tolerance)
+
+    # The unit tables: the decision's action values at every codebook vector.
+    codebook = model.codebook.reshape(model.n_units, -1)
+    for s, w in enumerate(codebook):
+        for a in range(n_actions):
+            c, weights = outcome(w, s, a)
+            q = c + sum(m * v[j] for j, m in weights.items())
+            assert planner.q_values[a, s] == pytest.approx(q, abs=2 * tolerance)
+    np.testing.assert_array_equal(planner.policy, np.argmin(planner.q_values, axis=0))
+
+    # A decision from a state off the codebook follows the state itself.
+    rng = np.random.default_rng(5)
+    for u in rng.normal(0.0, [0.3, 0.5, 0.05, 0.5], size=(20, 4)).astype(np.float32):
+        s = model.winner(u)
+        q = [
+            c + sum(m * v[j] for j, m in weights.items())
+            for c, weights in (outcome(u, s, a) for a in range(n_actions))
+        ]
+        if np.sort(q)[1] - np.min(q) > 4 * tolerance:
+            assert planner.act(u) == int(np.argmin(q))
+
+
+def test_a_point_chain_plans_the_decisions_it_makes(cartpole: SapSom) -> None:
+    planner = cartpole.planner(UPRIGHT, "value", chain="points", samples=4)
+    u = np.array([0.0, 0.1, 0.02, -0.1], dtype=np.float32)
+    plan = cartpole.planner(UPRIGHT, planner.spec).plan(u, steps=5)
+    assert plan.actions[0] == planner.act(u)
+    assert np.asarray(plan.states).shape == (5, 4)
+    np.testing.assert_array_equal(plan.actions[1], planner.act(np.asarray(plan.states)[0]))
+    with pytest.raises(ValueError, match="give steps"):
+        planner.plan(u)
+
+
+def test_a_point_spec_defaults_and_round_trips() -> None:
+    spec = PlannerSpec("value", chain="points", local="lqr")
+    assert (spec.chain, spec.neighbours, spec.hold, spec.samples) == ("points", 16, 2, 16)
+    assert spec.readout == "local_linear"
+    assert pickle.loads(pickle.dumps(spec)) == spec == PlannerSpec(**spec.to_dict())
+    assert spec != PlannerSpec("value", chain="readout", local="lqr", neighbours=16)
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"blend": 10.0}, "point chain"),
+        ({"action_input": True}, "point chain"),
+        ({"horizon": 5}, "no horizon"),
+        ({"neighbours": 0}, "neighbours must be"),
+    ],
+)
+def test_a_point_chain_refuses_what_it_does_not_take(
+    options: dict[str, object], match: str
+) -> None:
+    with pytest.raises(ValueError, match=match):
+        PlannerSpec("value", chain="points", **options)  # type: ignore[arg-type]
+
+
+def test_a_point_chain_says_why_it_has_no_policy_artifact(cartpole: SapSom, tmp_path: Path) -> None:
+    planner = cartpole.planner(UPRIGHT, "value", chain="points", samples=2)
+    with pytest.raises(ValueError, match="nearest-neighbour search"):
+        planner.save_policy(tmp_path / "policy.bin")
+    assert not (tmp_path / "policy.bin").exists()
