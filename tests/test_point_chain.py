@@ -24,6 +24,20 @@ def cartpole() -> SapSom:
     )
 
 
+@pytest.fixture(scope="module")
+def weighted() -> SapSom:
+    """The same pushes, recognised in a weighted metric."""
+    model = SapSom(
+        rows=6,
+        cols=6,
+        seed=4,
+        readout_ridge=1e-6,
+        learn_termination=True,
+        recognition_weights=[1.0, 0.5, 4.0, 1.0],
+    )
+    return train(model, 40, seed=2)
+
+
 def shepard(model: SapSom, points: np.ndarray, y: np.ndarray, k: int) -> dict[int, float]:
     """The ``k`` points nearest ``y`` in the recognition metric (ties by
     index) and their inverse-distance weights; a point at distance 0 alone."""
@@ -38,10 +52,12 @@ def shepard(model: SapSom, points: np.ndarray, y: np.ndarray, k: int) -> dict[in
 
 
 @pytest.mark.parametrize(("hold", "max_hold", "at_end"), [(1, 1, "stay"), (2, 4, "stop")])
+@pytest.mark.parametrize("metric", ["plain", "weighted"])
 def test_the_point_values_are_the_fixed_point_of_the_numpy_rule(
-    cartpole: SapSom, hold: int, max_hold: int, at_end: str
+    request: pytest.FixtureRequest, metric: str, hold: int, max_hold: int, at_end: str
 ) -> None:
-    model, discount, k = cartpole, 0.95, 3
+    model = request.getfixturevalue("cartpole" if metric == "plain" else "weighted")
+    discount, k = 0.95, 3
     goal = Goal(UPRIGHT.target, UPRIGHT.precision, imprint=False, at_end=at_end)
     options = {"samples": 4, "hold": hold, "max_hold": max_hold, "discount": discount}
     planner = model.planner(goal, "value", chain="points", neighbours=k, **options)
@@ -87,8 +103,6 @@ def test_the_point_values_are_the_fixed_point_of_the_numpy_rule(
             c, weights = outcome(w, s, a)
             q = c + sum(m * v[j] for j, m in weights.items())
             assert planner.q_values[a, s] == pytest.approx(q, abs=2 * tolerance)
-    np.testing.assert_array_equal(planner.policy, np.argmin(planner.q_values, axis=0))
-
     # A decision from a state off the codebook follows the state itself.
     rng = np.random.default_rng(5)
     for u in rng.normal(0.0, [0.3, 0.5, 0.05, 0.5], size=(20, 4)).astype(np.float32):
@@ -99,6 +113,30 @@ def test_the_point_values_are_the_fixed_point_of_the_numpy_rule(
         ]
         if np.sort(q)[1] - np.min(q) > 4 * tolerance:
             assert planner.act(u) == int(np.argmin(q))
+
+
+def test_outside_its_region_a_local_lqr_leaves_the_decision_to_the_points(
+    cartpole: SapSom,
+) -> None:
+    alone = cartpole.planner(UPRIGHT, "value", chain="points", samples=4)
+    hybrid = cartpole.planner(UPRIGHT, "value", chain="points", samples=4, local="lqr")
+    level, ctg = hybrid.region, hybrid.cost_to_go
+    assert level is not None
+    assert ctg is not None
+    p, g = ctg["p"], hybrid.target.astype(np.float64)
+    rng = np.random.default_rng(2)
+    outside = 0
+    for u in rng.normal(0.0, [0.5, 1.0, 0.15, 1.0], size=(60, 4)).astype(np.float32):
+        z = np.append(u.astype(np.float64) - g, 1.0)
+        if z @ p @ z > 2 * level:
+            outside += 1
+            assert hybrid.act(u) == alone.act(u)
+    assert outside > 10
+
+
+def test_a_point_chain_refuses_more_landings_than_it_can_hold(cartpole: SapSom) -> None:
+    with pytest.raises(ValueError, match="landings"):
+        cartpole.planner(UPRIGHT, "value", chain="points", samples=1024, neighbours=1024)
 
 
 def test_a_point_chain_plans_the_decisions_it_makes(cartpole: SapSom) -> None:

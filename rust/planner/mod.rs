@@ -413,7 +413,7 @@ impl PlannerKind {
                 let chain = if readout_chain {
                     if let Some(horizon) = horizon {
                         return Err(value_error!(
-                            "a value planner on the readout chain iterates to its fixed point \
+                            "a value planner on a readout or point chain iterates to its fixed point \
                              and takes no horizon, got horizon={horizon}"
                         ));
                     }
@@ -676,7 +676,7 @@ impl PlannerKind {
                 match chain {
                     Chain::Counted => Ok(()),
                     Chain::Readout(_) | Chain::Points(_) if horizon.is_some() => Err(value_error!(
-                        "a value planner on the readout chain takes no horizon"
+                        "a value planner on a readout or point chain takes no horizon"
                     )),
                     Chain::Readout(synthesis) | Chain::Points(synthesis) => synthesis.check(),
                 }
@@ -1054,8 +1054,30 @@ impl Planner {
             (Some(Chain::Readout(synthesis)), Some(on)) => Some(chain::synthesise(on, synthesis)),
             _ => None,
         };
-        let mut point_set = match (kind.chain(), &imagined) {
-            (Some(Chain::Points(synthesis)), Some(on)) => Some(chain::points_of(on, synthesis)),
+        let mut point_set = match (kind, &imagined) {
+            (
+                PlannerKind::Value {
+                    chain: Chain::Points(synthesis),
+                    neighbours,
+                    ..
+                },
+                Some(on),
+            ) => {
+                let units = som.grid().len();
+                let landings = [units, synthesis.samples, n_actions, neighbours]
+                    .iter()
+                    .try_fold(1usize, |acc, &x| acc.checked_mul(x));
+                if landings.is_none_or(|l| l > points::MAX_POINT_LANDINGS) {
+                    return Err(value_error!(
+                        "a point chain of {units} units x {} points x {n_actions} actions x \
+                         {neighbours} neighbours would hold more than {} landings; give fewer \
+                         samples or neighbours",
+                        synthesis.samples,
+                        points::MAX_POINT_LANDINGS
+                    ));
+                }
+                Some(chain::points_of(on, &synthesis))
+            }
             _ => None,
         };
         let (mut kept, mut point_values) = (None, None);

@@ -19,23 +19,31 @@
 //! ```
 //!
 //! (a landing on a point, `d_j = 0`, takes that point's value alone;
-//! neighbours at equal distance are taken by index). That is a discounted
+//! neighbours at equal distance are taken by index; a point whose first
+//! readout step leaves the numbers stays where it is, `C = c(x_i)`,
+//! `m = beta`). That is a discounted
 //! semi-Markov chain on the points, `M_a(j, i) = m_a(x_i) w_j(y_a(x_i))`,
 //! whose columns sum to at most `beta`: the readout chain's value iteration
 //! solves it. A decision from a state `u` follows `u` the same way from its
 //! winner and takes `argmin_a C_a(u) + m_a(u) V~(y_a(u))` (the lowest action
 //! on ties); the unit tables (values, action values and policy) are these
-//! at every unit's codebook vector. The chain's resolution is the points',
+//! at every unit's codebook vector, followed from its own unit (a codebook
+//! vector that another unit's equals is decided from that one's). The chain's resolution is the points',
 //! `samples` per unit, which costs a nearest-neighbour search per landing
 //! ([`KdTree`]) at compile and at every decision.
 
 use super::chain::{Follow, FollowScratch, SemiChain, semi_fixed_point};
+use super::goal::weighted_distance;
 use super::value;
 use super::{Tables, greedy};
 use crate::som::Som;
 
 /// The points a landing's value is read from when none are given.
 pub const DEFAULT_POINT_NEIGHBOURS: usize = 16;
+
+/// Most landings a point chain may hold (units x points per unit x actions
+/// x neighbours): about a gigabyte.
+pub const MAX_POINT_LANDINGS: usize = 1 << 26;
 
 /// A column of the chain while it is built: `C_a(x_i)` and the weighted
 /// landings `(j, M_a(j, i))`.
@@ -235,8 +243,15 @@ fn outcome(
     (s, a, x): (usize, usize, &[f32]),
     landing: &mut Vec<(u32, f64)>,
 ) -> f64 {
-    let (cost, _, mass) = follow.follow(&mut scratch.follow, s, a, x);
+    let (mut cost, _, mut mass) = follow.follow(&mut scratch.follow, s, a, x);
     landing.clear();
+    if mass > follow.discount {
+        // Not one step was predicted (the readout left the numbers at once):
+        // the point stays where it is and pays its own cost, as an untrained
+        // column of the value planner stays at its unit.
+        cost = weighted_distance(x, follow.target, follow.precision) + follow.step_cost;
+        mass = follow.discount;
+    }
     if mass > 0.0 {
         tree.nearest(&scratch.follow.current, neighbours, &mut scratch.nearest);
         shepard(&scratch.nearest, landing);
@@ -303,8 +318,13 @@ impl PointValues {
                 .collect()
         });
         // Cell order is a * P + i.
-        let columns =
-            (0..n_actions).flat_map(|a| parts.iter().flat_map(move |part| part[a].clone()));
+        let mut parts = parts;
+        let mut columns = Vec::with_capacity(n_actions * p);
+        for a in 0..n_actions {
+            for part in &mut parts {
+                columns.append(&mut part[a]);
+            }
+        }
         let chain = SemiChain::from_landings(p, columns);
         let solved = semi_fixed_point(&chain, discount, None);
         let this = Self {
@@ -430,6 +450,34 @@ mod tests {
             for k in [1, 5, 16] {
                 tree.nearest(&q, k, &mut out);
                 assert_eq!(out, brute[..k].to_vec(), "query {t}, k {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_tree_breaks_lattice_ties_by_index_and_ignores_unweighted_coordinates() {
+        // A 6 x 6 x 6 lattice: many points at equal distance from a lattice query.
+        let points: Vec<f32> = (0..216)
+            .flat_map(|i| [(i % 6) as f32, ((i / 6) % 6) as f32, (i / 36) as f32])
+            .collect();
+        let weights = [1.0f32, 0.0, 2.0];
+        let tree = KdTree::new(points.clone(), &weights);
+        let mut out = Vec::new();
+        for q in [[2.0f32, 3.0, 1.0], [0.5, 0.0, 2.5], [5.0, 5.0, 5.0]] {
+            let mut brute: Vec<(f64, u32)> = points
+                .chunks_exact(3)
+                .enumerate()
+                .map(|(i, x)| {
+                    let d = (0..3)
+                        .map(|c| f64::from(weights[c]) * f64::from(x[c] - q[c]).powi(2))
+                        .sum();
+                    (d, i as u32)
+                })
+                .collect();
+            brute.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for k in [1, 7, 40, 216, 300] {
+                tree.nearest(&q, k, &mut out);
+                assert_eq!(out, brute[..k.min(216)].to_vec(), "query {q:?}, k {k}");
             }
         }
     }
