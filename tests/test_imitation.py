@@ -152,6 +152,47 @@ def test_an_episode_that_ends_early_holds_nan_after_its_end() -> None:
         imitate(env, tracker, [1], 10, alignment="pace")  # type: ignore[arg-type]
 
 
+class Balancer:
+    """A stand-in planner for a guard: it rates pushing towards the pole's
+    lean best, the other push by the lean's size, in units of 100 per radian."""
+
+    def action_values(self, state: np.ndarray) -> np.ndarray:
+        lean = 100.0 * abs(float(state[2]) + 0.5 * float(state[3]))
+        towards = 1 if state[2] + 0.5 * state[3] > 0 else 0
+        q = np.zeros(2)
+        q[1 - towards] = lean
+        return q
+
+
+def test_a_guard_takes_over_only_what_costs_its_planner_more_than_the_margin() -> None:
+    from sapsom_rs.imitation import Guard
+
+    guard = Guard(Balancer(), margin=2.0)  # type: ignore[arg-type]
+    leaning_right = np.array([0.0, 0.0, 0.05, 0.0], dtype=np.float32)
+    assert guard.check(leaning_right, 0) == 1  # 5 above the best: taken over
+    assert guard.check(leaning_right, 1) is None  # the planner's own choice
+    slight = np.array([0.0, 0.0, 0.01, 0.0], dtype=np.float32)
+    assert guard.check(slight, 0) is None  # 1 above the best: within the margin
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(SapSomError, match="margin"):
+            Guard(Balancer(), margin=bad)  # type: ignore[arg-type]
+
+
+def test_a_guarded_tracker_keeps_the_pole_up_and_counts_what_it_took_over() -> None:
+    from sapsom_rs.imitation import Guard
+
+    env = GymnasiumEnvironment("CartPole-v1", max_steps=500)
+    guard = Guard(Balancer(), margin=2.0)  # type: ignore[arg-type]
+    out = imitate(env, PushRight(), [1, 2], 59, guard=guard)  # type: ignore[arg-type]
+    # Unguarded the pole falls within 60 steps (above); guarded it lasts.
+    assert np.isfinite(out.observations).all()
+    assert 0 < out.overridden < out.decisions
+    continuous = PushRight()
+    continuous.continuous = True  # type: ignore[misc]
+    with pytest.raises(SapSomError, match="continuous"):
+        imitate(env, continuous, [1], 10, guard=guard)  # type: ignore[arg-type]
+
+
 # -- the lead-in --------------------------------------------------------------------------
 
 

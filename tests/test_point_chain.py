@@ -111,6 +111,7 @@ def test_the_point_values_are_the_fixed_point_of_the_numpy_rule(
             c + sum(m * v[j] for j, m in weights.items())
             for c, weights in (outcome(u, s, a) for a in range(n_actions))
         ]
+        np.testing.assert_allclose(planner.action_values(u), q, rtol=0, atol=2 * tolerance)
         if np.sort(q)[1] - np.min(q) > 4 * tolerance:
             assert planner.act(u) == int(np.argmin(q))
 
@@ -132,6 +133,22 @@ def test_outside_its_region_a_local_lqr_leaves_the_decision_to_the_points(
             outside += 1
             assert hybrid.act(u) == alone.act(u)
     assert outside > 10
+
+
+def test_a_table_planner_s_action_values_are_its_winner_s_column(cartpole: SapSom) -> None:
+    planner = cartpole.planner(UPRIGHT, "value", chain="readout", samples=4)
+    for u in np.random.default_rng(1).normal(0.0, 0.2, size=(10, 4)).astype(np.float32):
+        s = cartpole.winner(u)
+        np.testing.assert_array_equal(planner.action_values(u), planner.q_values[:, s])
+    u = np.zeros(4, dtype=np.float32)
+    for refused in (
+        cartpole.planner(UPRIGHT, "lqr"),
+        cartpole.planner(UPRIGHT, "value", chain="readout", neighbours=4),
+    ):
+        with pytest.raises(ValueError, match="keeps no action values"):
+            refused.action_values(u)
+    with pytest.raises(ValueError, match="state"):
+        planner.action_values(np.zeros(3))
 
 
 def test_a_point_chain_refuses_more_landings_than_it_can_hold(cartpole: SapSom) -> None:

@@ -509,6 +509,13 @@ class Planner:
         """The first action from ``state``: ``policy[s*(state)]``, or the
         first action of the best rollout."""
 
+    def action_values(self, state: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """``Q(state, a)`` for every action, shape (n_actions,): the values a
+        decision minimises on the point chain (from ``state`` itself; a local
+        LQR's region aside), or the table's ``Q(s*(state), a)`` of a table
+        planner that decides by the winner. Refused (:class:`SapSomError`) for
+        the planners that search rollouts or interpolate between units."""
+
     def act_batch(self, states: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
     def save_policy(self, path: str | PathLike[str]) -> None:
         """Writes the policy artifact (the layout is ``sapsom_infer::format``)

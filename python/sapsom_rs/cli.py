@@ -207,6 +207,13 @@ def parser() -> argparse.ArgumentParser:
         help="steps time-varying LQR carries each of the search's rollouts past its horizon "
         "(mpc; default: the task's, else 0)",
     )
+    p.add_argument(
+        "--guard",
+        type=float,
+        help="margin of the guard by the task's planner for its goal: it takes a decision over "
+        "where the tracker's costs it more than that (discrete trackers; 0: none; default: the "
+        "task's, else 0)",
+    )
     p.add_argument("--action-cost", type=float, help="rho (default: the task's planning's)")
     p.add_argument("--quick", action="store_true", help="the task's quick budgets (tests, demos)")
     p.add_argument("--no-figures", action="store_true", help="no PNG or GIF")
@@ -361,6 +368,7 @@ def _imitate(args: argparse.Namespace, progress: bool | None, log: Callable[[str
         babble=args.babble,
         horizon=args.horizon,
         tail=args.tail,
+        guard=args.guard,
         action_cost=args.action_cost,
         quick=args.quick,
     )

@@ -1292,6 +1292,41 @@ impl Planner {
         Ok(self.decide(u, &mut self.scratch()))
     }
 
+    /// The action values `Q(u, a)` a decision from state `u` minimises (see
+    /// `planner/points.rs` for the point chain, which follows `u` itself), or
+    /// the table's `Q(s*(u), a)` of a table planner deciding by the winner;
+    /// one per action. Refused for the planners that search rollouts or
+    /// interpolate between units, whose decisions keep no such values.
+    pub fn action_values(&self, u: &[f32]) -> Result<Vec<f64>> {
+        check_vector("state", u, self.som.dim())?;
+        let mut scratch = self.scratch();
+        if self.points.is_some() {
+            // The point chain's own decision, whatever a local LQR decides near the goal.
+            let (values, rollouts) = (self.points.as_deref(), self.rollouts.as_ref());
+            let (values, rollouts) = values
+                .zip(rollouts)
+                .expect("a point chain decides on a readout");
+            let predictor = rollouts.predictor(&self.som);
+            let follow = self.point_follow(&predictor, values);
+            let buffers = scratch
+                .points
+                .get_or_insert_with(|| points::PointScratch::new(&self.som));
+            values.act(&follow, u, buffers, &mut scratch.q);
+            return Ok(scratch.q);
+        }
+        if self.rollouts.is_some() || self.kind.neighbours().is_some_and(|k| k > 1) {
+            return Err(value_error!(
+                "the {} keeps no action values of a state (it searches rollouts or \
+                 interpolates between units); its tables are q_values",
+                self.kind.description()
+            ));
+        }
+        let (n, s) = (self.n_units, self.som.winner(u, &mut scratch.distances));
+        Ok((0..self.table.n_actions())
+            .map(|a| self.q[a * n + s])
+            .collect())
+    }
+
     /// [`Self::act`] for each row of `states`.
     pub fn act_batch(&self, states: &[f32]) -> Result<Vec<usize>> {
         let mut scratch = self.scratch();

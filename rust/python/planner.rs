@@ -149,6 +149,16 @@ impl PyPlanner {
         self.0.act(&u).map_err(to_py)
     }
 
+    fn action_values<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let u = vector(state, "state", self.0.som().dim())?;
+        let q = self.0.action_values(&u).map_err(to_py)?;
+        Ok(PyArray1::from_vec(py, q))
+    }
+
     fn act_batch<'py>(
         &self,
         py: Python<'py>,

@@ -17,6 +17,15 @@ Alignment says which target a decision aims at:
   behind (never running backwards), so the path's shape is kept at the
   agent's own pace.
 
+A guard (:class:`Guard`) keeps the tracker from a fall it cannot see: at
+each decision the task's own planner for its goal scores the model's
+actions, ``Q(u, a)`` (:meth:`sapsom_rs.Planner.action_values`), and where
+the tracker's action costs more than the guard's ``margin`` above the best,
+``Q(u, a_track) - min_a Q(u, a) > margin``, the planner's action is taken
+instead. A tracked hold that can still be kept costs the goal's planner a
+little (the tilt it holds); one that is lost costs it a swing round, far
+above a margin set between the two.
+
 Practice (:func:`practise`) runs the same episodes while the model learns
 from them, so that the model comes to know the states the demonstration
 visits (a shuttle's far ends, which random exploration from a reset rarely
@@ -33,10 +42,10 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from sapsom_rs._core import SapSom, SapSomError, Tracker
+from sapsom_rs._core import Planner, SapSom, SapSomError, Tracker
 from sapsom_rs.environment import GymnasiumEnvironment
 
-__all__ = ["ALIGNMENTS", "Alignment", "Imitation", "Lead", "imitate", "practise"]
+__all__ = ["ALIGNMENTS", "Alignment", "Guard", "Imitation", "Lead", "imitate", "practise"]
 
 Alignment = Literal["time", "phase"]
 ALIGNMENTS: tuple[Alignment, ...] = ("time", "phase")
@@ -53,16 +62,38 @@ class Lead:
     steps: int
 
 
+@dataclass(frozen=True)
+class Guard:
+    """The task's planner for its goal, overriding a discrete tracker's
+    action that costs it more than ``margin`` above its best (see the
+    module)."""
+
+    planner: Planner
+    margin: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.margin) and self.margin > 0):
+            raise SapSomError(f"a guard's margin must be positive and finite, got {self.margin}")
+
+    def check(self, state: npt.NDArray[np.float32], action: int) -> int | None:
+        """The planner's action where ``action`` costs more than the margin
+        above it from ``state``, else None."""
+        q = self.planner.action_values(state)
+        best = int(np.argmin(q))
+        return best if q[action] - q[best] > self.margin else None
+
+
 @dataclass
 class Imitation:
     """The observations of imitation episodes, (N, T + 1, dim) with NaN after
-    an episode's end, the model states they were decided from and the
-    decisions' total time."""
+    an episode's end, the model states they were decided from, the
+    decisions, their total time and how many a guard took over."""
 
     observations: npt.NDArray[np.float64]
     states: list[npt.NDArray[np.float32]]
     decisions: int
     decision_s: float
+    overridden: int = 0
 
 
 def imitate(
@@ -75,21 +106,35 @@ def imitate(
     alignment: Alignment = "time",
     window: int = 10,
     lead: Lead | None = None,
+    guard: Guard | None = None,
 ) -> Imitation:
     """One episode per reset seed of ``env`` (each action held once: the
     repeats are made here), ``steps`` environment steps each, decided by
     ``tracker`` every ``repeat`` steps (see the module); with ``lead``, its
-    policy decides the decisions before its step instead."""
+    policy decides the decisions before its step instead; with ``guard``
+    (a discrete tracker), the guard may take a decision over."""
     _check(env, repeat, alignment, window, steps)
+    if guard is not None and tracker.continuous:
+        raise SapSomError("a guard takes over discrete decisions; the tracker is continuous")
     out = np.full((len(seeds), steps + 1, env.observation_given.size), np.nan)
-    states, decisions, spent = [], 0, 0.0
+    states, decisions, spent, overridden = [], 0, 0.0, 0
     for n, seed in enumerate(seeds):
-        visited, made, took = _episode(
-            env, tracker, int(seed), steps, repeat, alignment, window, out[n], lead=lead
+        episode = _episode(
+            env,
+            tracker,
+            int(seed),
+            steps,
+            repeat,
+            alignment,
+            window,
+            out[n],
+            lead=lead,
+            guard=guard,
         )
-        states.append(visited)
-        decisions, spent = decisions + made, spent + took
-    return Imitation(out, states, decisions, spent)
+        states.append(episode.states)
+        decisions, spent = decisions + episode.decisions, spent + episode.decision_s
+        overridden += episode.overridden
+    return Imitation(out, states, decisions, spent, overridden)
 
 
 def practise(
@@ -139,10 +184,10 @@ def _episode(
     out: npt.NDArray[np.float64],
     model: SapSom | None = None,
     lead: Lead | None = None,
-) -> tuple[npt.NDArray[np.float32], int, float]:
+    guard: Guard | None = None,
+) -> _Episode:
     """One episode into ``out`` (T + 1 rows, NaN after an early end), learned
-    by ``model`` where given; the model states decided from, the decisions
-    and their time."""
+    by ``model`` where given."""
     path = tracker.trajectory
     state = env.reset(seed)
     out[:] = np.nan
@@ -151,7 +196,7 @@ def _episode(
         model.begin_episode(state)
     visited = [state]
     floor = lead.steps // repeat if lead is not None else 0
-    phase, done, t, spent = 0, False, 0, 0.0
+    phase, done, t, spent, overridden = 0, False, 0, 0.0, 0
     terminated = False
     while t < steps and not done:
         started = time.perf_counter()
@@ -164,6 +209,9 @@ def _episode(
             else:
                 phase = k
             action = tracker.act(state, phase)
+            taken = guard.check(state, action) if guard is not None else None
+            if taken is not None:
+                action, overridden = taken, overridden + 1
         spent += time.perf_counter() - started
         continuous = isinstance(action, np.ndarray)
         for _ in range(repeat):
@@ -184,4 +232,15 @@ def _episode(
         visited.append(state)
     if model is not None:
         model.end_episode(terminated=terminated)
-    return np.asarray(visited, dtype=np.float32), len(visited) - 1, spent
+    return _Episode(np.asarray(visited, dtype=np.float32), len(visited) - 1, spent, overridden)
+
+
+@dataclass
+class _Episode:
+    """One episode's model states, its decisions, their time and the
+    decisions a guard took over."""
+
+    states: npt.NDArray[np.float32]
+    decisions: int
+    decision_s: float
+    overridden: int

@@ -30,7 +30,15 @@ from sapsom_rs._core import Goal, SapSomError, Tracker, Trajectory
 from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.environment import GymnasiumEnvironment
 from sapsom_rs.imitation.demo import Demonstration, load
-from sapsom_rs.imitation.loop import ALIGNMENTS, Alignment, Imitation, Lead, imitate, practise
+from sapsom_rs.imitation.loop import (
+    ALIGNMENTS,
+    Alignment,
+    Guard,
+    Imitation,
+    Lead,
+    imitate,
+    practise,
+)
 from sapsom_rs.imitation.metrics import score
 from sapsom_rs.loops import seeds_for
 from sapsom_rs.paper.reproduce import write_results
@@ -75,7 +83,13 @@ LEADS = ("track", "goal")
 LEAD_CHAIN_SAMPLES = 16
 
 #: The settings a run takes where it gives none.
-DEFAULTS: dict[str, Any] = {"planner": "lqr", "precision": "spread", "babble": 0, "lead": "track"}
+DEFAULTS: dict[str, Any] = {
+    "planner": "lqr",
+    "precision": "spread",
+    "babble": 0,
+    "lead": "track",
+    "guard": 0.0,
+}
 
 #: The settings of a task where they differ from :data:`DEFAULTS`, chosen on
 #: seeds 100..109 only:
@@ -89,10 +103,20 @@ DEFAULTS: dict[str, Any] = {"planner": "lqr", "precision": "spread", "babble": 0
 #:   torques held two steps each cannot follow a hold between them by a
 #:   linearisation. Its rollouts carry a tail of 5 steps (``tail``): a hold
 #:   near the largest angle the torques can hold is scored by what they can
-#:   do, not by the relaxation's quadratic cost-to-go.
+#:   do, not by the relaxation's quadratic cost-to-go. A guard of margin 60
+#:   (``guard``; :class:`sapsom_rs.imitation.loop.Guard`) lets the task's
+#:   planner for the upright goal take a decision over where the search's
+#:   would cost it more than that: a hold that is being lost, which the
+#:   search's horizon and tail are too short to see.
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "InvertedPendulum-v5": {"babble": 6000},
-    "Pendulum-v1": {"lead": "goal", "planner": "mpc", "precision": "task", "tail": 5},
+    "Pendulum-v1": {
+        "lead": "goal",
+        "planner": "mpc",
+        "precision": "task",
+        "tail": 5,
+        "guard": 60.0,
+    },
 }
 
 
@@ -125,6 +149,9 @@ class ImitateConfig:
     babble: int | None = None
     #: One of :data:`LEADS`.
     lead: str | None = None
+    #: The margin of a guard by the task's planner for its goal
+    #: (:class:`sapsom_rs.imitation.loop.Guard`; discrete trackers); 0: none.
+    guard: float | None = None
 
     def resolved(self) -> ImitateConfig:
         """The config with every unset setting filled in for its task."""
@@ -147,6 +174,8 @@ class ImitateConfig:
             )
         if self.alignment not in ALIGNMENTS:
             raise SapSomError(f"alignment must be one of {ALIGNMENTS}, got {self.alignment!r}")
+        if self.guard is not None and not (np.isfinite(self.guard) and self.guard >= 0):
+            raise SapSomError(f"guard must be a margin >= 0 (0: none), got {self.guard}")
         if self.lead is not None and self.lead not in LEADS:
             raise SapSomError(f"lead must be one of {LEADS}, got {self.lead!r}")
         if isinstance(self.precision, str) and self.precision not in PRECISIONS:
@@ -262,6 +291,29 @@ def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demons
     return Lead(model.planner(goal, planning.spec()).act, demo.score_from)
 
 
+def guard_line(guard: dict[str, Any]) -> str:
+    """The report's words on the guard, or nothing without one."""
+    if not guard["margin"]:
+        return ""
+    return (
+        f" Guarded by the task's planner for its goal (margin {guard['margin']:g}, compiled in "
+        f"{guard['compile_ms']:.0f} ms): it took over {guard['overridden']} of "
+        f"{guard['decisions']} decisions."
+    )
+
+
+def guard_of(task: Task, agent: SapSomAgent, margin: float) -> Guard:
+    """The guard of ``margin`` by the task's own planner (its recipe's
+    planning, which must decide among the model's actions) for its goal."""
+    planning = task.recipe.planning
+    if planning.is_continuous:
+        raise SapSomError(
+            f"a guard needs the task's planner to score the model's actions; {task.env_id}'s "
+            "plans continuous ones"
+        )
+    return Guard(agent.model.planner(agent.planned(task.goal()), planning.spec()), margin)
+
+
 def compile_tracker(
     task: Task, agent: SapSomAgent, trajectory: Trajectory, config: ImitateConfig
 ) -> Tracker:
@@ -333,6 +385,8 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
         else None
     )
     compiled = time.perf_counter()
+    guard = guard_of(task, agent, config.guard) if config.guard else None
+    guarded = time.perf_counter()
     seeds = seeds_for(config.seed, "imitation", config.episodes)
     imitation = imitate(
         env,
@@ -343,6 +397,7 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
         alignment=config.alignment,
         window=config.window,
         lead=lead,
+        guard=guard,
     )
     finished = time.perf_counter()
     env.close()
@@ -376,6 +431,12 @@ def run(config: ImitateConfig, *, progress: bool | None = None) -> tuple[dict[st
             "precision": [float(p) for p in trajectory.precisions[0]],
         },
         "tracking": {**tracking, "alignment": config.alignment, "lead": config.lead},
+        "guard": {
+            "margin": config.guard or None,
+            "overridden": imitation.overridden,
+            "decisions": imitation.decisions,
+            "compile_ms": (guarded - compiled) * 1e3,
+        },
         "reset_seeds": seeds,
         "compile_ms": (compiled - trained) * 1e3,
         "decision_us": imitation.decision_s / max(imitation.decisions, 1) * 1e6,
@@ -419,7 +480,8 @@ def report(results: dict[str, Any]) -> str:
         f"Tracker: {tracker['planner']} ({'continuous' if tracker['continuous'] else 'discrete'}"
         f" actions), discount {tracker['discount']}, action cost {tracker['action_cost']}, "
         f"{tracker['targets']} targets, alignment {tracking['alignment']}; compiled in "
-        f"{results['compile_ms']:.1f} ms, {results['decision_us']:.1f} us per decision.",
+        f"{results['compile_ms']:.1f} ms, {results['decision_us']:.1f} us per decision."
+        + guard_line(results["guard"]),
         "",
         "| metric | value |",
         "|---|---|",
