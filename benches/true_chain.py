@@ -12,13 +12,17 @@ also has the readouts' one-step errors against the true dynamics on the
 chain's points (``error_own``: each action's own readout; ``error_input``:
 the one that takes the action as an input), relative to the points' spread.
 
-``--optimum`` (MountainCar-v0 only) adds the best policy: value iteration of
-the time to the flag on a 400 x 400 grid of the true dynamics, at the task's
-action repeat, acting greedily on it.
+``--optimum`` adds the best policy for the task's actions: on MountainCar-v0,
+value iteration of the time to the flag on a 400 x 400 grid of the true
+dynamics at the task's action repeat; on Pendulum-v1, of the environment's own
+cost (discount 0.995) on a 301 x 301 grid of angle and velocity; acting
+greedily on it. (Pendulum's true chain is not built: its rows give the recipe
+and the best policy.)
 
     .venv/bin/python benches/true_chain.py --env MountainCar-v0 --seeds 100-109
     .venv/bin/python benches/true_chain.py --env Acrobot-v1 --seeds 100-103 --episodes 30
     .venv/bin/python benches/true_chain.py --env MountainCar-v0 --seeds 10-19 --optimum
+    .venv/bin/python benches/true_chain.py --env Pendulum-v1 --seeds 10-19 --optimum --episodes 100
 """
 
 from __future__ import annotations
@@ -85,6 +89,61 @@ def mountain_car(
         p, v = np.where(done, p, p2), np.where(done, v, v2)
         done |= (p >= 0.5) & (v >= 0)
     return p, v, steps, done
+
+
+PENDULUM = "Pendulum-v1"
+PENDULUM_TORQUES = (-2.0, 0.0, 2.0)
+
+
+def pendulum(
+    theta: npt.NDArray[np.float64], omega: npt.NDArray[np.float64], torque: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """gymnasium's Pendulum-v1 for one step of ``torque`` from arrays of
+    angles and velocities: the next ones and the step's cost."""
+    wrapped = (theta + np.pi) % (2 * np.pi) - np.pi
+    cost = wrapped**2 + 0.1 * omega**2 + 0.001 * torque**2
+    omega2 = np.clip(omega + (15.0 * np.sin(theta) + 3.0 * torque) * 0.05, -8.0, 8.0)
+    return theta + omega2 * 0.05, omega2, cost
+
+
+def pendulum_optimum(size: int = 301, discount: float = 0.995) -> Callable[[npt.ArrayLike], int]:
+    """The greedy policy on Pendulum's discounted cost with its three torques,
+    by value iteration on a ``size`` x ``size`` grid of angle (periodic) and
+    velocity (bilinear between nodes)."""
+    thetas = np.linspace(-np.pi, np.pi, size, endpoint=False)
+    omegas = np.linspace(-8.0, 8.0, size)
+
+    def interpolate(v, theta, omega):
+        ft = ((theta + np.pi) % (2 * np.pi)) / (2 * np.pi) * size
+        fo = (np.clip(omega, -8.0, 8.0) + 8.0) / 16.0 * (size - 1)
+        i, j = np.floor(ft).astype(int) % size, np.clip(np.floor(fo).astype(int), 0, size - 2)
+        a, b = ft - np.floor(ft), fo - j
+        k = (i + 1) % size
+        return (
+            v[i, j] * (1 - a) * (1 - b)
+            + v[k, j] * a * (1 - b)
+            + v[i, j + 1] * (1 - a) * b
+            + v[k, j + 1] * a * b
+        )
+
+    tt, ww = np.meshgrid(thetas, omegas, indexing="ij")
+    moves = [pendulum(tt, ww, u) for u in PENDULUM_TORQUES]
+    v = np.zeros((size, size))
+    for _ in range(5000):
+        new = np.min([c + discount * interpolate(v, t, w) for t, w, c in moves], axis=0)
+        if np.abs(new - v).max() < 1e-6:
+            break
+        v = new
+
+    def act(u: npt.ArrayLike) -> int:
+        theta, omega = np.array([np.arctan2(u[1], u[0])]), np.array([float(u[2])])
+        q = [
+            c[0] + discount * interpolate(v, t, w)[0]
+            for t, w, c in (pendulum(theta, omega, torque) for torque in PENDULUM_TORQUES)
+        ]
+        return int(np.argmin(q))
+
+    return act
 
 
 def true_chain_q(model: SapSom, planner: Planner, step: Step) -> npt.NDArray[np.float64]:
@@ -224,7 +283,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--rows", type=int, help="the map's side (default the recipe's)")
     parser.add_argument(
-        "--optimum", action="store_true", help="add the best policy (MountainCar-v0)"
+        "--optimum", action="store_true", help="add the best policy (MountainCar-v0, Pendulum-v1)"
     )
     args = parser.parse_args()
     task = registry.get(args.env)
@@ -232,29 +291,33 @@ def main() -> None:
         task.recipe if args.rows is None else replace(task.recipe, rows=args.rows, cols=args.rows)
     )
     task = replace(task, recipe=recipe)
-    step = true_step(args.env, task.action_repeat)
-    best = optimum(task.action_repeat) if args.optimum and args.env == MOUNTAIN_CAR else None
+    step = None if args.env == PENDULUM else true_step(args.env, task.action_repeat)
+    best = None
+    if args.optimum and args.env == MOUNTAIN_CAR:
+        best = optimum(task.action_repeat)
+    elif args.optimum and args.env == PENDULUM:
+        best = pendulum_optimum()
     for seed in parse_seeds(args.seeds):
         config = SolveConfig(args.env, seed=seed, episodes=args.episodes)
         agent, _ = train(task, recipe, config, False)
         planner = agent.model.planner(agent.planned(task.goal()), agent.planning.spec())
-        q = true_chain_q(agent.model, planner, step)
         resets = seeds_for(seed, "evaluation", args.episodes)
-
         row = {
             "env": args.env,
             "seed": seed,
             "rows": recipe.rows,
             "env_steps": agent.env_steps,
             "recipe": score(task, planner.act, resets),
-            "true_chain": score(
-                task, shepard(agent.model, q, planner.spec.neighbours or 1), resets
-            ),
-            "unit_actions_agree": round(
-                float(np.mean(q.argmin(0) == planner.q_values.argmin(0))), 3
-            ),
         }
-        row |= one_step_errors(agent.model, planner, step)
+        if step is not None:
+            q = true_chain_q(agent.model, planner, step)
+            row["true_chain"] = score(
+                task, shepard(agent.model, q, planner.spec.neighbours or 1), resets
+            )
+            row["unit_actions_agree"] = round(
+                float(np.mean(q.argmin(0) == planner.q_values.argmin(0))), 3
+            )
+            row |= one_step_errors(agent.model, planner, step)
         if best is not None:
             row["best_policy"] = score(task, best, resets)
         print(json.dumps(row), flush=True)
