@@ -197,7 +197,12 @@ def test_a_guarded_tracker_keeps_the_pole_up_and_counts_what_it_took_over() -> N
 
 
 def test_the_lead_in_plans_the_tasks_swing_up_on_a_lighter_chain() -> None:
-    from sapsom_rs.imitation.run import LEAD_CHAIN_SAMPLES, lead_in, trajectory_of
+    from sapsom_rs.imitation.run import (
+        LEAD_CHAIN_SAMPLES,
+        LEAD_POINT_NEIGHBOURS,
+        lead_in,
+        trajectory_of,
+    )
     from sapsom_rs.tasks import get
     from sapsom_rs.tasks.solve import SolveConfig, train
 
@@ -212,6 +217,7 @@ def test_the_lead_in_plans_the_tasks_swing_up_on_a_lighter_chain() -> None:
     assert spec.samples == LEAD_CHAIN_SAMPLES
     assert (spec.planner, spec.chain, spec.local) == ("value", planning.chain, planning.local)
     assert spec.chain == "points"
+    assert spec.neighbours == LEAD_POINT_NEIGHBOURS != planning.neighbours
     assert spec.hold == (planning.hold or 2)
     assert lead.steps == demo.score_from > 0
 

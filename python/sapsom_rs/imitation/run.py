@@ -76,11 +76,15 @@ PRECISIONS = ("spread", "task")
 LEADS = ("track", "goal")
 
 #: Points per unit of the lead-in's readout or point chain where the task's
-#: planner plans on one: the swing-up towards one state is not scored, and
-#: fewer points compile it sooner. Pendulum's point chain from 16 points a
-#: unit compiles in about 93 ms (64, the recipe's: about 370 ms; 8: 53 ms,
-#: its imitations 0.188 rad on the tuning seeds against 16's 0.175).
+#: planner plans on one, and the points a landing's value is read from on a
+#: point chain: the swing-up towards one state is not scored, and a lighter
+#: chain compiles within a new demonstration's budget. Pendulum's point chain
+#: from 16 points a unit and 8 neighbours compiles in about 39 ms (the
+#: recipe's 64 points and 16 neighbours: about 370 ms; 16 and 16: 98 ms, its
+#: imitations 0.138 rad on the tuning seeds against 0.144 with 8 neighbours
+#: and 0.150 with 4, 26 ms).
 LEAD_CHAIN_SAMPLES = 16
+LEAD_POINT_NEIGHBOURS = 8
 
 #: The settings a run takes where it gives none.
 DEFAULTS: dict[str, Any] = {
@@ -278,7 +282,8 @@ def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demons
     """The task's own planner (its recipe's planning, continuous or not)
     towards the first scored target, with the task's goal precision, until
     ``score_from``; a readout or point chain from :data:`LEAD_CHAIN_SAMPLES`
-    points per unit."""
+    points per unit (a point chain's landings read from
+    :data:`LEAD_POINT_NEIGHBOURS` points)."""
     target = trajectory.targets[demo.score_from // task.action_repeat]
     goal = agent.planned(Goal(target, list(task.precision), imprint=False, at_end=task.at_end))
     planning, model = task.recipe.planning, agent.model
@@ -288,6 +293,8 @@ def lead_in(task: Task, agent: SapSomAgent, trajectory: Trajectory, demo: Demons
         return Lead(planner.act if box else planner.act_discrete, demo.score_from)
     if planning.chain in ("readout", "points"):
         planning = replace(planning, samples=LEAD_CHAIN_SAMPLES)
+    if planning.chain == "points":
+        planning = replace(planning, neighbours=LEAD_POINT_NEIGHBOURS)
     return Lead(model.planner(goal, planning.spec()).act, demo.score_from)
 
 
