@@ -307,9 +307,10 @@ impl PlannerKind {
     /// search looks 1 step ahead unless told otherwise, the path search needs
     /// a horizon and sums undiscounted costs by default, the value planner
     /// iterates to convergence with discount [`DEFAULT_VALUE_DISCOUNT`] by
-    /// default on the counted chain (a readout chain holds
+    /// default on the counted chain (a readout or point chain holds
     /// [`chain::DEFAULT_HOLD`] steps and steps [`chain::DEFAULT_CHAIN_SAMPLES`]
-    /// points per unit by default); LQR and MPC discount by
+    /// points per unit by default, a point chain reading each landing from
+    /// [`DEFAULT_POINT_NEIGHBOURS`] points); LQR and MPC discount by
     /// [`DEFAULT_LQR_DISCOUNT`] with action cost [`DEFAULT_ACTION_COST`], MPC
     /// looks [`DEFAULT_MPC_HORIZON`] steps ahead with [`DEFAULT_MPC_SAMPLES`]
     /// samples. The search takes no discount; only LQR, MPC and a value
