@@ -13,29 +13,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sapsom_rs import Goal, PlannerSpec, SapSom
-from test_model_control import train
-from test_readout_chain import UPRIGHT, follow
+from test_readout_chain import UPRIGHT, follow, trained
 
 
 @pytest.fixture(scope="module")
 def cartpole() -> SapSom:
-    return train(
-        SapSom(rows=6, cols=6, seed=4, readout_ridge=1e-6, learn_termination=True), 40, seed=2
-    )
+    return trained()
 
 
 @pytest.fixture(scope="module")
 def weighted() -> SapSom:
     """The same pushes, recognised in a weighted metric."""
-    model = SapSom(
-        rows=6,
-        cols=6,
-        seed=4,
-        readout_ridge=1e-6,
-        learn_termination=True,
-        recognition_weights=[1.0, 0.5, 4.0, 1.0],
-    )
-    return train(model, 40, seed=2)
+    return trained(recognition_weights=[1.0, 0.5, 4.0, 1.0])
 
 
 def shepard(model: SapSom, points: np.ndarray, y: np.ndarray, k: int) -> dict[int, float]:

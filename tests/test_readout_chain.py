@@ -19,26 +19,23 @@ from test_model_control import train
 UPRIGHT = Goal([0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 100.0, 1.0], imprint=False, at_end="stay")
 
 
+def trained(**options: object) -> SapSom:
+    """A 6 x 6 map learned from 40 random-push episodes of the native
+    CartPole, with ``options`` for the model."""
+    model = SapSom(rows=6, cols=6, seed=4, readout_ridge=1e-6, learn_termination=True, **options)  # type: ignore[arg-type]
+    return train(model, 40, seed=2)
+
+
 @pytest.fixture(scope="module")
 def cartpole() -> SapSom:
-    return train(
-        SapSom(rows=6, cols=6, seed=4, readout_ridge=1e-6, learn_termination=True), 40, seed=2
-    )
+    return trained()
 
 
 @pytest.fixture(scope="module")
 def cartpole_forces() -> SapSom:
     """The same pushes, learned by a model that knows the force each action
     stands for (so it learns the readout on ``(u, v)`` too)."""
-    model = SapSom(
-        rows=6,
-        cols=6,
-        seed=4,
-        readout_ridge=1e-6,
-        learn_termination=True,
-        action_values=[-1.0, 1.0],
-    )
-    return train(model, 40, seed=2)
+    return trained(action_values=[-1.0, 1.0])
 
 
 def follow(

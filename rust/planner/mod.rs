@@ -1301,18 +1301,8 @@ impl Planner {
     pub fn action_values(&self, u: &[f32]) -> Result<Vec<f64>> {
         check_vector("state", u, self.som.dim())?;
         let mut scratch = self.scratch();
-        if self.points.is_some() {
-            // The point chain's own decision, whatever a local LQR decides near the goal.
-            let (values, rollouts) = (self.points.as_deref(), self.rollouts.as_ref());
-            let (values, rollouts) = values
-                .zip(rollouts)
-                .expect("a point chain decides on a readout");
-            let predictor = rollouts.predictor(&self.som);
-            let follow = self.point_follow(&predictor, values);
-            let buffers = scratch
-                .points
-                .get_or_insert_with(|| points::PointScratch::new(&self.som));
-            values.act(&follow, u, buffers, &mut scratch.q);
+        // The point chain's own decision, whatever a local LQR decides near the goal.
+        if self.act_on_points(u, &mut scratch).is_some() {
             return Ok(scratch.q);
         }
         if self.rollouts.is_some() || self.kind.neighbours().is_some_and(|k| k > 1) {
@@ -1388,13 +1378,8 @@ impl Planner {
     /// ([`neighbours`]); a point chain's decision from `u` itself
     /// (`planner/points.rs`).
     fn act_from_cell(&self, u: &[f32], scratch: &mut Scratch) -> usize {
-        if let (Some(values), Some(rollouts)) = (&self.points, &self.rollouts) {
-            let predictor = rollouts.predictor(&self.som);
-            let follow = self.point_follow(&predictor, values);
-            let buffers = scratch
-                .points
-                .get_or_insert_with(|| points::PointScratch::new(&self.som));
-            return values.act(&follow, u, buffers, &mut scratch.q);
+        if let Some(action) = self.act_on_points(u, scratch) {
+            return action;
         }
         match self.kind.neighbours() {
             Some(k) if k > 1 => {
@@ -1402,6 +1387,18 @@ impl Planner {
             }
             _ => self.act_from_unit(self.som.winner(u, &mut scratch.distances)),
         }
+    }
+
+    /// A point chain's decision from checked state `u`, its action values
+    /// left in `scratch.q`; None for the other planners.
+    fn act_on_points(&self, u: &[f32], scratch: &mut Scratch) -> Option<usize> {
+        let (values, rollouts) = self.points.as_deref().zip(self.rollouts.as_ref())?;
+        let predictor = rollouts.predictor(&self.som);
+        let follow = self.point_follow(&predictor, values);
+        let buffers = scratch
+            .points
+            .get_or_insert_with(|| points::PointScratch::new(&self.som));
+        Some(values.act(&follow, u, buffers, &mut scratch.q))
     }
 
     /// How a point chain's decisions follow a state: as its points were
@@ -1529,7 +1526,7 @@ impl Planner {
                     ));
                 }
                 let mut first = self.scratch();
-                self.act_from_cell(u, &mut first);
+                self.act_on_points(u, &mut first);
                 let cost = first.q.iter().copied().fold(f64::INFINITY, f64::min);
                 self.decision_rollout(rollouts, u, steps, cost)
             }
