@@ -16,8 +16,9 @@ the one that takes the action as an input), relative to the points' spread.
 value iteration of the time to the flag on a 400 x 400 grid of the true
 dynamics at the task's action repeat; on Pendulum-v1, of the environment's own
 cost (discount 0.995) on a 301 x 301 grid of angle and velocity; acting
-greedily on it. (Pendulum's true chain is not built: its rows give the recipe
-and the best policy.)
+greedily on it. (A recipe on the point chain gets no true chain: Pendulum's rows
+give the recipe and the best policy, MountainCar's the recipe, the one-step
+errors on the point chain's points and the best policy.)
 
     .venv/bin/python benches/true_chain.py --env MountainCar-v0 --seeds 100-109
     .venv/bin/python benches/true_chain.py --env Acrobot-v1 --seeds 100-103 --episodes 30
@@ -249,7 +250,8 @@ def one_step_errors(model: SapSom, planner: Planner, step: Step) -> dict[str, fl
     points' spread in it, averaged over the components: each action's own
     readout, and (a model with action values) the one that takes the action
     as an input, both read as the planner reads them."""
-    points, readout = planner.readout_chain["points"], planner.spec.readout
+    chain = planner.readout_chain or planner.point_chain
+    points, readout = chain["points"], planner.spec.readout
     spread = points.std(axis=0) + 1e-12
     errors: dict[str, list[npt.NDArray[np.float64]]] = {"own": [], "input": []}
     for x in points:
@@ -309,7 +311,7 @@ def main() -> None:
             "env_steps": agent.env_steps,
             "recipe": score(task, planner.act, resets),
         }
-        if step is not None:
+        if step is not None and planner.readout_chain is not None:
             q = true_chain_q(agent.model, planner, step)
             row["true_chain"] = score(
                 task, shepard(agent.model, q, planner.spec.neighbours or 1), resets
@@ -317,6 +319,7 @@ def main() -> None:
             row["unit_actions_agree"] = round(
                 float(np.mean(q.argmin(0) == planner.q_values.argmin(0))), 3
             )
+        if step is not None:
             row |= one_step_errors(agent.model, planner, step)
         if best is not None:
             row["best_policy"] = score(task, best, resets)

@@ -137,7 +137,8 @@ def test_directed_exploration_learns_its_episodes_and_is_seeded() -> None:
 
 
 def test_a_recipe_with_directed_exploration_explores_after_its_random_pushes() -> None:
-    # MountainCar's recipe decides from 16 neighbours; its explorer reads the chain alone.
+    # MountainCar's recipe plans on the point chain; its explorer reads those points'
+    # readout chain alone.
     task = get("MountainCar-v0")
     recipe = replace(task.recipe, directed=Directed(episodes=4, support=5.0))
     quick = recipe.scaled(pretrain_episodes=2, train_episodes=3)

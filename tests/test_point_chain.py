@@ -27,6 +27,13 @@ def weighted() -> SapSom:
     return trained(recognition_weights=[1.0, 0.5, 4.0, 1.0])
 
 
+@pytest.fixture(scope="module")
+def forces() -> SapSom:
+    """The same pushes, learned by a model that knows the force each action
+    stands for (its readout on ``(u, v)``, which ``action_input`` steps by)."""
+    return trained(action_values=[-1.0, 1.0])
+
+
 def shepard(model: SapSom, points: np.ndarray, y: np.ndarray, k: int) -> dict[int, float]:
     """The ``k`` points nearest ``y`` in the recognition metric (ties by
     index) and their inverse-distance weights; a point at distance 0 alone."""
@@ -41,14 +48,23 @@ def shepard(model: SapSom, points: np.ndarray, y: np.ndarray, k: int) -> dict[in
 
 
 @pytest.mark.parametrize(("hold", "max_hold", "at_end"), [(1, 1, "stay"), (2, 4, "stop")])
-@pytest.mark.parametrize("metric", ["plain", "weighted"])
+@pytest.mark.parametrize("model_name", ["cartpole", "weighted", "forces"])
 def test_the_point_values_are_the_fixed_point_of_the_numpy_rule(
-    request: pytest.FixtureRequest, metric: str, hold: int, max_hold: int, at_end: str
+    request: pytest.FixtureRequest, model_name: str, hold: int, max_hold: int, at_end: str
 ) -> None:
-    model = request.getfixturevalue("cartpole" if metric == "plain" else "weighted")
+    """Each action's own readout in the plain and the weighted metric; the
+    readout on ``(u, v_a)`` (``action_input``) with a step cost."""
+    model = request.getfixturevalue(model_name)
     discount, k = 0.95, 3
     goal = Goal(UPRIGHT.target, UPRIGHT.precision, imprint=False, at_end=at_end)
-    options = {"samples": 4, "hold": hold, "max_hold": max_hold, "discount": discount}
+    options: dict[str, object] = {
+        "samples": 4,
+        "hold": hold,
+        "max_hold": max_hold,
+        "discount": discount,
+    }
+    if model_name == "forces":
+        options |= {"action_input": True, "step_cost": 2.0}
     planner = model.planner(goal, "value", chain="points", neighbours=k, **options)
     chain = planner.point_chain
     assert chain is not None
@@ -60,6 +76,7 @@ def test_the_point_values_are_the_fixed_point_of_the_numpy_rule(
     np.testing.assert_array_equal(points, readout["points"])
     n_points, n_actions = len(points), model.n_actions
     rule = {"hold": hold, "max_hold": max_hold, "discount": discount, "goal": goal}
+    rule |= {key: options[key] for key in ("action_input", "step_cost") if key in options}
 
     def outcome(x: np.ndarray, s: int, a: int) -> tuple[float, dict[int, float]]:
         cost, _, mass, landing = follow(model, x, s, a, **rule)
@@ -145,13 +162,24 @@ def test_a_point_chain_refuses_more_landings_than_it_can_hold(cartpole: SapSom) 
         cartpole.planner(UPRIGHT, "value", chain="points", samples=1024, neighbours=1024)
 
 
-def test_a_point_chain_plans_the_decisions_it_makes(cartpole: SapSom) -> None:
-    planner = cartpole.planner(UPRIGHT, "value", chain="points", samples=4)
+@pytest.mark.parametrize("action_input", [False, True])
+def test_a_point_chain_plans_the_decisions_it_makes(forces: SapSom, action_input: bool) -> None:
+    """A plan steps the readout the chain steps: each action's own, or the
+    one on ``(u, v_a)``."""
+    planner = forces.planner(UPRIGHT, "value", chain="points", samples=4, action_input=action_input)
+    assert planner.spec.action_input is action_input
     u = np.array([0.0, 0.1, 0.02, -0.1], dtype=np.float32)
-    plan = cartpole.planner(UPRIGHT, planner.spec).plan(u, steps=5)
+    plan = forces.planner(UPRIGHT, planner.spec).plan(u, steps=5)
     assert plan.actions[0] == planner.act(u)
-    assert np.asarray(plan.states).shape == (5, 4)
-    np.testing.assert_array_equal(plan.actions[1], planner.act(np.asarray(plan.states)[0]))
+    states = np.asarray(plan.states)
+    assert states.shape == (5, 4)
+    np.testing.assert_array_equal(plan.actions[1], planner.act(states[0]))
+    a = plan.actions[0]
+    if action_input:
+        first = forces.predict_inputs(u, forces.action_values[a][None, :], readout="local_linear")
+    else:
+        first = forces.predict(u, [a], readout="local_linear")
+    np.testing.assert_allclose(states[0], first[0], rtol=0, atol=1e-6)
     with pytest.raises(ValueError, match="give steps"):
         planner.plan(u)
 
@@ -168,7 +196,6 @@ def test_a_point_spec_defaults_and_round_trips() -> None:
     ("options", "match"),
     [
         ({"blend": 10.0}, "point chain"),
-        ({"action_input": True}, "point chain"),
         ({"horizon": 5}, "no horizon"),
         ({"neighbours": 0}, "neighbours must be"),
     ],
@@ -185,3 +212,8 @@ def test_a_point_chain_says_why_it_has_no_policy_artifact(cartpole: SapSom, tmp_
     with pytest.raises(ValueError, match="nearest-neighbour search"):
         planner.save_policy(tmp_path / "policy.bin")
     assert not (tmp_path / "policy.bin").exists()
+
+
+def test_a_point_chain_on_the_action_input_needs_action_values(cartpole: SapSom) -> None:
+    with pytest.raises(ValueError, match="no action values"):
+        cartpole.planner(UPRIGHT, "value", chain="points", action_input=True)

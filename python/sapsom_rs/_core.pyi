@@ -110,8 +110,8 @@ class PlannerSpec:
       Shepard's interpolation over its ``neighbours`` nearest points (default
       16), and a decision follows the state itself under each action and
       takes the least ``C_a(u) + m_a(u) V~(y_a(u))`` (values at the points'
-      resolution, not the units'; no blend, no ``action_input``, no policy
-      artifact; :attr:`Planner.point_chain`);
+      resolution, not the units'; no blend, no policy artifact;
+      :attr:`Planner.point_chain`);
     - ``local``: ``"lqr"`` holds the goal with LQR where the model says it
       holds (:attr:`Planner.region`), the chain's plan elsewhere;
     - ``neighbours`` (value planner, default 1; on the point chain the
@@ -129,11 +129,12 @@ class PlannerSpec:
       less the closer it gets; ``kappa > 0`` counts the time to the end too
       (a large ``kappa``: the shortest way to it). With ``at_end="stay"``
       every step pays it, so the plans do not change;
-    - ``action_input`` (a readout chain, default False): step the chain's
-      points by the readout that takes the action as an input (one fit per
-      unit pooled over the actions, ``u' = u + D(u, v_a)`` with ``v_a`` the
-      action's value) instead of each action's own fit, which sees a third
-      of the data with three actions; needs a model with action values.
+    - ``action_input`` (a readout or point chain, default False): step the
+      chain's points (and a point chain's decisions and plans) by the readout
+      that takes the action as an input (one fit per unit pooled over the
+      actions, ``u' = u + D(u, v_a)`` with ``v_a`` the action's value)
+      instead of each action's own fit, which sees a third of the data with
+      three actions; needs a model with action values.
     """
 
     def __new__(

@@ -410,7 +410,7 @@ class SapSomAgent:
         episode begins (``SapSom.explorer``: the options whose transitions the
         readouts have counted least, planned for on the readout chain of
         ``planning``, default the agent's, without its local controller or
-        neighbours) with
+        neighbours; a point chain's points as a readout chain) with
         probability ``1 - epsilon`` and at random otherwise; every episode is
         learned (map and transitions) before the next one is planned.
         ``support`` is the explorer's ``W_0``."""
@@ -420,7 +420,9 @@ class SapSomAgent:
                 f"epsilon={epsilon}"
             )
         # The chain alone: the explorer decides by its own table, at the winner.
-        spec = replace(planning or self.planning, local=None, neighbours=None).spec()
+        base = planning or self.planning
+        chain = "readout" if base.chain == "points" else base.chain
+        spec = replace(base, chain=chain, local=None, neighbours=None).spec()
         for k in _progress(range(episodes), total=episodes, label="explore", show=self.progress):
             choose = self._or_random(self.model.explorer(spec, support=support).act, epsilon)
             episode = exploration_episode(

@@ -372,6 +372,20 @@ impl Inputs<'_> {
         let m = self.values.len() / n_actions;
         &self.values[a * m..(a + 1) * m]
     }
+
+    /// One step under action `a` of `n_actions`: `u' = u + D(u, v_a)` into
+    /// `out` (see [`Predictor::step_input`]).
+    pub(crate) fn step(
+        &self,
+        u: &[f32],
+        a: usize,
+        n_actions: usize,
+        scratch: &mut PredictorScratch,
+        out: &mut [f32],
+    ) -> bool {
+        self.predictor
+            .step_input(u, self.value(a, n_actions), scratch, out)
+    }
 }
 
 /// A chain synthesised by `synthesis` (see the module), every unit's points
@@ -531,12 +545,7 @@ impl<'a> Follow<'a> {
                 next,
             } = buffers;
             match self.inputs {
-                Some(inputs) => inputs.predictor.step_input(
-                    current,
-                    inputs.value(a, self.n_actions),
-                    scratch,
-                    next,
-                ),
+                Some(inputs) => inputs.step(current, a, self.n_actions, scratch, next),
                 None => self.predictor.step_from(current, unit, a, scratch, next),
             };
             if !next.iter().all(|v| v.is_finite()) {

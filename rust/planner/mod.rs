@@ -376,10 +376,10 @@ impl PlannerKind {
             "a hold, a blend, a seed or an action input",
             "a value planner on the readout chain (chain=\"readout\")",
         )?;
-        if on_points && (blend.is_some() || action_input == Some(true)) {
+        if on_points && blend.is_some() {
             return Err(value_error!(
-                "a point chain steps each action's own readout and blends with no counted \
-                 chain: give neither a blend nor action_input (chain=\"readout\" takes them)"
+                "a point chain blends with no counted chain: give no blend (chain=\"readout\" \
+                 takes one)"
             ));
         }
         refuse(
@@ -1024,9 +1024,15 @@ impl Planner {
                 ..
             }
         );
+        // A point chain's decisions step as its points were stepped.
+        let steps_by_input = matches!(kind.chain(), Some(Chain::Points(s)) if s.action_input);
         let rollouts = prediction.filter(|_| decides_on_readout).map(|p| Rollouts {
             maps: p.maps.clone(),
             reading: p.reading,
+            inputs: p
+                .inputs
+                .filter(|_| steps_by_input)
+                .map(|(maps, values)| (maps.clone(), values.to_vec())),
         });
         let imagined = prediction.map(|p| chain::Imagined {
             predictor: Predictor {
@@ -1394,7 +1400,8 @@ impl Planner {
     fn act_on_points(&self, u: &[f32], scratch: &mut Scratch) -> Option<usize> {
         let (values, rollouts) = self.points.as_deref().zip(self.rollouts.as_ref())?;
         let predictor = rollouts.predictor(&self.som);
-        let follow = self.point_follow(&predictor, values);
+        let inputs = rollouts.inputs(&self.som);
+        let follow = self.point_follow(&predictor, inputs.as_ref(), values);
         let buffers = scratch
             .points
             .get_or_insert_with(|| points::PointScratch::new(&self.som));
@@ -1406,6 +1413,7 @@ impl Planner {
     fn point_follow<'a>(
         &'a self,
         predictor: &'a Predictor<'a>,
+        inputs: Option<&'a chain::Inputs<'a>>,
         values: &'a points::PointValues,
     ) -> chain::Follow<'a> {
         let synthesis = self
@@ -1416,7 +1424,7 @@ impl Planner {
         let discount = self.kind.discount().unwrap_or(DEFAULT_VALUE_DISCOUNT);
         chain::Follow {
             predictor,
-            inputs: None,
+            inputs,
             n_actions: self.table.n_actions(),
             target: &self.target,
             precision: self.goal.precision(),

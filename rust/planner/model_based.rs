@@ -194,6 +194,8 @@ impl Planner {
         cost: f64,
     ) -> rollout::Best {
         let predictor = rollouts.predictor(&self.som);
+        let inputs = rollouts.inputs(&self.som);
+        let n_actions = self.table.n_actions();
         let d = self.som.dim();
         let mut scratch = self.scratch();
         let mut buffers = PredictorScratch::new(&self.som);
@@ -202,7 +204,10 @@ impl Planner {
         let mut current = u.to_vec();
         for row in states.chunks_exact_mut(d) {
             let a = self.decide(&current, &mut scratch);
-            predictor.step(&current, a, &mut buffers, row);
+            match &inputs {
+                Some(inputs) => inputs.step(&current, a, n_actions, &mut buffers, row),
+                None => predictor.step(&current, a, &mut buffers, row),
+            };
             actions.push(a);
             current.copy_from_slice(row);
         }

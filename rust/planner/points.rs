@@ -7,7 +7,9 @@
 //! With `chain = "points"` the points themselves are the chain's states.
 //! Each point `x_i` of the synthesis (every unit's codebook vector and
 //! draws from its data) is followed under each action `a` as a readout
-//! chain follows it (held `h` to `H` readout steps), to a landing state
+//! chain follows it (held `h` to `H` readout steps, by each action's own
+//! readout or, with `action_input`, by the readout on `(u, v_a)`; a
+//! decision and a plan step the same one), to a landing state
 //! `y_a(x_i)` with the discounted cost `C_a(x_i)` paid on the way and the
 //! discounted surviving mass `m_a(x_i)`. A landing's value is Shepard's
 //! interpolation over its `k` nearest points in the recognition metric:

@@ -15,6 +15,7 @@
 //! decision grows as `K^H`, so at most [`MAX_ROLLOUT_SEQUENCES`] sequences
 //! are searched.
 
+use super::chain::Inputs;
 use super::weighted_distance;
 use crate::error::{Result, value_error};
 use crate::readout::{LocalMaps, Predictor, PredictorScratch, Reading};
@@ -29,6 +30,9 @@ pub const MAX_ROLLOUT_SEQUENCES: usize = 1 << 16;
 pub(super) struct Rollouts {
     pub(super) maps: LocalMaps,
     pub(super) reading: Reading,
+    /// The readout on `(u, v)` and the action values `v_a` (K x M, flat),
+    /// where a point chain steps by it (`action_input`).
+    pub(super) inputs: Option<(LocalMaps, Vec<f64>)>,
 }
 
 /// What a sequence is scored against: the target and precision of the goal
@@ -87,6 +91,18 @@ impl Rollouts {
             maps: &self.maps,
             reading: self.reading,
         }
+    }
+
+    /// The readout on `(u, v)` on `som`, where the planner steps by it.
+    pub(super) fn inputs<'a>(&'a self, som: &'a Som) -> Option<Inputs<'a>> {
+        self.inputs.as_ref().map(|(maps, values)| Inputs {
+            predictor: Predictor {
+                som,
+                maps,
+                reading: self.reading,
+            },
+            values,
+        })
     }
 
     /// The best sequence of actions from `u` by `scoring`.

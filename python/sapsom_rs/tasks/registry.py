@@ -321,14 +321,16 @@ SWING_UP = replace(
 
 #: MountainCar-v0: 40 exploration episodes of at most 250 decisions on a
 #: 24 x 24 map (about 22,000 environment steps; the flag ends an episode early),
-#: each decision from the action values of the 16 units nearest the state
-#: (``neighbours=16``): a unit's own action is the best for its whole cell,
-#: and a car near a cell's border often needs its neighbour's. Every step
-#: before the flag costs 2 on top of the goal distance (``step_cost=2``): the
-#: distance alone fades near the flag, where the plan then hurries less. The
-#: chain steps by the readout that takes the push as an input
-#: (``action_input``: one fit per unit on all its data, where each push's own
-#: fit sees a third of it; the task names the pushes -1, 0, 1).
+#: planned on the point chain (``chain="points"``, 64 points per unit, each
+#: landing valued from its 32 nearest points): a unit's cell spans a whole
+#: swing's worth of states, and the car's time to the flag is read at the
+#: points' resolution instead. Every step before the flag costs 20 on top of
+#: the goal distance (``step_cost=20``): the distance alone fades near the
+#: flag, where the plan then hurries less, and with the points' resolution
+#: the time to the flag is what is left to minimise. The chain steps by the
+#: readout that takes the push as an input (``action_input``: one fit per unit
+#: on all its data, where each push's own fit sees a third of it; the task
+#: names the pushes -1, 0, 1).
 SWING_UP_MOUNTAIN_CAR = replace(
     SWING_UP,
     name="mountain car",
@@ -337,7 +339,14 @@ SWING_UP_MOUNTAIN_CAR = replace(
     pretrain_episodes=10,
     train_episodes=30,
     exploration_steps=250,
-    planning=replace(SWING_UP.planning, neighbours=16, step_cost=2.0, action_input=True),
+    planning=replace(
+        SWING_UP.planning,
+        chain="points",
+        samples=64,
+        neighbours=32,
+        step_cost=20.0,
+        action_input=True,
+    ),
 )
 
 #: Acrobot-v1: 60 exploration episodes on a 16 x 16 map, discount 0.998, and
