@@ -222,15 +222,19 @@ def test_the_lead_in_plans_the_tasks_swing_up_on_a_lighter_chain() -> None:
     assert lead.steps == demo.score_from > 0
 
 
-def test_a_tasks_tail_is_its_searchs_and_lqr_refuses_one() -> None:
+def test_a_tasks_tail_and_action_cost_are_its_searchs_and_lqr_refuses_a_tail() -> None:
     from sapsom_rs.imitation.run import TASK_DEFAULTS, ImitateConfig
 
     demo = DEMOS / "pendulum_swing_hold.npz"
-    assert (
-        ImitateConfig("Pendulum-v1", demo).resolved().tail == TASK_DEFAULTS["Pendulum-v1"]["tail"]
-    )
-    # The task's tail goes with its search: time-varying LQR takes none.
-    assert ImitateConfig("Pendulum-v1", demo, planner="lqr").resolved().tail is None
+    pendulum = ImitateConfig("Pendulum-v1", demo).resolved()
+    assert pendulum.tail == TASK_DEFAULTS["Pendulum-v1"]["tail"]
+    assert pendulum.action_cost == TASK_DEFAULTS["Pendulum-v1"]["action_cost"] == 0.02
+    # The task's tail and action cost go with its search: time-varying LQR
+    # takes no tail and the tracker's own action cost.
+    lqr = ImitateConfig("Pendulum-v1", demo, planner="lqr").resolved()
+    assert lqr.tail is None
+    assert lqr.action_cost is None
+    assert ImitateConfig("Pendulum-v1", demo, action_cost=0.5).resolved().action_cost == 0.5
     assert ImitateConfig("Pendulum-v1", demo, tail=2).resolved().tail == 2
     with pytest.raises(SapSomError, match="tail is the search's"):
         ImitateConfig("Pendulum-v1", demo, planner="lqr", tail=3)

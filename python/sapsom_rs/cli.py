@@ -214,7 +214,11 @@ def parser() -> argparse.ArgumentParser:
         "where the tracker's costs it more than that (discrete trackers; 0: none; default: the "
         "task's, else 0)",
     )
-    p.add_argument("--action-cost", type=float, help="rho (default: the task's planning's)")
+    p.add_argument(
+        "--action-cost",
+        type=float,
+        help="the tracker's action cost rho (default: the task's search's, else 0.1)",
+    )
     p.add_argument("--quick", action="store_true", help="the task's quick budgets (tests, demos)")
     p.add_argument("--no-figures", action="store_true", help="no PNG or GIF")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -111,7 +111,12 @@ DEFAULTS: dict[str, Any] = {
 #:   (``guard``; :class:`sapsom_rs.imitation.loop.Guard`) lets the task's
 #:   planner for the upright goal take a decision over where the search's
 #:   would cost it more than that: a hold that is being lost, which the
-#:   search's horizon and tail are too short to see.
+#:   search's horizon and tail are too short to see. The search's action
+#:   cost is 0.02 (``action_cost``; the tracker's default 0.1): a hold at
+#:   0.3 rad needs a torque of about 1.5 on average, which at 0.1 costs more
+#:   than the angle it misses by leaning towards upright, so the holds sat
+#:   about half-way; the guard and the tail catch the falls a cheaper torque
+#:   risks.
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "InvertedPendulum-v5": {"babble": 6000},
     "Pendulum-v1": {
@@ -120,6 +125,7 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
         "precision": "task",
         "tail": 5,
         "guard": 60.0,
+        "action_cost": 0.02,
     },
 }
 
@@ -162,7 +168,9 @@ class ImitateConfig:
         chosen = {**DEFAULTS, **TASK_DEFAULTS.get(self.env_id, {})}
         unset = {k: v for k, v in chosen.items() if getattr(self, k) is None}
         if (self.planner or chosen["planner"]) != "mpc":
-            unset.pop("tail", None)  # a task's tail is its search's
+            # A task's tail and action cost are its search's.
+            unset.pop("tail", None)
+            unset.pop("action_cost", None)
         return replace(self, **unset)
 
     def __post_init__(self) -> None:

@@ -357,6 +357,9 @@ SWING_UP_MOUNTAIN_CAR = replace(
 #: the chain steps by the readout that takes the torque as an input
 #: (``action_input``, as MountainCar's), in its density form (each step the
 #: units' predictions averaged under the state's recognition density).
+#: Every step before the tip crosses the line costs 1,000 on top of the goal
+#: distance (at most 8; ``step_cost=1000``): the plan is the shortest way to
+#: the end on the model, what the task's reward counts.
 SWING_UP_ACROBOT = replace(
     SWING_UP,
     name="acrobot",
@@ -371,6 +374,7 @@ SWING_UP_ACROBOT = replace(
         discount=0.998,
         samples=256,
         neighbours=64,
+        step_cost=1000.0,
         action_input=True,
         readout="local_linear_density",
     ),
