@@ -105,7 +105,10 @@ def test_solve_runs_a_swing_up_task_and_writes_its_results(env_id: str, tmp_path
     results = json.loads((tmp_path / "results.json").read_text())
     task = tasks.get(env_id)
     assert results["env_id"] == env_id
-    assert results["task"]["recipe"]["planning"]["chain"] == "readout"
+    # The continuous mountain car plans on the readout chain, the cartpole
+    # swing-up on its points.
+    chain = "points" if env_id == DM_CARTPOLE else "readout"
+    assert results["task"]["recipe"]["planning"]["chain"] == chain == task.recipe.planning.chain
     assert results["training"]["episodes"] == sum(task.quick)
     steps = results["training"]["env_steps"]
     assert 0 < steps <= sum(task.quick) * task.recipe.exploration_steps * task.action_repeat

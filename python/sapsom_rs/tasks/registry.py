@@ -683,13 +683,12 @@ register(
 
 #: The recipe of dm_control's cartpole swing-up: :data:`GENERIC`'s map and
 #: exploration on a 24 x 24 map, 30 episodes of 250 held pushes (the 30,000
-#: environment steps of the budget), and the value planner on the chain
-#: synthesised from the local linear readout, blended with the counted chain
-#: where a column has about 10 or more learned transitions, each decision from
-#: the action values of the 64 units nearest the state. Tuned on seeds
-#: 100..109 only: random pushes rarely bring the pole to rest upright, so the
-#: map has few upright units; the plan swings the pole up but does not hold it
-#: there (a local LQR did no better on the tuning seeds).
+#: environment steps of the budget), and the value planner on the point chain
+#: (``chain="points"``, 64 points per unit held 2 to 8 readout steps, each
+#: landing valued from its 16 nearest points). Tuned on seeds 100..109 only:
+#: random pushes rarely bring the pole to rest upright, so the map has few
+#: upright units; the plan swings the pole up but does not hold it there (a
+#: local LQR did no better on the tuning seeds).
 POLE_SWING_UP = replace(
     GENERIC,
     name="cartpole swing-up",
@@ -702,12 +701,10 @@ POLE_SWING_UP = replace(
     planning=Planning(
         "value",
         discount=0.99,
-        chain="readout",
+        chain="points",
         hold=2,
         max_hold=8,
-        samples=16,
-        blend=10.0,
-        neighbours=64,
+        samples=64,
     ),
 )
 
