@@ -13,8 +13,10 @@ decisions are timed over 10,000 states drawn from the explored ones, by
 
 ``--tasks ENV_ID ...`` times instead each task's own recipe (its model
 learned as ``sapsom solve`` learns it): the recipe's chain, and the same
-chain stepped by each action's own readout (without ``action_input``) and,
-where the recipe reads the density form, by the plain local linear one.
+chain stepped by each action's own readout (without ``action_input``),
+where the recipe reads the density form by the plain local linear one, and
+a point chain of more neighbours with 16; with its value iteration's sweeps
+and a decision over every explored state.
 
     .venv/bin/python benches/readout_chain.py
     .venv/bin/python benches/readout_chain.py --sizes 16 32 --seed 3
@@ -68,20 +70,31 @@ def median_compile_ms(model: SapSom, goal: Goal, spec: PlannerSpec) -> float:
 
 def recipe_chains(env_ids: list[str], seed: int) -> None:
     """The ``--tasks`` table (see the module)."""
-    print("| task | chain | compile (median of 5) |")
-    print("|---|---|---|")
+    print("| task | chain | compile (median of 5) | value iteration sweeps | decision |")
+    print("|---|---|---|---|---|")
     for env_id in env_ids:
         task = registry.get(env_id)
         agent, _ = train(task, task.recipe, SolveConfig(env_id, seed=seed), False)
         model, goal, planning = agent.model, agent.planned(task.goal()), agent.planning
+        states = np.concatenate([e.states for e in agent.explored]).astype(np.float32)
         variants = {"the recipe's": planning}
         if planning.action_input:
             variants["each action's own readout"] = replace(planning, action_input=None)
         if planning.readout == "local_linear_density":
             variants["not the density form"] = replace(planning, readout=None)
+        if planning.chain == "points" and planning.neighbours not in (None, 16):
+            variants["16 neighbours"] = replace(planning, neighbours=16)
         for name, variant in variants.items():
             ms = median_compile_ms(model, goal, variant.spec())
-            print(f"| {env_id} | {name} | {ms:.1f} ms |", flush=True)
+            planner = model.planner(goal, variant.spec())
+            start = time.perf_counter()
+            planner.act_batch(states)
+            decision = (time.perf_counter() - start) / len(states)
+            print(
+                f"| {env_id} | {name} | {ms:.1f} ms | {planner.iterations} "
+                f"| {decision * 1e6:.1f} us |",
+                flush=True,
+            )
 
 
 def main() -> None:

@@ -73,7 +73,8 @@ impl Planner {
                 return Err(value_error!(
                     "the value planner on the point chain reads its points' values through a \
                      nearest-neighbour search at each decision, which no policy artifact holds; \
-                     its goal on chain=\"readout\" exports as a table"
+                     its goal on chain=\"readout\" exports as a table (an interpolated one \
+                     with neighbours > 1)"
                 ));
             }
             PlannerKind::Value { local: Some(_), .. } => {

@@ -175,13 +175,53 @@ def test_a_point_chain_plans_the_decisions_it_makes(forces: SapSom, action_input
     assert states.shape == (5, 4)
     np.testing.assert_array_equal(plan.actions[1], planner.act(states[0]))
     a = plan.actions[0]
-    if action_input:
-        first = forces.predict_inputs(u, forces.action_values[a][None, :], readout="local_linear")
-    else:
-        first = forces.predict(u, [a], readout="local_linear")
-    np.testing.assert_allclose(states[0], first[0], rtol=0, atol=1e-6)
+    own, pooled = steps_of(forces, u, a)
+    assert not np.allclose(own, pooled, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(states[0], pooled if action_input else own, rtol=0, atol=1e-6)
     with pytest.raises(ValueError, match="give steps"):
         planner.plan(u)
+
+
+def steps_of(model: SapSom, u: np.ndarray, a: int) -> tuple[np.ndarray, np.ndarray]:
+    """One step from ``u`` under action ``a``: by the action's own readout, and
+    by the readout on ``(u, v_a)``."""
+    own = model.predict(u, [a], readout="local_linear")[0]
+    pooled = model.predict_inputs(u, model.action_values[a][None, :], readout="local_linear")[0]
+    return own, pooled
+
+
+def test_a_hybrid_plans_each_decision_on_the_readout_its_controller_uses(forces: SapSom) -> None:
+    """With ``action_input`` the point chain's decisions are planned on the
+    readout on ``(u, v_a)``, LQR's (inside its region) on each action's own,
+    which LQR was compiled on."""
+    hybrid = forces.planner(
+        UPRIGHT, "value", chain="points", samples=4, local="lqr", action_input=True
+    )
+    level, ctg = hybrid.region, hybrid.cost_to_go
+    assert level is not None
+    assert ctg is not None
+    p, g = ctg["p"], hybrid.target.astype(np.float64)
+    rng = np.random.default_rng(3)
+    starts = np.concatenate(
+        [
+            rng.normal(0.0, [0.5, 1.0, 0.15, 1.0], size=(40, 4)),
+            g + rng.normal(0.0, [0.01, 0.01, 0.002, 0.01], size=(20, 4)),
+        ]
+    ).astype(np.float32)
+    seen = set()
+    for u in starts:
+        z = np.append(u.astype(np.float64) - g, 1.0)
+        v = z @ p @ z
+        if abs(v - level) < 1e-3 * max(level, 1.0):
+            continue  # too near the region's border for float32's cost-to-go
+        plan = hybrid.plan(u, steps=1)
+        own, pooled = steps_of(forces, u, plan.actions[0])
+        assert not np.allclose(own, pooled, rtol=0, atol=1e-4)
+        np.testing.assert_allclose(
+            np.asarray(plan.states)[0], own if v <= level else pooled, rtol=0, atol=1e-6
+        )
+        seen.add(bool(v <= level))
+    assert seen == {True, False}
 
 
 def test_a_point_spec_defaults_and_round_trips() -> None:

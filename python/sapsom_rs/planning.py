@@ -78,8 +78,8 @@ class Planning:
     #: planner on top of the goal distance (default 0, the paper's cost;
     #: :class:`sapsom_rs.PlannerSpec`).
     step_cost: float | None = None
-    #: A readout chain stepped by the readout that takes the action as an
-    #: input (a model with action values; :class:`sapsom_rs.PlannerSpec`).
+    #: A readout or point chain stepped by the readout that takes the action
+    #: as an input (a model with action values; :class:`sapsom_rs.PlannerSpec`).
     action_input: bool | None = None
 
     def __post_init__(self) -> None:

@@ -230,8 +230,8 @@ pub struct PlannerOptions {
     /// `kappa`: what every step before the episode's end costs a value
     /// planner on top of the goal distance (default 0, the paper's cost).
     pub step_cost: Option<f64>,
-    /// Whether a readout chain steps by the readout that takes the action as
-    /// an input (default false: each action's own).
+    /// Whether a readout or point chain steps by the readout that takes the
+    /// action as an input (default false: each action's own).
     pub action_input: Option<bool>,
 }
 
@@ -374,7 +374,8 @@ impl PlannerKind {
                 || action_input.is_some())
                 && !readout_chain,
             "a hold, a blend, a seed or an action input",
-            "a value planner on the readout chain (chain=\"readout\")",
+            "a value planner on the readout chain or the point chain (chain=\"readout\" or \
+             \"points\")",
         )?;
         if on_points && blend.is_some() {
             return Err(value_error!(
@@ -547,8 +548,8 @@ impl PlannerKind {
         }
     }
 
-    /// Whether a readout chain steps by the readout that takes the action as
-    /// an input.
+    /// Whether a readout or point chain steps by the readout that takes the
+    /// action as an input.
     pub fn action_input(&self) -> bool {
         self.chain()
             .and_then(|c| c.synthesis())
@@ -1024,8 +1025,9 @@ impl Planner {
                 ..
             }
         );
-        // A point chain's decisions step as its points were stepped.
-        let steps_by_input = matches!(kind.chain(), Some(Chain::Points(s)) if s.action_input);
+        // A chain's decisions are planned on the readout its points were
+        // stepped by (a hybrid's LQR on each action's own, `decision_rollout`).
+        let steps_by_input = kind.action_input();
         let rollouts = prediction.filter(|_| decides_on_readout).map(|p| Rollouts {
             maps: p.maps.clone(),
             reading: p.reading,
@@ -1343,19 +1345,29 @@ impl Planner {
         }
     }
 
+    /// Whether a value planner with a local LQR leaves checked state `u` to
+    /// its chain (outside the region LQR holds).
+    fn outside_region(&self, u: &[f32]) -> bool {
+        self.model.as_ref().is_some_and(|model| {
+            model
+                .region
+                .is_some_and(|level| outside(model.lqr.value_f32(u), level))
+        })
+    }
+
+    /// Whether LQR makes the decision from checked state `u`: an LQR or MPC
+    /// planner's, or a hybrid's inside its region.
+    pub(super) fn lqr_decides(&self, u: &[f32]) -> bool {
+        self.model.is_some() && !self.outside_region(u)
+    }
+
     /// The first action from a checked state `u`.
     pub(crate) fn decide(&self, u: &[f32], scratch: &mut Scratch) -> usize {
         match (&self.rollouts, &self.model) {
             (None, _) => self.act_from_cell(u, scratch),
             (Some(_), None) if self.points.is_some() => self.act_from_cell(u, scratch),
             (Some(rollouts), None) => self.search_rollouts(rollouts, u).actions[0],
-            (Some(_), Some(model))
-                if model
-                    .region
-                    .is_some_and(|level| outside(model.lqr.value_f32(u), level)) =>
-            {
-                self.act_from_cell(u, scratch)
-            }
+            (Some(_), Some(_)) if self.outside_region(u) => self.act_from_cell(u, scratch),
             (Some(rollouts), Some(model)) => {
                 let predictor = rollouts.predictor(&self.som);
                 let n_actions = self.table.n_actions();

@@ -204,7 +204,10 @@ impl Planner {
         let mut current = u.to_vec();
         for row in states.chunks_exact_mut(d) {
             let a = self.decide(&current, &mut scratch);
-            match &inputs {
+            // A chain stepped by the readout on `(u, v_a)` plans its own
+            // decisions on it; LQR's are planned on the readout it was
+            // compiled on.
+            match inputs.as_ref().filter(|_| !self.lqr_decides(&current)) {
                 Some(inputs) => inputs.step(&current, a, n_actions, &mut buffers, row),
                 None => predictor.step(&current, a, &mut buffers, row),
             };

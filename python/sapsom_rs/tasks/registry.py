@@ -687,7 +687,7 @@ register(
 #: (``chain="points"``, 64 points per unit held 2 to 8 readout steps, each
 #: landing valued from its 16 nearest points). Tuned on seeds 100..109 only:
 #: random pushes rarely bring the pole to rest upright, so the map has few
-#: upright units; the plan swings the pole up but does not hold it there (a
+#: upright units; the plan swings the pole up but seldom holds it there (a
 #: local LQR did no better on the tuning seeds).
 POLE_SWING_UP = replace(
     GENERIC,
