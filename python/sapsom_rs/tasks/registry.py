@@ -322,9 +322,9 @@ SWING_UP = replace(
 #: MountainCar-v0: 40 exploration episodes of at most 250 decisions on a
 #: 24 x 24 map (about 22,000 environment steps; the flag ends an episode early),
 #: planned on the point chain (``chain="points"``, 64 points per unit, each
-#: landing valued from its 32 nearest points): a unit's cell spans a whole
-#: swing's worth of states, and the car's time to the flag is read at the
-#: points' resolution instead. Every step before the flag costs 20 on top of
+#: landing valued from its 32 nearest points): a chain of units has one value
+#: and one action per cell, and the point chain reads the car's time to the
+#: flag at the points' resolution instead. Every step before the flag costs 20 on top of
 #: the goal distance (``step_cost=20``): the distance alone fades near the
 #: flag, where the plan then hurries less, and with the points' resolution
 #: the time to the flag is what is left to minimise. The chain steps by the
