@@ -69,16 +69,22 @@ impl Linearisation {
     }
 
     fn reset(&mut self) {
-        let d = self.dim;
-        self.a.fill(0.0);
-        self.b.fill(0.0);
-        self.c.fill(0.0);
-        self.known.fill(false);
-        for block in self.a.chunks_exact_mut(d * d) {
-            for i in 0..d {
-                block[i * d + i] = 1.0;
-            }
+        for a in 0..self.n_actions() {
+            self.reset_action(a);
         }
+    }
+
+    /// Action `a` back to `A = I`, `B = 0`, `c = 0`, unknown.
+    fn reset_action(&mut self, a: usize) {
+        let (d, m) = (self.dim, self.inputs);
+        let block = &mut self.a[a * d * d..(a + 1) * d * d];
+        block.fill(0.0);
+        for i in 0..d {
+            block[i * d + i] = 1.0;
+        }
+        self.b[a * d * m..(a + 1) * d * m].fill(0.0);
+        self.c[a * d..(a + 1) * d].fill(0.0);
+        self.known[a] = false;
     }
 
     /// The state dimension `D`.
@@ -116,6 +122,12 @@ impl Linearisation {
     /// Whether the readout had data for `action` at this state.
     pub fn known(&self, action: usize) -> bool {
         self.known[action]
+    }
+
+    /// Whether `action`'s map moves the state with the action input
+    /// (`B_a != 0`); false without an action input.
+    pub fn moves_with_input(&self, action: usize) -> bool {
+        self.b(action).iter().any(|&v| v != 0.0)
     }
 
     /// Action `action`'s map as the decision kernels step it.
@@ -215,23 +227,30 @@ impl Predictor<'_> {
         }
     }
 
-    /// [`Self::linearise`], where each action the readout has no data for
-    /// at `u` takes the local map of the unit nearest `u` (in the
-    /// recognition metric) that has data for it: what LQR solves on at a goal
-    /// the exploration did not reach. An action no unit has data for stays
-    /// unknown.
+    /// [`Self::linearise`], where each action the readout does not know at
+    /// `u` takes the local map of the unit nearest `u` (in the recognition
+    /// metric) that knows it: what LQR solves on at a goal the exploration
+    /// did not reach. A map knows an action where it has data for it and, on
+    /// the local linear readout with the action as an input, where it moves
+    /// the state with the input (`B != 0`): a unit whose transitions all took
+    /// the same action has data but no `B`, and LQR on it would never act.
+    /// An action no unit knows keeps the map the readout has at `u`.
     pub fn linearise_nearest_known(&self, u: &[f32], n_actions: usize) -> Linearisation {
         let mut out = self.linearise(u, n_actions);
+        let actuated = self.maps.inputs() > self.som.dim() && self.reading.readout.is_linear();
         let n = self.som.grid().len();
         for a in 0..n_actions {
-            if out.known[a] {
+            if out.known[a] && (!actuated || out.moves_with_input(a)) {
                 continue;
             }
             let nearest = (0..n)
-                .filter(|&s| self.maps.known(a, s))
+                .filter(|&s| {
+                    self.maps.known(a, s) && (!actuated || self.maps.moves_with_input(a, s))
+                })
                 .map(|s| (self.som.distance_to(u, s), s))
                 .min_by(|x, y| x.0.total_cmp(&y.0));
             if let Some((_, s)) = nearest {
+                out.reset_action(a);
                 out.add_unit(self, a, s, 1.0);
                 out.known[a] = true;
             }

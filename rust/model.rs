@@ -877,8 +877,9 @@ impl SapSom {
     // -- planning ---------------------------------------------------------
 
     /// `goal` compiled for continuous actions ([`ContinuousPlanner`]) on the
-    /// continuous `readout` of `(u, v)`, with discount `beta` and action cost
-    /// `rho`. Fails for a model without action values.
+    /// local linear `readout` of `(u, v)`, with discount `beta` and action
+    /// cost `rho`. Fails for a model without action values and for the
+    /// readouts without an input matrix (the displacement ones).
     pub fn continuous_planner(
         &self,
         goal: &Goal,
@@ -895,6 +896,14 @@ impl SapSom {
             ));
         }
         Self::refuse_unit_readout(readout)?;
+        if !readout.is_linear() {
+            return Err(value_error!(
+                "the continuous planners solve on the input matrix B of a local linear \
+                 readout, which the {:?} readout has not: use \"local_linear\" or \
+                 \"local_linear_density\"",
+                readout.name()
+            ));
+        }
         let model = ContinuousModel {
             predictor: self.action_predictor(readout)?,
             values: self.params.action_values().unwrap_or(&[]),

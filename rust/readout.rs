@@ -539,6 +539,19 @@ impl LocalMaps {
         self.inputs
     }
 
+    /// Whether unit `s`'s map for action `a` moves the state with the action
+    /// input: some entry of `J_v` is nonzero. An input without spread in the
+    /// unit's data (every transition it learned from took the same action)
+    /// gets no entries; false on the maps of the state alone.
+    pub fn moves_with_input(&self, a: usize, s: usize) -> bool {
+        let d = self.dim;
+        self.inputs > d
+            && self
+                .jacobian(a, s)
+                .chunks_exact(self.inputs)
+                .any(|row| row[d..].iter().any(|&j| j != 0.0))
+    }
+
     /// `mu_u(a, s)` (`mu_x` of `P` entries).
     pub fn anchor(&self, a: usize, s: usize) -> &[f32] {
         let cell = a * self.n_units + s;

@@ -315,11 +315,65 @@ def test_continuous_calls_on_bad_input_raise_clear_errors(pendulum: SapSom) -> N
         pendulum.continuous_planner(goal, discount=1.5)
     with pytest.raises(SapSomError, match="names units"):
         pendulum.continuous_planner(goal, readout="mode")
+    for readout in ("displacement", "displacement_density"):
+        with pytest.raises(SapSomError, match="input matrix"):
+            pendulum.continuous_planner(goal, readout=readout)
     planner = pendulum.continuous_planner(goal)
     with pytest.raises(SapSomError, match="state"):
         planner.act([0.0, 0.0, 0.0])
     with pytest.raises(SapSomError, match="steps"):
         planner.plan([0.0, 0.0], steps=0)
+
+
+def one_input_on_the_right(*, varied_on_the_left: bool = True) -> SapSom:
+    """A 1 x 2 map held still at (-1, 0) and (1, 0) (learning rate 0, a
+    width too narrow for one unit's readout to learn from the other's
+    transitions) that learned the linear system: the right unit's
+    transitions all took the middle action (v = 0); the left unit's took
+    every action and inputs in [-1, 1] (or, without ``varied_on_the_left``,
+    the middle action too)."""
+    model = SapSom(rows=1, cols=2, dim=2, n_actions=3, seed=0, readout_ridge=0.0,
+                   action_values=[-1.0, 0.0, 1.0], sigma0=0.1, sigma_min=0.1,
+                   som_learning_rate=0.0)  # fmt: skip
+    model.codebook = [[-1.0, 0.0], [1.0, 0.0]]
+    rng = np.random.default_rng(0)
+    for episode in range(200):
+        right = episode % 2 == 1
+        x = rng.normal([1.0 if right else -1.0, 0.0], 0.3)
+        varied = varied_on_the_left and not right
+        a = int(rng.integers(3)) if varied else 1
+        v = rng.uniform(-1.0, 1.0) if varied else 0.0
+        model.begin_episode(x.astype(np.float32))
+        model.observe(a, (A @ x + B[:, 0] * v).astype(np.float32), action_input=[v])
+        model.end_episode()
+    return model
+
+
+def test_lqr_linearises_at_the_nearest_unit_that_moves_with_the_action() -> None:
+    """At a goal whose unit has data but no input matrix (its transitions all
+    took one action), LQR on that unit would never act: it takes the map of
+    the nearest unit whose readout moves the state with the action."""
+    model = one_input_on_the_right()
+    right, left = model.linearise_input([1.0, 0.0]), model.linearise_input([-1.0, 0.0])
+    assert right["known"], "the goal's unit must have data"
+    assert not right["b"].any(), "the goal's unit must have no B"
+    np.testing.assert_allclose(left["b"], B, atol=1e-6)
+    planner = model.continuous_planner(Goal([1.0, 0.0], [1.0, 1.0], imprint=False))
+    at_goal = planner.linearisation()
+    for key in ("a", "b", "c"):
+        np.testing.assert_array_equal(at_goal[key], left[key])
+    reference = model.continuous_planner(Goal([-1.0, 0.0], [1.0, 1.0], imprint=False))
+    # The same map at both goals: the same feedback on the error (the drift
+    # moves only the constant's column).
+    assert np.abs(planner.gain[:, :2]).max() > 0.1
+    np.testing.assert_allclose(planner.gain[:, :2], reference.gain[:, :2], rtol=1e-9)
+
+
+def test_a_readout_that_never_saw_the_action_vary_is_refused() -> None:
+    model = one_input_on_the_right(varied_on_the_left=False)
+    assert not model.linearise_input([-1.0, 0.0])["b"].any()
+    with pytest.raises(SapSomError, match="moves the state with the action"):
+        model.continuous_planner(Goal([1.0, 0.0], [1.0, 1.0], imprint=False))
 
 
 def test_an_agent_on_a_box_space_learns_its_action_values_and_controls_continuously() -> None:

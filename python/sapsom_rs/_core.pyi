@@ -558,8 +558,10 @@ class ContinuousPlanner:
     and an action cost ``rho |v - v_bar|^2`` (``v_bar`` the mean of the
     action values) give:
 
-    - ``"lqr"``: the model linearised at the goal (the nearest unit with data
-      where the goal's own has none), the goal's drift
+    - ``"lqr"``: the model linearised at the goal (the nearest unit whose
+      readout moves the state with the action, ``B != 0``, where the goal's
+      own does not: a unit whose transitions all took one action has no
+      ``B``), the goal's drift
       ``r = A g + B v_bar + c - g`` in the affine state ``z = (e, 1)``, the
       discounted Riccati equation's ``P`` and gain ``K``, and
       ``v = clip(v_bar - K z)``;
@@ -1090,7 +1092,10 @@ class SapSom:
         bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     ) -> ContinuousPlanner:
         """``goal`` compiled for continuous actions on the readout on
-        ``(u, v)`` (see :class:`ContinuousPlanner`): ``discount`` defaults to
+        ``(u, v)`` (see :class:`ContinuousPlanner`; ``"local_linear"`` or
+        ``"local_linear_density"``: the displacement readouts have no input
+        matrix and are refused, as is a readout that never saw the action
+        vary in any unit): ``discount`` defaults to
         0.99, ``action_cost`` to 0.1, iLQR's ``horizon`` to 10 and its
         ``iterations`` to 10. The goal's target is used as it is (no
         imprint). ``bounds`` ``(low, high)`` (M numbers each) is the box

@@ -178,8 +178,10 @@ pub struct ContinuousModel<'a> {
 
 impl ContinuousPlanner {
     /// Compiles the goal `target`, `precision` for `kind` with discount
-    /// `beta` in (0, 1] and action cost `rho > 0`. Fails where no unit has
-    /// data or the Riccati equation has no stabilising solution.
+    /// `beta` in (0, 1] and action cost `rho > 0`, on the linearisation at
+    /// the goal ([`Predictor::linearise_nearest_known`]). Fails where no unit
+    /// has data, where none moves the state with the action (`B = 0`), or
+    /// where the Riccati equation has no stabilising solution.
     pub fn compile(
         model: ContinuousModel<'_>,
         target: &[f32],
@@ -216,6 +218,12 @@ impl ContinuousPlanner {
         if !at_goal.known(0) {
             return Err(value_error!(
                 "the readout on (state, action) has no data: train the model on transitions first"
+            ));
+        }
+        if !at_goal.moves_with_input(0) {
+            return Err(value_error!(
+                "no unit's readout on (state, action) moves the state with the action \
+                 (B = 0: each unit's transitions all took one action), so LQR could never act"
             ));
         }
         let (centre, low, high) = value_box(model.values, m);

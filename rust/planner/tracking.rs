@@ -3,7 +3,8 @@
 //!
 //! **Time-varying LQR.** At each target `g_t` the readout is linearised
 //! ([`crate::linear`]; the nearest unit with data where `g_t`'s own has
-//! none): for discrete actions the relaxation of [`super::lqr`]
+//! none, and on the readout on `(u, v)` the nearest whose `B != 0`): for
+//! discrete actions the relaxation of [`super::lqr`]
 //! (`u' = A u + c_bar + B w`, `B` the actions' effects around their mean
 //! `c_bar = mean_a (A_a g_t + c_a) - A g_t`), for continuous ones the
 //! readout on `(u, v)` (`u' = A u + B v + c`, `w = v - v_bar`). On the
