@@ -10,7 +10,7 @@ use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use sapsom_rs::planner::PlannerOptions;
-use sapsom_rs::planner::continuous::ContinuousKind;
+use sapsom_rs::planner::continuous::{ContinuousKind, GoalModel};
 use sapsom_rs::som::{Recognition, Width};
 use sapsom_rs::{CartPole, Goal, Params, PlannerKind, Readout, SapSom, Schedule};
 
@@ -275,7 +275,14 @@ fn benches(c: &mut Criterion) {
     let forces = trained_with(16, 16, Some(vec![-10.0, 10.0]));
     let continuous = |kind| {
         forces
-            .continuous_planner(&upright, kind, 0.99, 0.1, Readout::LocalLinear)
+            .continuous_planner(
+                &upright,
+                GoalModel::Unit,
+                kind,
+                0.99,
+                0.1,
+                Readout::LocalLinear,
+            )
             .expect("ok")
     };
     c.bench_function("compile_continuous_lqr", |b| {

@@ -69,6 +69,7 @@ pub mod params;
 pub mod planner;
 pub mod policy;
 pub mod readout;
+pub mod rest;
 mod rng;
 pub mod schedule;
 pub mod som;

@@ -68,6 +68,21 @@ impl Linearisation {
         out
     }
 
+    /// One action's known map `u' = A u + B v + c` (`a` D x D and `b` D x M
+    /// row-major, `c` D).
+    pub fn from_input_map(a: Vec<f64>, b: Vec<f64>, c: Vec<f64>) -> Self {
+        let dim = c.len();
+        debug_assert_eq!(a.len(), dim * dim);
+        Self {
+            dim,
+            inputs: b.len() / dim.max(1),
+            a,
+            b,
+            c,
+            known: vec![true],
+        }
+    }
+
     fn reset(&mut self) {
         for a in 0..self.n_actions() {
             self.reset_action(a);

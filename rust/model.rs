@@ -22,7 +22,7 @@ use crate::error::{Result, check_rows, check_vector, value_error};
 use crate::grid::Grid;
 use crate::linear::Linearisation;
 use crate::params::{CheckedParams, positive, unit_interval};
-use crate::planner::continuous::{ContinuousKind, ContinuousModel, ContinuousPlanner};
+use crate::planner::continuous::{ContinuousKind, ContinuousModel, ContinuousPlanner, GoalModel};
 use crate::planner::explorer::{self, Explorer};
 use crate::planner::tracking::{Tracker, TrackingKind};
 use crate::planner::trajectory::Trajectory;
@@ -698,14 +698,20 @@ impl SapSom {
     /// The readout that takes the action as an input, compiled and dropped
     /// as [`Self::local_maps`]. Fails for a model without action values.
     pub fn action_maps(&self) -> Result<&LocalMaps> {
-        let stats = self.action_readout.as_ref().ok_or_else(|| {
-            value_error!(
-                "this model has no action values, so no readout takes the action as an input"
-            )
-        })?;
+        let stats = self.action_stats()?;
         Ok(self
             .action_maps
             .get_or_init(|| stats.compile(self.params.readout_ridge())))
+    }
+
+    /// The statistics of the readout on `(u, v)`. Fails for a model without
+    /// action values.
+    fn action_stats(&self) -> Result<&ReadoutStats> {
+        self.action_readout.as_ref().ok_or_else(|| {
+            value_error!(
+                "this model has no action values, so no readout takes the action as an input"
+            )
+        })
     }
 
     /// The readout on `(u, v)`, read as the continuous `readout` says.
@@ -877,12 +883,14 @@ impl SapSom {
     // -- planning ---------------------------------------------------------
 
     /// `goal` compiled for continuous actions ([`ContinuousPlanner`]) on the
-    /// local linear `readout` of `(u, v)`, with discount `beta` and action
-    /// cost `rho`. Fails for a model without action values and for the
-    /// readouts without an input matrix (the displacement ones).
+    /// local linear `readout` of `(u, v)` (LQR's model at the goal as
+    /// `goal_model` says), with discount `beta` and action cost `rho`. Fails
+    /// for a model without action values and for the readouts without an
+    /// input matrix (the displacement ones).
     pub fn continuous_planner(
         &self,
         goal: &Goal,
+        goal_model: GoalModel,
         kind: ContinuousKind,
         discount: f64,
         action_cost: f64,
@@ -904,14 +912,17 @@ impl SapSom {
                 readout.name()
             ));
         }
+        let predictor = self.action_predictor(readout)?;
         let model = ContinuousModel {
-            predictor: self.action_predictor(readout)?,
+            predictor,
+            stats: self.action_stats()?,
             values: self.params.action_values().unwrap_or(&[]),
         };
         ContinuousPlanner::compile(
             model,
             goal.target(),
             goal.precision(),
+            goal_model,
             kind,
             discount,
             action_cost,

@@ -235,29 +235,81 @@ impl ReadoutStats {
         let (d, p) = (self.dim, self.inputs);
         mean.fill(0.0);
         cov.fill(0.0);
-        let cells = || (0..self.n_actions).map(|a| a * self.n_units + s);
-        let total: f64 = cells().map(|c| self.weight[c]).sum();
-        if total <= 0.0 {
+        let pooled = self.pool((0..self.n_actions).map(|a| a * self.n_units + s));
+        if pooled.weight <= 0.0 {
             return 0.0;
         }
-        for c in cells() {
-            let w = self.weight[c] / total;
-            for (m, &v) in mean.iter_mut().zip(&self.mean_state[c * p..c * p + d]) {
+        mean.copy_from_slice(&pooled.mean_x[..d]);
+        for i in 0..d {
+            for k in 0..d {
+                cov[i * d + k] = pooled.s_xx[i * p + k] / pooled.weight;
+            }
+        }
+        pooled.weight
+    }
+
+    /// The statistics of `cells` (`a * N + s`) as those of one cell learned
+    /// from all their samples (Chan's parallel combination):
+    ///
+    /// ```text
+    /// W = sum_c W_c,   mu = sum_c W_c mu_c / W,
+    /// S_xx = sum_c S_xx,c + W_c (mu_x,c - mu_x)(mu_x,c - mu_x)^T,
+    /// S_dx = sum_c S_dx,c + W_c (mu_d,c - mu_d)(mu_x,c - mu_x)^T
+    /// ```
+    pub(crate) fn pool(&self, cells: impl Iterator<Item = usize> + Clone) -> Pooled {
+        let (d, p) = (self.dim, self.inputs);
+        let mut out = Pooled {
+            weight: cells.clone().map(|c| self.weight[c]).sum(),
+            mean_x: vec![0.0; p],
+            mean_d: vec![0.0; d],
+            s_xx: vec![0.0; p * p],
+            s_dx: vec![0.0; d * p],
+        };
+        if out.weight <= 0.0 {
+            return out;
+        }
+        for c in cells.clone() {
+            let w = self.weight[c] / out.weight;
+            for (m, &v) in out
+                .mean_x
+                .iter_mut()
+                .zip(&self.mean_state[c * p..(c + 1) * p])
+            {
+                *m += w * v;
+            }
+            for (m, &v) in out
+                .mean_d
+                .iter_mut()
+                .zip(&self.mean_displacement[c * d..(c + 1) * d])
+            {
                 *m += w * v;
             }
         }
-        for c in cells() {
-            let (w, mu) = (self.weight[c], &self.mean_state[c * p..c * p + d]);
-            let scatter = &self.state_scatter[c * p * p..(c + 1) * p * p];
+        for c in cells {
+            let w = self.weight[c];
+            let mu_x = &self.mean_state[c * p..(c + 1) * p];
+            let mu_d = &self.mean_displacement[c * d..(c + 1) * d];
+            let s_xx = &self.state_scatter[c * p * p..(c + 1) * p * p];
+            let s_dx = &self.cross_scatter[c * d * p..(c + 1) * d * p];
+            for i in 0..p {
+                for k in 0..p {
+                    out.s_xx[i * p + k] +=
+                        s_xx[i * p + k] + w * (mu_x[i] - out.mean_x[i]) * (mu_x[k] - out.mean_x[k]);
+                }
+            }
             for i in 0..d {
-                for k in 0..d {
-                    cov[i * d + k] +=
-                        scatter[i * p + k] + w * (mu[i] - mean[i]) * (mu[k] - mean[k]);
+                for k in 0..p {
+                    out.s_dx[i * p + k] +=
+                        s_dx[i * p + k] + w * (mu_d[i] - out.mean_d[i]) * (mu_x[k] - out.mean_x[k]);
                 }
             }
         }
-        cov.iter_mut().for_each(|v| *v /= total);
-        total
+        out
+    }
+
+    /// `N`, the units.
+    pub(crate) fn n_units(&self) -> usize {
+        self.n_units
     }
 
     /// Learns the transition `u -> u_next` under action `a`, weighted by
@@ -447,6 +499,32 @@ impl ReadoutStats {
             state_scatter,
             cross_scatter,
         })
+    }
+}
+
+/// The statistics of several cells pooled ([`ReadoutStats::pool`]): `W`,
+/// `mu_x` (P), `mu_d` (D), `S_xx` (P x P) and `S_dx` (D x P), row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Pooled {
+    pub(crate) weight: f64,
+    pub(crate) mean_x: Vec<f64>,
+    pub(crate) mean_d: Vec<f64>,
+    pub(crate) s_xx: Vec<f64>,
+    pub(crate) s_dx: Vec<f64>,
+}
+
+impl Pooled {
+    /// `J = S_dx (S_xx + R)^-1` with `R = diag(ridge)` (P entries), D x P
+    /// row-major.
+    pub(crate) fn jacobian(&self, ridge: &[f64]) -> Vec<f64> {
+        let p = self.mean_x.len();
+        let mut system = self.s_xx.clone();
+        for (i, &r) in ridge.iter().enumerate() {
+            system[i * p + i] += r;
+        }
+        let mut out = vec![0.0f32; self.s_dx.len()];
+        jacobian(&mut system, &self.s_dx, p, &mut out);
+        out.into_iter().map(f64::from).collect()
     }
 }
 

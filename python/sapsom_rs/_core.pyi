@@ -605,6 +605,21 @@ class ContinuousPlanner:
     def act(self, state: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """The continuous action for ``state``, shape (M,)."""
 
+    def excess(self, state: npt.ArrayLike) -> float:
+        """``E(u) = V(u) - V(g)``: LQR's cost-to-go above the goal's."""
+    def region(
+        self, starts: npt.ArrayLike, *, horizon: int | None = None, share: float | None = None
+    ) -> float:
+        """The level ``l`` of the region ``{u : E(u) <= l}`` where LQR holds
+        the goal on its own model at the goal, the actions clamped to the
+        box: each start (rows of ``starts``, shape (n, dim)) runs ``horizon``
+        (default 100) steps of ``u' = A u + B clip(v_bar - K z) + c`` and
+        converges where ``E`` falls below a tenth of where it began; ``l`` is
+        the largest ``E`` of a converging start such that at least ``share``
+        (default 0.9) of the starts at or below it converge, ``-inf`` where
+        none does. The estimate knows the actuator's limits, not the
+        dynamics' curvature away from the goal: give it states the system
+        visits."""
     def act_discrete(self, state: npt.ArrayLike) -> int:
         """The discrete action whose value is nearest (Euclidean) to :meth:`act`'s."""
 
@@ -901,6 +916,16 @@ class SapSom:
         (n_actions, n_units, dim, dim). Float64 copies; empty for a model that
         does not learn them."""
 
+    @property
+    def action_readout_stats(self) -> dict[str, npt.NDArray[np.float64]]:
+        """The statistics of the readout on ``(u, v)`` (a model with action
+        values), as :attr:`readout_stats` with one pooled action and the
+        inputs ``x = (u, v)``: ``weight`` (1, n_units), ``mean_state``
+        ``mu_x`` (1, n_units, dim + M), ``mean_displacement`` (1, n_units,
+        dim), ``state_scatter`` ``S_xx`` (1, n_units, dim + M, dim + M) and
+        ``cross_scatter`` ``S_dx`` (1, n_units, dim, dim + M). Empty without
+        action values."""
+
     def linearise(
         self, state: npt.ArrayLike, *, readout: _ReadoutName = "local_linear"
     ) -> dict[str, npt.NDArray[np.float64] | npt.NDArray[np.bool_]]:
@@ -1090,6 +1115,7 @@ class SapSom:
         action_cost: float | None = None,
         readout: _ReadoutName = "local_linear",
         bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+        pool: float | None = None,
     ) -> ContinuousPlanner:
         """``goal`` compiled for continuous actions on the readout on
         ``(u, v)`` (see :class:`ContinuousPlanner`; ``"local_linear"`` or
@@ -1101,7 +1127,17 @@ class SapSom:
         imprint). ``bounds`` ``(low, high)`` (M numbers each) is the box
         actions are clamped to; default: the box the action values span
         (an environment's whole action space when the model explored with
-        smaller pushes)."""
+        smaller pushes).
+
+        ``pool`` (a share ``q`` in (0, 1]) replaces the linearisation at the
+        goal by one fit on the statistics of the units nearest the goal
+        (by the goal distance of their codebook vectors) that hold ``q`` of
+        the data, with a ridge of 0.02 times each input's variance over all
+        the data, and takes the goal as a rest point of the nominal action
+        ``v_bar``: ``A = I + J_u``, ``B = J_v``, ``c = g - A g - B v_bar``.
+        Where exploration seldom reached the goal, its own unit is fitted on
+        a handful of transitions and LQR's gain on it changes from seed to
+        seed; the pooled fit does not."""
 
     # -- planning -----------------------------------------------------------
     def planner(

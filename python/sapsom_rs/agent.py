@@ -59,6 +59,7 @@ from sapsom_rs.env import (
     random_episode,
     rollout,
 )
+from sapsom_rs.hold import RestHold
 
 #: A callback receiving ``(episode index, statistics)`` after each training episode.
 Callback = Callable[[int, EpisodeStats], None]
@@ -508,6 +509,30 @@ class SapSomAgent:
             )
             return planner.act(obs)
         return self.model.act(obs, self.planned(goal), planning.spec())
+
+    def decider(
+        self, goal: Goal, *, planning: Planning | None = None
+    ) -> Callable[[npt.ArrayLike], int | npt.NDArray[np.float64]]:
+        """``goal`` compiled once by a table or model-based ``planning``
+        (default the agent's): its decision, an action index; with
+        ``rest_pool``, a :class:`sapsom_rs.hold.RestHold` whose region is
+        estimated from the explored states, which answers LQR's continuous
+        action inside it."""
+        planning = planning or self.planning
+        goal = self.planned(goal)
+        planner = self.model.planner(goal, planning.spec())
+        if planning.rest_pool is None:
+            return planner.act
+        if not self.explored:
+            raise SapSomError("the rest hold's region is estimated from explored states: none yet")
+        bounds = self.env.action_bounds if isinstance(self.env, GymnasiumEnvironment) else None
+        if bounds is None:
+            raise SapSomError(
+                "the rest hold pushes continuous actions: it needs a gymnasium environment "
+                "with a Box action space"
+            )
+        starts = np.vstack([e.states for e in self.explored])
+        return RestHold(self.model, goal, planner, starts, planning.rest_pool, bounds).act
 
     def imagine(
         self,

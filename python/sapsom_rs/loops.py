@@ -148,6 +148,11 @@ def control_episodes(
     action; the native backend runs every episode in one Rust call.
     ``max_steps`` caps the actions taken.
     """
+    if planning.rest_pool is not None:
+        raise SapSomError(
+            "control episodes plan with the chain alone: the rest hold decides through "
+            "SapSomAgent.decider (and `sapsom solve`)"
+        )
     if planning.is_continuous:
         return _continuous_episodes(
             model, goal, seeds, backend, env_id, planning, max_steps, learn, env, gymnasium_options

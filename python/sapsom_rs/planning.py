@@ -81,6 +81,13 @@ class Planning:
     #: A readout or point chain stepped by the readout that takes the action
     #: as an input (a model with action values; :class:`sapsom_rs.PlannerSpec`).
     action_input: bool | None = None
+    #: A value planner's goal held by continuous LQR (a model with action
+    #: values): LQR on one fit pooled over the units nearest the goal that
+    #: hold this share of the data, the goal taken as a rest point
+    #: (:meth:`sapsom_rs.SapSom.continuous_planner`'s ``pool``), decides
+    #: wherever its region on the model holds (:meth:`sapsom_rs.ContinuousPlanner.region`
+    #: from the explored states), the chain elsewhere (:class:`sapsom_rs.hold.RestHold`).
+    rest_pool: float | None = None
 
     def __post_init__(self) -> None:
         # Checked once, by the core (a continuous planning is checked when
@@ -103,6 +110,7 @@ class Planning:
             )
         settings = {k: v for k, v in asdict(self).items() if v is not None}
         del settings["continuous"]
+        settings.pop("rest_pool", None)
         return settings
 
     def spec(self) -> PlannerSpec:

@@ -50,7 +50,7 @@ use super::riccati;
 use crate::error::{Result, value_error};
 use crate::linear::Linearisation;
 use crate::params::positive;
-use crate::readout::{LocalMaps, Predictor, PredictorScratch, Reading};
+use crate::readout::{LocalMaps, Predictor, PredictorScratch, Reading, ReadoutStats};
 use crate::som::Som;
 
 /// The iterations of [`ContinuousKind::Ilqr`] when none is given.
@@ -58,6 +58,18 @@ pub const DEFAULT_ILQR_ITERATIONS: usize = 10;
 
 /// Most iterations of [`ContinuousKind::Ilqr`].
 pub const MAX_ILQR_ITERATIONS: usize = 1000;
+
+/// Steps of the closed loop [`ContinuousPlanner::region`] runs from each
+/// start when none is given.
+pub const DEFAULT_REGION_HORIZON: usize = 100;
+
+/// The share of the starts below its level that
+/// [`ContinuousPlanner::region`] asks to converge when none is given.
+pub const DEFAULT_REGION_SHARE: f64 = 0.9;
+
+/// A start of [`ContinuousPlanner::region`] converges where its excess cost
+/// falls below this fraction of where it began.
+const REGION_FALL: f64 = 0.1;
 
 /// Halvings of the step `alpha` a forward pass tries before it gives up.
 const LINE_SEARCH_STEPS: usize = 10;
@@ -76,6 +88,19 @@ pub enum ContinuousKind {
         horizon: usize,
         /// Most iterations, in `1..=MAX_ILQR_ITERATIONS`.
         iterations: usize,
+    },
+}
+
+/// Where LQR's model at the goal comes from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GoalModel {
+    /// The readout at the goal ([`Predictor::linearise_nearest_known`]).
+    Unit,
+    /// One fit pooled over the units nearest the goal that hold `share` of
+    /// the data, the goal a rest point of the nominal action ([`crate::rest`]).
+    AtRest {
+        /// `q` in (0, 1].
+        share: f64,
     },
 }
 
@@ -168,24 +193,27 @@ struct Sequence {
 }
 
 /// What the planner needs from the model: its map, the compiled readout on
-/// `(u, v)` and how it is read, and the action values.
+/// `(u, v)` and how it is read, its statistics, and the action values.
 pub struct ContinuousModel<'a> {
     /// The readout on `(u, v)` run on the model's map.
     pub predictor: Predictor<'a>,
+    /// The statistics that readout is compiled from.
+    pub stats: &'a ReadoutStats,
     /// The action values, `K x M` row-major.
     pub values: &'a [f64],
 }
 
 impl ContinuousPlanner {
     /// Compiles the goal `target`, `precision` for `kind` with discount
-    /// `beta` in (0, 1] and action cost `rho > 0`, on the linearisation at
-    /// the goal ([`Predictor::linearise_nearest_known`]). Fails where no unit
-    /// has data, where none moves the state with the action (`B = 0`), or
-    /// where the Riccati equation has no stabilising solution.
+    /// `beta` in (0, 1] and action cost `rho > 0`, on the model at the goal
+    /// that `goal_model` names. Fails where no unit has data, where none
+    /// moves the state with the action (`B = 0`), or where the Riccati
+    /// equation has no stabilising solution.
     pub fn compile(
         model: ContinuousModel<'_>,
         target: &[f32],
         precision: &[f32],
+        goal_model: GoalModel,
         kind: ContinuousKind,
         discount: f64,
         action_cost: f64,
@@ -214,7 +242,18 @@ impl ContinuousPlanner {
         let predictor = &model.predictor;
         let d = predictor.som.dim();
         let m = predictor.maps.inputs() - d;
-        let at_goal = predictor.linearise_nearest_known(target, 1);
+        let (centre, low, high) = value_box(model.values, m);
+        let at_goal = match goal_model {
+            GoalModel::Unit => predictor.linearise_nearest_known(target, 1),
+            GoalModel::AtRest { share } => crate::rest::at_rest(
+                model.stats,
+                predictor.som,
+                target,
+                precision,
+                share,
+                centre.as_slice(),
+            )?,
+        };
         if !at_goal.known(0) {
             return Err(value_error!(
                 "the readout on (state, action) has no data: train the model on transitions first"
@@ -226,7 +265,6 @@ impl ContinuousPlanner {
                  (B = 0: each unit's transitions all took one action), so LQR could never act"
             ));
         }
-        let (centre, low, high) = value_box(model.values, m);
         let g = DVector::from_iterator(d, target.iter().map(|&v| f64::from(v)));
         let (a, drift, b) = input_system(&at_goal, &g, &centre);
         let (cost_to_go, gain) =
@@ -357,6 +395,79 @@ impl ContinuousPlanner {
         let e = u - &self.target;
         let w = v - &self.centre;
         e.component_mul(&e).dot(&self.precision) + self.action_cost * w.norm_squared()
+    }
+
+    /// `E(u) = V(u) - V(g)`: LQR's cost-to-go above the goal's, for a
+    /// checked state `u` (D entries).
+    pub fn excess(&self, u: &[f32]) -> Result<f64> {
+        crate::error::check_vector("state", u, self.som.dim())?;
+        let x = DVector::from_iterator(u.len(), u.iter().map(|&v| f64::from(v)));
+        Ok(self.excess_at(&x))
+    }
+
+    fn excess_at(&self, u: &DVector<f64>) -> f64 {
+        let d = u.len();
+        self.terminal_cost(u) - self.cost_to_go[(d, d)]
+    }
+
+    /// The level `l` of the region `{u : E(u) <= l}` where LQR holds the
+    /// goal on its own model at the goal, with the actions clamped to the
+    /// box: each start `u_0` (rows of D in `starts`) runs `horizon` steps of
+    ///
+    /// ```text
+    /// u' = A u + B clip(v_bar - K z) + c
+    /// ```
+    ///
+    /// and converges where `E(u_H) < E(u_0) / 10`. `l` is the largest
+    /// `E(u_0)` of a converging start such that at least `share` of the
+    /// starts with `E <= l` converge; `-inf` (never LQR) where none does.
+    /// The clamp is what bounds the region on a linear model: the estimate
+    /// knows the actuator's limits, not the dynamics' curvature away from
+    /// the goal, so the starts should be states the system visits.
+    pub fn region(&self, starts: &[f32], horizon: usize, share: f64) -> Result<f64> {
+        let d = self.som.dim();
+        if !(1..=super::MAX_HORIZON).contains(&horizon) {
+            return Err(value_error!(
+                "horizon must be in 1..={}, got {horizon}",
+                super::MAX_HORIZON
+            ));
+        }
+        if !(share > 0.0 && share <= 1.0) {
+            return Err(value_error!("share must be in (0, 1], got {share}"));
+        }
+        if starts.is_empty() || !starts.len().is_multiple_of(d) {
+            return Err(value_error!(
+                "starts must be rows of {d} entries, got {} values",
+                starts.len()
+            ));
+        }
+        if starts.iter().any(|v| !v.is_finite()) {
+            return Err(value_error!("starts must be finite"));
+        }
+        let (a, _, b) = input_system(&self.at_goal, &self.target, &self.centre);
+        let c = DVector::from_column_slice(self.at_goal.c(0));
+        let mut runs: Vec<(f64, bool)> = starts
+            .chunks_exact(d)
+            .map(|x| {
+                let mut u = DVector::from_iterator(d, x.iter().map(|&v| f64::from(v)));
+                let first = self.excess_at(&u);
+                for _ in 0..horizon {
+                    u = &a * &u + &b * self.lqr_action(&u) + &c;
+                }
+                (first, self.excess_at(&u) < first * REGION_FALL)
+            })
+            .filter(|(first, _)| first.is_finite())
+            .collect();
+        runs.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let mut level = f64::NEG_INFINITY;
+        let mut converged = 0usize;
+        for (i, &(first, ok)) in runs.iter().enumerate() {
+            converged += usize::from(ok);
+            if ok && converged as f64 >= share * (i + 1) as f64 {
+                level = first;
+            }
+        }
+        Ok(level)
     }
 
     /// The continuous action for state `u` (D entries; M returned).
@@ -633,7 +744,14 @@ mod tests {
     fn to_origin(model: &SapSom, kind: ContinuousKind) -> ContinuousPlanner {
         let goal = Goal::new(vec![0.0, 0.0], vec![1.0, 1.0], false).unwrap();
         model
-            .continuous_planner(&goal, kind, 0.99, 0.1, Readout::LocalLinear)
+            .continuous_planner(
+                &goal,
+                GoalModel::Unit,
+                kind,
+                0.99,
+                0.1,
+                Readout::LocalLinear,
+            )
             .unwrap()
     }
 
@@ -709,7 +827,14 @@ mod tests {
         let plain = SapSom::new(&Params::default().check().unwrap());
         let goal = Goal::new(vec![0.0; 4], vec![1.0; 4], false).unwrap();
         let err = plain
-            .continuous_planner(&goal, ContinuousKind::Lqr, 0.99, 0.1, Readout::LocalLinear)
+            .continuous_planner(
+                &goal,
+                GoalModel::Unit,
+                ContinuousKind::Lqr,
+                0.99,
+                0.1,
+                Readout::LocalLinear,
+            )
             .unwrap_err();
         assert!(err.to_string().contains("action values"), "{err}");
         let model = linear_model();
@@ -737,13 +862,27 @@ mod tests {
             ),
         ] {
             let err = model
-                .continuous_planner(&goal, kind, discount, cost, Readout::LocalLinear)
+                .continuous_planner(
+                    &goal,
+                    GoalModel::Unit,
+                    kind,
+                    discount,
+                    cost,
+                    Readout::LocalLinear,
+                )
                 .unwrap_err();
             assert!(err.to_string().contains(needle), "{err}");
         }
         assert!(
             model
-                .continuous_planner(&goal, ContinuousKind::Lqr, 0.9, 0.1, Readout::Mode)
+                .continuous_planner(
+                    &goal,
+                    GoalModel::Unit,
+                    ContinuousKind::Lqr,
+                    0.9,
+                    0.1,
+                    Readout::Mode
+                )
                 .is_err()
         );
     }

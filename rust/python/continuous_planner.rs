@@ -8,9 +8,11 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::planner::continuous::{ContinuousKind, ContinuousPlanner};
+use crate::planner::continuous::{
+    ContinuousKind, ContinuousPlanner, DEFAULT_REGION_HORIZON, DEFAULT_REGION_SHARE,
+};
 
-use super::convert::{Count, linearisation_dict, vector};
+use super::convert::{Count, linearisation_dict, rows, vector};
 use super::errors::to_py;
 
 /// A goal compiled for continuous actions: `act` gives the action vector.
@@ -96,6 +98,28 @@ impl PyContinuousPlanner {
         let planner = &self.0;
         let v = py.detach(|| planner.decide(&u)).map_err(to_py)?;
         Ok(PyArray1::from_vec(py, v))
+    }
+    fn excess(&self, state: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let u = self.state(state)?;
+        self.0.excess(&u).map_err(to_py)
+    }
+    #[pyo3(signature = (starts, *, horizon = None, share = None))]
+    fn region(
+        &self,
+        py: Python<'_>,
+        starts: &Bound<'_, PyAny>,
+        horizon: Option<Count>,
+        share: Option<f64>,
+    ) -> PyResult<f64> {
+        let starts = rows(starts, "starts", self.0.at_goal().dim())?;
+        let horizon = match horizon {
+            Some(h) => h.usize("horizon")?,
+            None => DEFAULT_REGION_HORIZON,
+        };
+        let share = share.unwrap_or(DEFAULT_REGION_SHARE);
+        let planner = &self.0;
+        py.detach(|| planner.region(&starts, horizon, share))
+            .map_err(to_py)
     }
     fn act_discrete(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<usize> {
         let u = self.state(state)?;

@@ -14,13 +14,15 @@ use pyo3::types::{PyBytes, PyDict};
 
 use crate::model::{Ending, SapSom};
 use crate::params::{CheckedParams, Params};
-use crate::planner::continuous::{ContinuousKind, DEFAULT_ILQR_ITERATIONS};
+use crate::planner::continuous::{ContinuousKind, DEFAULT_ILQR_ITERATIONS, GoalModel};
 use crate::planner::explorer::DEFAULT_SUPPORT;
 use crate::planner::tracking::TrackingKind;
 use crate::planner::{
     DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON, DEFAULT_MPC_SAMPLES,
 };
-use crate::readout::{DEFAULT_READOUT_RIDGE, Readout, STATISTICS, statistic_shapes};
+use crate::readout::{
+    DEFAULT_READOUT_RIDGE, Readout, STATISTICS, input_statistic_shapes, statistic_shapes,
+};
 use crate::transitions::Transitions;
 
 use super::continuous_planner::PyContinuousPlanner;
@@ -364,6 +366,21 @@ impl PySapSom {
             return Ok(out);
         };
         for ((name, shape), values) in names.into_iter().zip(shapes).zip(stats.to_arrays()) {
+            out.set_item(name, PyArray1::from_slice(py, values).reshape(shape)?)?;
+        }
+        Ok(out)
+    }
+    #[getter]
+    fn action_readout_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = &self.params;
+        let (n, d) = (p.n_units(), p.dim());
+        let out = PyDict::new(py);
+        let model_guard = self.read(py);
+        let Some(stats) = model_guard.action_readout_stats() else {
+            return Ok(out);
+        };
+        let shapes = input_statistic_shapes(1, n, d, stats.inputs());
+        for ((name, shape), values) in STATISTICS.into_iter().zip(shapes).zip(stats.to_arrays()) {
             out.set_item(name, PyArray1::from_slice(py, values).reshape(shape)?)?;
         }
         Ok(out)
@@ -763,8 +780,8 @@ impl PySapSom {
     }
 
     #[pyo3(
-        signature = (goal, *, planner = "lqr", horizon = None, iterations = None, discount = None, action_cost = None, readout = "local_linear", bounds = None),
-        text_signature = "(self, goal, *, planner='lqr', horizon=None, iterations=None, discount=None, action_cost=None, readout='local_linear', bounds=None)"
+        signature = (goal, *, planner = "lqr", horizon = None, iterations = None, discount = None, action_cost = None, readout = "local_linear", bounds = None, pool = None),
+        text_signature = "(self, goal, *, planner='lqr', horizon=None, iterations=None, discount=None, action_cost=None, readout='local_linear', bounds=None, pool=None)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn continuous_planner(
@@ -778,8 +795,13 @@ impl PySapSom {
         action_cost: Option<f64>,
         readout: &str,
         bounds: Bounds<'_>,
+        pool: Option<f64>,
     ) -> PyResult<PyContinuousPlanner> {
         let kind = continuous_kind(planner, horizon, iterations)?;
+        let goal_model = match pool {
+            None => GoalModel::Unit,
+            Some(share) => GoalModel::AtRest { share },
+        };
         let readout = self::readout(readout)?;
         let goal = goal.get().0.clone();
         let discount = discount.unwrap_or(DEFAULT_LQR_DISCOUNT);
@@ -788,7 +810,9 @@ impl PySapSom {
         let model_guard = self.read(py);
         let model = &*model_guard;
         let planner = py
-            .detach(|| model.continuous_planner(&goal, kind, discount, action_cost, readout))
+            .detach(|| {
+                model.continuous_planner(&goal, goal_model, kind, discount, action_cost, readout)
+            })
             .map_err(to_py)?;
         match bounds {
             Some((low, high)) => planner.with_bounds(&low, &high).map_err(to_py),

@@ -33,6 +33,11 @@ def export_policy(task: Task, agent: SapSomAgent, out: Path) -> dict[str, Any]:
             "reason": "the task draws its goal each episode; an artifact holds one",
         }
     model, planning = agent.model, agent.planning
+    if planning.rest_pool is not None:
+        return {
+            "file": None,
+            "reason": "the chain switched to continuous LQR at its region has no artifact kind",
+        }
     goal = agent.planned(task.goal())
     out.mkdir(parents=True, exist_ok=True)
     path = out / POLICY_FILE

@@ -685,10 +685,13 @@ register(
 #: exploration on a 24 x 24 map, 30 episodes of 250 held pushes (the 30,000
 #: environment steps of the budget), and the value planner on the point chain
 #: (``chain="points"``, 64 points per unit held 2 to 8 readout steps, each
-#: landing valued from its 16 nearest points). Tuned on seeds 100..109 only:
-#: random pushes rarely bring the pole to rest upright, so the map has few
-#: upright units; the plan swings the pole up but seldom holds it there (a
-#: local LQR did no better on the tuning seeds).
+#: landing valued from its 16 nearest points), and the goal held by
+#: continuous LQR where its region on the model holds (``rest_pool=0.1``:
+#: :class:`sapsom_rs.hold.RestHold`, LQR on one fit pooled over the units
+#: nearest upright that hold a tenth of the data). Tuned on seeds 100..109
+#: only: random pushes rarely bring the pole to rest upright, so the map has
+#: few upright units, and the goal's own unit alone gives LQR a gain that
+#: changes from seed to seed.
 POLE_SWING_UP = replace(
     GENERIC,
     name="cartpole swing-up",
@@ -705,6 +708,7 @@ POLE_SWING_UP = replace(
         hold=2,
         max_hold=8,
         samples=64,
+        rest_pool=0.1,
     ),
 )
 

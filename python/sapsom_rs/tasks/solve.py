@@ -189,6 +189,16 @@ def run(
         ours = evaluate(task, continuous, seeds)
         last = planners[-1]
         decision_us = _decision_time(lambda states: [last.act(u) for u in states], ours)
+    elif planning.rest_pool is not None:
+        holds: list[Policy] = []
+
+        def held(goal: Goal) -> Policy:
+            holds.append(agent.decider(goal))
+            return holds[-1]
+
+        ours = evaluate(task, held, seeds)
+        last_hold = holds[-1]
+        decision_us = _decision_time(lambda states: [last_hold(u) for u in states], ours)
     else:
         tables: list[Planner] = []
 
