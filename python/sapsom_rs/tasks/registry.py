@@ -716,13 +716,17 @@ register(
     Task(
         env_id="dm_control/cartpole-swingup-v0",
         target=(0.0, 1.0, 0.0, 0.0, 0.0),
-        precision=(0.1, 1.0, 1.0, 0.01, 0.01),
+        # Upright and at rest: the pole's angular velocity counts as much as
+        # its angle, so that the chain brings the pole up slowly enough for
+        # LQR to catch it (with 0.01 there, tuning seeds 100..109: 510.8).
+        precision=(0.1, 1.0, 1.0, 0.01, 1.0),
         max_steps=1000,
         success=pole_upright_at_end,
         recipe=POLE_SWING_UP,
         action_repeat=4,
         description="swing the pole up and hold it upright, the cart centred, for 1000 "
-        "steps, forces -1, 0, 1 (dm_control through shimmy; the tasks extra)",
+        "steps, forces -1, 0, 1 and, where LQR holds the pole, any force in [-1, 1] "
+        "(dm_control through shimmy; the tasks extra)",
         observation_names=("x", "cos(theta)", "sin(theta)", "x_dot", "theta_dot"),
         actions=(-1.0, 0.0, 1.0),
         observation=cartpole_swingup_state,
