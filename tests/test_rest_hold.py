@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sapsom_rs import Goal, SapSom, SapSomError
-from sapsom_rs.env import Planning
+from sapsom_rs.env import GymnasiumEnvironment, Planning
 from sapsom_rs.hold import RestHold
-from sapsom_rs.loops import control_episodes
+from sapsom_rs.loops import control_episodes, rollout
 from test_continuous_actions import pendulum_step, trained
 
 GOAL = Goal([0.0, 0.0], [1.0, 0.1], imprint=False)
@@ -155,3 +155,18 @@ def test_control_loops_refuse_a_planning_with_the_rest_hold(pendulum: SapSom) ->
     with pytest.raises(SapSomError, match="rest hold"):
         control_episodes(pendulum, GOAL, [0], backend="gymnasium", env_id="Pendulum-v1",
                          planning=planning, max_steps=5, learn=False)  # fmt: skip
+
+
+def test_an_episode_mixing_model_actions_and_forces_records_an_input_for_every_step() -> None:
+    """The hold answers action indices outside its region and forces inside:
+    the episode's inputs stay aligned with its actions."""
+    env = GymnasiumEnvironment("Pendulum-v1", actions=[-2.0, 0.0, 2.0])
+    first = env.reset(0)
+    choices = iter([0, np.array([0.7]), 2, np.array([-1.3]), 1])
+    episode = rollout(env, first, lambda _: next(choices), 5)
+    assert episode.inputs is not None
+    np.testing.assert_array_equal(episode.inputs, [[-2.0], [0.7], [2.0], [-1.3], [0.0]])
+    np.testing.assert_array_equal(episode.actions, [0, 1, 2, 0, 1])
+    # An episode of model actions alone records none, as before.
+    first = env.reset(0)
+    assert rollout(env, first, lambda _: 1, 3).inputs is None

@@ -36,12 +36,14 @@ def rollout(
     recorded where the environment reports them (:class:`GymnasiumEnvironment`).
     ``choose`` returns a model action, or a continuous action (an array) for
     a ``Box`` action space, recorded in the episode's ``inputs`` beside the
-    nearest model action."""
+    nearest model action. An episode with a continuous action records an
+    input for every step: a model action's is its action value."""
     scored = env if isinstance(env, GymnasiumEnvironment) else None
     states = [first]
     actions: list[int] = []
     rewards: list[float] = []
     inputs: list[npt.NDArray[np.float64]] = []
+    continuous = False
     obs, terminated, truncated = first, False, False
     while not (terminated or truncated) and len(actions) < max_steps:
         action = choose(obs)
@@ -51,10 +53,13 @@ def rollout(
                     "continuous actions need a gymnasium environment with a Box space"
                 )
             obs, terminated = scored.step_input(action)
-            inputs.append(action)
+            inputs.append(np.asarray(action, np.float64).reshape(-1))
             action = scored.nearest_action(action)
+            continuous = True
         else:
             obs, terminated = env.step(action)
+            if scored is not None and scored.action_values is not None:
+                inputs.append(scored.action_values[action])
         actions.append(action)
         states.append(obs)
         if scored is not None:
@@ -65,7 +70,7 @@ def rollout(
         np.asarray(actions, np.int64),
         terminated,
         None if scored is None else np.asarray(rewards, np.float64),
-        np.asarray(inputs, np.float64) if inputs else None,
+        np.asarray(inputs, np.float64) if continuous else None,
     )
 
 
