@@ -140,7 +140,8 @@ def test_bad_pools_and_regions_raise_clear_errors(pendulum: SapSom) -> None:
 def test_the_hold_is_lqr_inside_its_region_and_the_chain_outside(pendulum: SapSom) -> None:
     chain = pendulum.planner(GOAL, "value")
     starts = np.random.default_rng(1).uniform([-3.0, -6.0], [3.0, 6.0], size=(400, 2))
-    hold = RestHold(pendulum, GOAL, chain, starts, 0.3)
+    hold = RestHold(pendulum, GOAL, chain, starts, 0.3, action_cost=0.5)
+    assert hold.lqr.action_cost == 0.5
     assert hold.level == hold.lqr.region(starts)
     near, far = np.array([0.05, 0.0]), np.array([3.0, 6.0])
     assert hold.holds(near)
@@ -150,8 +151,11 @@ def test_the_hold_is_lqr_inside_its_region_and_the_chain_outside(pendulum: SapSo
 
 
 def test_control_loops_refuse_a_planning_with_the_rest_hold(pendulum: SapSom) -> None:
-    planning = Planning("value", rest_pool=0.1)
+    planning = Planning("value", rest_pool=0.1, action_cost=0.3)
+    # The hold's LQR takes the action cost; the chain's spec takes neither.
     assert "rest_pool" not in planning.as_dict()
+    assert "action_cost" not in planning.as_dict()
+    assert planning.spec().planner == "value"
     with pytest.raises(SapSomError, match="rest hold"):
         control_episodes(pendulum, GOAL, [0], backend="gymnasium", env_id="Pendulum-v1",
                          planning=planning, max_steps=5, learn=False)  # fmt: skip

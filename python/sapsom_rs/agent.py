@@ -532,7 +532,15 @@ class SapSomAgent:
                 "with a Box action space"
             )
         starts = np.vstack([e.states for e in self.explored])
-        return RestHold(self.model, goal, planner, starts, planning.rest_pool, bounds).act
+        return RestHold(
+            self.model,
+            goal,
+            planner,
+            starts,
+            planning.rest_pool,
+            action_cost=planning.action_cost,
+            bounds=bounds,
+        ).act
 
     def imagine(
         self,

@@ -28,8 +28,9 @@ class RestHold:
     """The chain's ``planner`` and the goal's pooled LQR, switched at its
     region (see the module). ``starts`` are the states the region is
     estimated from (the explored ones); ``pool`` the share of the data
-    LQR's model pools; ``bounds`` the box its actions are clamped to
-    (default the action values')."""
+    LQR's model pools; ``action_cost`` LQR's ``rho`` (default 0.1);
+    ``bounds`` the box its actions are clamped to (default the action
+    values')."""
 
     def __init__(
         self,
@@ -38,10 +39,14 @@ class RestHold:
         planner: Planner,
         starts: npt.ArrayLike,
         pool: float,
+        *,
+        action_cost: float | None = None,
         bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     ) -> None:
         self.planner = planner
-        self.lqr: ContinuousPlanner = model.continuous_planner(goal, pool=pool, bounds=bounds)
+        self.lqr: ContinuousPlanner = model.continuous_planner(
+            goal, pool=pool, action_cost=action_cost, bounds=bounds
+        )
         #: ``l``: LQR decides where ``E(u) <= l`` (``-inf``: never).
         self.level = self.lqr.region(starts)
 

@@ -37,7 +37,8 @@ class Planning:
     planner: PlannerName = "search"
     horizon: int | None = None
     discount: float | None = None
-    #: ``rho`` of LQR's action cost ``R = rho I`` (``"lqr"`` and ``"mpc"`` only).
+    #: ``rho`` of LQR's action cost ``R = rho I`` (``"lqr"`` and ``"mpc"``, a
+    #: local LQR and the rest hold's LQR only).
     action_cost: float | None = None
     #: Sequences per round of the model-predictive search (``"mpc"`` only).
     samples: int | None = None
@@ -110,7 +111,9 @@ class Planning:
             )
         settings = {k: v for k, v in asdict(self).items() if v is not None}
         del settings["continuous"]
-        settings.pop("rest_pool", None)
+        if settings.pop("rest_pool", None) is not None and self.local is None:
+            # The rest hold's LQR takes it, not the chain.
+            settings.pop("action_cost", None)
         return settings
 
     def spec(self) -> PlannerSpec:

@@ -688,7 +688,7 @@ register(
 #: landing valued from its 16 nearest points), and the goal held by
 #: continuous LQR where its region on the model holds (``rest_pool=0.1``:
 #: :class:`sapsom_rs.hold.RestHold`, LQR on one fit pooled over the units
-#: nearest upright that hold a tenth of the data). Tuned on seeds 100..109
+#: nearest upright that hold a tenth of the data; its action cost 0.3). Tuned on seeds 100..109
 #: only: random pushes rarely bring the pole to rest upright, so the map has
 #: few upright units, and the goal's own unit alone gives LQR a gain that
 #: changes from seed to seed.
@@ -709,6 +709,7 @@ POLE_SWING_UP = replace(
         max_hold=8,
         samples=64,
         rest_pool=0.1,
+        action_cost=0.3,
     ),
 )
 
