@@ -117,7 +117,7 @@ def test_the_region_is_where_the_clamped_loop_converges(pendulum: SapSom) -> Non
     assert 0 < len(inside) < len(starts), "the box must bound the region"
     # Stricter asks give smaller regions.
     assert planner.region(starts, horizon=60, share=1.0) <= level
-    assert planner.region(starts) == planner.region(starts, horizon=100, share=0.9)
+    assert planner.region(starts) == planner.region(starts, horizon=100, share=0.8)
 
 
 def test_bad_pools_and_regions_raise_clear_errors(pendulum: SapSom) -> None:

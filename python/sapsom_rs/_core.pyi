@@ -616,7 +616,7 @@ class ContinuousPlanner:
         (default 100) steps of ``u' = A u + B clip(v_bar - K z) + c`` and
         converges where ``E`` falls below a tenth of where it began; ``l`` is
         the largest ``E`` of a converging start such that at least ``share``
-        (default 0.9) of the starts at or below it converge, ``-inf`` where
+        (default 0.8) of the starts at or below it converge, ``-inf`` where
         none does. The estimate knows the actuator's limits, not the
         dynamics' curvature away from the goal: give it states the system
         visits."""

@@ -65,7 +65,7 @@ pub const DEFAULT_REGION_HORIZON: usize = 100;
 
 /// The share of the starts below its level that
 /// [`ContinuousPlanner::region`] asks to converge when none is given.
-pub const DEFAULT_REGION_SHARE: f64 = 0.9;
+pub const DEFAULT_REGION_SHARE: f64 = 0.8;
 
 /// A start of [`ContinuousPlanner::region`] converges where its excess cost
 /// falls below this fraction of where it began.
