@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sapsom_rs import Goal, SapSom, SapSomError
+from sapsom_rs.agent import SapSomAgent
 from sapsom_rs.env import GymnasiumEnvironment, Planning
 from sapsom_rs.hold import RestHold
 from sapsom_rs.loops import control_episodes, rollout
@@ -174,3 +175,27 @@ def test_an_episode_mixing_model_actions_and_forces_records_an_input_for_every_s
     # An episode of model actions alone records none, as before.
     first = env.reset(0)
     assert rollout(env, first, lambda _: 1, 3).inputs is None
+
+
+def test_an_agent_decides_by_the_hold_it_is_planned_with() -> None:
+    """Pendulum's agent with the rest hold: its decider and predict push
+    LQR's force at the top and an action index far from it, and a planning
+    without the hold answers indices only."""
+    agent = SapSomAgent(env_id="Pendulum-v1", rows=4, cols=4, actions=[-2.0, 0.0, 2.0],
+                        exploration_steps=50, seed=2)  # fmt: skip
+    agent.pretrain(2).learn(20)
+    goal = Goal([1.0, 0.0, 0.0], [1.0, 1.0, 0.1], imprint=False)
+    planning = Planning("value", rest_pool=0.3)
+    decide = agent.decider(goal, planning=planning)
+    hold = decide.__self__
+    assert isinstance(hold, RestHold)
+    starts = np.vstack([e.states for e in agent.explored])
+    assert hold.level == hold.lqr.region(starts), "the region comes from the explored states"
+    top, side = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    np.testing.assert_allclose(decide(top), hold.lqr.act(top))
+    np.testing.assert_allclose(agent.predict(top, goal, planning=planning), decide(top))
+    # A level below the side's excess leaves the side to the chain.
+    hold.level = 0.5 * hold.lqr.excess(side)
+    assert hold.holds(top)
+    assert decide(side) == agent.decider(goal, planning=Planning("value"))(side)
+    assert isinstance(agent.decider(goal, planning=Planning("value"))(top), int)

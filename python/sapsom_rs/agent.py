@@ -500,9 +500,13 @@ class SapSomAgent:
     ) -> int | npt.NDArray[np.float64]:
         """The action to take now (the gymnasium convention): the first of the
         plan towards ``goal`` (by ``planning``, default the agent's); for a
-        planning of continuous actions, the continuous action itself (compiled
-        for this call: hold a :meth:`SapSom.continuous_planner` to decide often)."""
+        planning of continuous actions, the continuous action itself, and with
+        ``rest_pool``, the rest hold's decision (compiled for this call: hold
+        a :meth:`SapSom.continuous_planner` or a :meth:`decider` to decide
+        often)."""
         planning = planning or self.planning
+        if planning.rest_pool is not None:
+            return self.decider(goal, planning=planning)(obs)
         if planning.is_continuous:
             planner = self.model.continuous_planner(
                 self.planned(goal), **planning.continuous_settings(self.env)
