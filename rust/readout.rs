@@ -941,6 +941,45 @@ mod tests {
         }
     }
 
+    /// Pooling cells is learning all their samples in one: Chan's parallel
+    /// combination of the per-cell statistics equals the one-cell ones.
+    #[test]
+    fn pooled_cells_equal_one_cell_learned_from_all_their_samples() {
+        let (d, p, n) = (2, 3, 4);
+        let mut cells = ReadoutStats::with_inputs(1, n, d, p);
+        let mut one = ReadoutStats::with_inputs(1, 1, d, p);
+        let mut centred = [0.0; 3];
+        for t in 0..60u32 {
+            let x = f64::from(t);
+            let h = 0.2 + (x * 0.41).cos().abs();
+            let input = [(x * 0.3).sin(), 0.1 * x - 3.0, (x * 1.7).cos()];
+            let disp = [0.4 * input[0] - 0.2 * input[2], input[1] * input[1] * 0.01];
+            // Units 0, 2 and 3 take the samples in turn; unit 1 stays empty.
+            let unit = [0, 2, 3][t as usize % 3];
+            cells.add(unit, h, &input, &disp, &mut centred);
+            one.add(0, h, &input, &disp, &mut centred);
+        }
+        let pooled = cells.pool(0..n);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+        assert!(close(pooled.weight, one.weight[0]));
+        let pairs = [
+            (&pooled.mean_x, &one.mean_state),
+            (&pooled.mean_d, &one.mean_displacement),
+            (&pooled.s_xx, &one.state_scatter),
+            (&pooled.s_dx, &one.cross_scatter),
+        ];
+        for (got, want) in pairs {
+            assert_eq!(got.len(), want.len());
+            for (&g, &w) in got.iter().zip(want.iter()) {
+                assert!(close(g, w), "{g} != {w}");
+            }
+        }
+        // A unit alone pools to itself; no unit pools to nothing.
+        let alone = cells.pool(2..3);
+        assert!(close(alone.weight, cells.weight(0, 2)));
+        assert_eq!(cells.pool(1..2).weight, 0.0);
+    }
+
     /// On exactly linear data `d = c + A u` the local map is `A`, and it
     /// predicts every sample exactly.
     #[test]
