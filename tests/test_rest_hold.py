@@ -151,6 +151,17 @@ def test_the_hold_is_lqr_inside_its_region_and_the_chain_outside(pendulum: SapSo
     assert hold.act(far) == chain.act(far)
 
 
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"rest_pool": 0.0}, {"rest_pool": 1.5}, {"rest_pool": float("nan")},
+     {"planner": "lqr", "continuous": True, "rest_pool": 0.1}],
+)  # fmt: skip
+def test_a_planning_with_a_bad_rest_pool_is_refused(kwargs: dict) -> None:
+    kwargs = {"planner": "value", **kwargs}
+    with pytest.raises(SapSomError, match="rest_pool"):
+        Planning(**kwargs)
+
+
 def test_control_loops_refuse_a_planning_with_the_rest_hold(pendulum: SapSom) -> None:
     planning = Planning("value", rest_pool=0.1, action_cost=0.3)
     # The hold's LQR takes the action cost; the chain's spec takes neither.

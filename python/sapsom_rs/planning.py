@@ -91,6 +91,11 @@ class Planning:
     rest_pool: float | None = None
 
     def __post_init__(self) -> None:
+        if self.rest_pool is not None and (self.is_continuous or not 0.0 < self.rest_pool <= 1.0):
+            raise SapSomError(
+                "rest_pool is the share in (0, 1] a table or model-based planning's rest "
+                f"hold pools, got rest_pool={self.rest_pool!r} with planner={self.planner!r}"
+            )
         # Checked once, by the core (a continuous planning is checked when
         # its planner is compiled).
         if not self.is_continuous:
