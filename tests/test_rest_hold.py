@@ -208,5 +208,6 @@ def test_an_agent_decides_by_the_hold_it_is_planned_with() -> None:
     # A level below the side's excess leaves the side to the chain.
     hold.level = 0.5 * hold.lqr.excess(side)
     assert hold.holds(top)
+    assert isinstance(decide(side), int)
     assert decide(side) == agent.decider(goal, planning=Planning("value"))(side)
     assert isinstance(agent.decider(goal, planning=Planning("value"))(top), int)

@@ -435,19 +435,10 @@ impl ContinuousPlanner {
         if !(share > 0.0 && share <= 1.0) {
             return Err(value_error!("share must be in (0, 1], got {share}"));
         }
-        if starts.is_empty() || !starts.len().is_multiple_of(d) {
-            return Err(value_error!(
-                "starts must be rows of {d} entries, got {} values",
-                starts.len()
-            ));
-        }
-        if starts.iter().any(|v| !v.is_finite()) {
-            return Err(value_error!("starts must be finite"));
-        }
+        let rows = crate::error::check_rows("starts", starts, d)?;
         let (a, _, b) = input_system(&self.at_goal, &self.target, &self.centre);
         let c = DVector::from_column_slice(self.at_goal.c(0));
-        let mut runs: Vec<(f64, bool)> = starts
-            .chunks_exact(d)
+        let mut runs: Vec<(f64, bool)> = rows
             .map(|x| {
                 let mut u = DVector::from_iterator(d, x.iter().map(|&v| f64::from(v)));
                 let first = self.excess_at(&u);

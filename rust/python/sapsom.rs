@@ -21,7 +21,8 @@ use crate::planner::{
     DEFAULT_ACTION_COST, DEFAULT_LQR_DISCOUNT, DEFAULT_MPC_HORIZON, DEFAULT_MPC_SAMPLES,
 };
 use crate::readout::{
-    DEFAULT_READOUT_RIDGE, Readout, STATISTICS, input_statistic_shapes, statistic_shapes,
+    DEFAULT_READOUT_RIDGE, Readout, ReadoutStats, STATISTICS, input_statistic_shapes,
+    statistic_shapes,
 };
 use crate::transitions::Transitions;
 
@@ -40,6 +41,23 @@ use super::planner::PyPlanner;
 use super::planner_spec::{PyPlannerSpec, spec_of};
 use super::tracker::PyTracker;
 use super::trajectory::PyTrajectory;
+
+/// The readout statistics `stats` as arrays of `shapes` by name
+/// ([`STATISTICS`]); empty for a model that does not learn them.
+fn stats_dict<'py>(
+    py: Python<'py>,
+    stats: Option<&ReadoutStats>,
+    shapes: [Vec<usize>; 5],
+) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    let Some(stats) = stats else {
+        return Ok(out);
+    };
+    for ((name, shape), values) in STATISTICS.into_iter().zip(shapes).zip(stats.to_arrays()) {
+        out.set_item(name, PyArray1::from_slice(py, values).reshape(shape)?)?;
+    }
+    Ok(out)
+}
 
 fn readout(name: &str) -> PyResult<Readout> {
     Readout::from_name(name).map_err(to_py)
@@ -359,31 +377,16 @@ impl PySapSom {
     fn readout_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let p = &self.params;
         let (k, n, d) = (p.n_actions(), p.n_units(), p.dim());
-        let (names, shapes) = (STATISTICS, statistic_shapes(k, n, d));
-        let out = PyDict::new(py);
         let model_guard = self.read(py);
-        let Some(stats) = model_guard.readout_stats() else {
-            return Ok(out);
-        };
-        for ((name, shape), values) in names.into_iter().zip(shapes).zip(stats.to_arrays()) {
-            out.set_item(name, PyArray1::from_slice(py, values).reshape(shape)?)?;
-        }
-        Ok(out)
+        stats_dict(py, model_guard.readout_stats(), statistic_shapes(k, n, d))
     }
     #[getter]
     fn action_readout_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = &self.params;
-        let (n, d) = (p.n_units(), p.dim());
-        let out = PyDict::new(py);
+        let (n, d) = (self.params.n_units(), self.params.dim());
         let model_guard = self.read(py);
-        let Some(stats) = model_guard.action_readout_stats() else {
-            return Ok(out);
-        };
-        let shapes = input_statistic_shapes(1, n, d, stats.inputs());
-        for ((name, shape), values) in STATISTICS.into_iter().zip(shapes).zip(stats.to_arrays()) {
-            out.set_item(name, PyArray1::from_slice(py, values).reshape(shape)?)?;
-        }
-        Ok(out)
+        let stats = model_guard.action_readout_stats();
+        let inputs = stats.map_or(d, ReadoutStats::inputs);
+        stats_dict(py, stats, input_statistic_shapes(1, n, d, inputs))
     }
     #[pyo3(signature = (state, *, readout = "local_linear"))]
     fn linearise<'py>(
