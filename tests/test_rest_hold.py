@@ -83,23 +83,49 @@ def test_at_rest_the_goal_is_a_fixed_point_that_lqr_leaves_alone(pendulum: SapSo
     assert not np.allclose(unit["a"], lin["a"])
 
 
+def settled_by_numpy(planner) -> tuple[np.ndarray, np.ndarray, float]:
+    """The unclamped loop's rest point ``e*``, the Lyapunov matrix ``L`` of
+    ``F^T L F - L = -I`` (by the Kronecker form, not the core's doubling)
+    and the level ``gamma`` up to which no action is clamped."""
+    lin, k = planner.linearisation(), planner.gain
+    low, high = planner.bounds
+    d = lin["a"].shape[0]
+    k_e, offset = k[:, :d], k[:, d]
+    f = lin["a"] - lin["b"] @ k_e
+    drift = lin["a"] @ np.zeros(d) + lin["c"]  # the goal g = 0, v_bar = 0
+    lyapunov = np.linalg.solve(np.eye(d * d) - np.kron(f.T, f.T), np.eye(d).ravel())
+    lyapunov = lyapunov.reshape(d, d)
+    rest = np.linalg.solve(np.eye(d) - f, drift - lin["b"] @ offset)
+    held = -k_e @ rest - offset
+    margin = np.minimum(high - held, held - low)
+    reach = np.einsum("ji,ik,jk->j", k_e, np.linalg.inv(lyapunov), k_e)
+    return rest, lyapunov, float(np.min(margin**2 / reach))
+
+
 def region_by_numpy(planner, starts: np.ndarray, horizon: int, share: float) -> float:
     """The rule of :meth:`ContinuousPlanner.region`, in float64."""
     lin, p, k = planner.linearisation(), planner.cost_to_go, planner.gain
     low, high = planner.bounds
     g = np.zeros(2)
+    rest, lyapunov, gamma = settled_by_numpy(planner)
 
     def excess(u: np.ndarray) -> float:
         z = np.append(u - g, 1.0)
         return float(z @ p @ z - p[-1, -1])
 
+    def settled(u: np.ndarray) -> bool:
+        x = u - g - rest
+        return bool(x @ lyapunov @ x <= gamma)
+
     runs = []
     for x in starts.astype(np.float32).astype(np.float64):
         u, first = x.copy(), excess(x)
+        settles = settled(u)
         for _ in range(horizon):
             v = np.clip(-k @ np.append(u - g, 1.0), low, high)
             u = lin["a"] @ u + lin["b"] @ v + lin["c"]
-        runs.append((first, excess(u) < first * 0.1))
+            settles = settles or settled(u)
+        runs.append((first, settles or excess(u) < first * 0.1))
     runs.sort(key=lambda r: r[0])
     level, converged = -np.inf, 0
     for i, (first, ok) in enumerate(runs):
@@ -119,6 +145,27 @@ def test_the_region_is_where_the_clamped_loop_converges(pendulum: SapSom) -> Non
     # Stricter asks give smaller regions.
     assert planner.region(starts, horizon=60, share=1.0) <= level
     assert planner.region(starts) == planner.region(starts, horizon=100, share=0.8)
+
+
+def test_a_start_where_no_action_is_clamped_converges_however_slowly(pendulum: SapSom) -> None:
+    """Inside the ellipsoid on which LQR's loop is never clamped every start
+    converges, even in one step, where its cost has not yet fallen to a
+    tenth; outside it and far from the goal, one step proves nothing."""
+    planner = pendulum.continuous_planner(GOAL, pool=0.3, action_cost=0.5)
+    rest, lyapunov, gamma = settled_by_numpy(planner)
+    starts = np.random.default_rng(1).uniform([-3.0, -6.0], [3.0, 6.0], size=(2000, 2))
+    starts = starts.astype(np.float32)
+    quad = np.einsum("ni,ij,nj->n", starts - rest, lyapunov, starts - rest)
+    settled, far = starts[quad <= gamma * 0.99], starts[quad > gamma * 1.01]
+    assert len(settled) > 10
+    assert len(far) > 10
+    excess = np.array([planner.excess(u) for u in settled])
+    assert planner.region(settled, horizon=1, share=1.0) == pytest.approx(excess.max())
+    # The clamp binds somewhere just outside: the ellipsoid reaches the box.
+    edge = far[np.argsort(quad[quad > gamma * 1.01])[:50]]
+    assert np.abs(np.array([planner.act(u) for u in edge])).max() == pytest.approx(
+        planner.bounds[1][0], rel=0.05
+    )
 
 
 def test_bad_pools_and_regions_raise_clear_errors(pendulum: SapSom) -> None:

@@ -614,7 +614,11 @@ class ContinuousPlanner:
         the goal on its own model at the goal, the actions clamped to the
         box: each start (rows of ``starts``, shape (n, dim)) runs ``horizon``
         (default 100) steps of ``u' = A u + B clip(v_bar - K z) + c`` and
-        converges where ``E`` falls below a tenth of where it began; ``l`` is
+        converges where it enters the ellipsoid about the unclamped loop's
+        rest point on which no action is clamped (``(e - e*)^T L (e - e*) <=
+        gamma``, ``L`` the Lyapunov matrix of ``F = A - B K_e``: from there it
+        converges however slowly) or where ``E`` falls below a tenth of where
+        it began; ``l`` is
         the largest ``E`` of a converging start such that at least ``share``
         (default 0.8) of the starts at or below it converge, ``-inf`` where
         none does. The estimate knows the actuator's limits, not the

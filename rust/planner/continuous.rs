@@ -47,6 +47,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::riccati;
+use super::settle::Settled;
 use crate::error::{Result, value_error};
 use crate::linear::Linearisation;
 use crate::params::positive;
@@ -418,7 +419,9 @@ impl ContinuousPlanner {
     /// u' = A u + B clip(v_bar - K z) + c
     /// ```
     ///
-    /// and converges where `E(u_H) < E(u_0) / 10`. `l` is the largest
+    /// and converges where it enters the ellipsoid about the loop's rest
+    /// point on which no action is clamped (see the `settle` module: from there it
+    /// converges however slowly), or where `E(u_H) < E(u_0) / 10`. `l` is the largest
     /// `E(u_0)` of a converging start such that at least `share` of the
     /// starts with `E <= l` converge; `-inf` (never LQR) where none does.
     /// The clamp is what bounds the region on a linear model: the estimate
@@ -436,16 +439,31 @@ impl ContinuousPlanner {
             return Err(value_error!("share must be in (0, 1], got {share}"));
         }
         let rows = crate::error::check_rows("starts", starts, d)?;
-        let (a, _, b) = input_system(&self.at_goal, &self.target, &self.centre);
+        let (a, drift, b) = input_system(&self.at_goal, &self.target, &self.centre);
         let c = DVector::from_column_slice(self.at_goal.c(0));
+        let settled = Settled::of(
+            &a,
+            &b,
+            &drift,
+            &self.gain,
+            &self.centre,
+            (&self.low, &self.high),
+        );
+        let inside = |u: &DVector<f64>| {
+            settled
+                .as_ref()
+                .is_some_and(|s| s.holds(&(u - &self.target)))
+        };
         let mut runs: Vec<(f64, bool)> = rows
             .map(|x| {
                 let mut u = DVector::from_iterator(d, x.iter().map(|&v| f64::from(v)));
                 let first = self.excess_at(&u);
+                let mut settles = inside(&u);
                 for _ in 0..horizon {
                     u = &a * &u + &b * self.lqr_action(&u) + &c;
+                    settles = settles || inside(&u);
                 }
-                (first, self.excess_at(&u) < first * REGION_FALL)
+                (first, settles || self.excess_at(&u) < first * REGION_FALL)
             })
             .filter(|(first, _)| first.is_finite())
             .collect();

@@ -63,6 +63,7 @@ mod points;
 pub mod riccati;
 pub mod rollout;
 mod search;
+mod settle;
 pub mod tracking;
 pub mod trajectory;
 mod value;
