@@ -449,19 +449,18 @@ impl ContinuousPlanner {
             &self.centre,
             (&self.low, &self.high),
         );
-        let inside = |u: &DVector<f64>| {
-            settled
-                .as_ref()
-                .is_some_and(|s| s.holds(&(u - &self.target)))
-        };
+        let inside = |u: &DVector<f64>| settled.as_ref().is_some_and(|s| s.holds(u, &self.target));
         let mut runs: Vec<(f64, bool)> = rows
             .map(|x| {
                 let mut u = DVector::from_iterator(d, x.iter().map(|&v| f64::from(v)));
                 let first = self.excess_at(&u);
                 let mut settles = inside(&u);
                 for _ in 0..horizon {
+                    if settles {
+                        break;
+                    }
                     u = &a * &u + &b * self.lqr_action(&u) + &c;
-                    settles = settles || inside(&u);
+                    settles = inside(&u);
                 }
                 (first, settles || self.excess_at(&u) < first * REGION_FALL)
             })

@@ -87,10 +87,15 @@ impl Settled {
         })
     }
 
-    /// Whether `e = u - g` is inside `Omega`.
-    pub(super) fn holds(&self, e: &DVector<f64>) -> bool {
-        let x = e - &self.rest;
-        x.dot(&(&self.lyapunov * &x)) <= self.level
+    /// Whether `u` is inside `Omega` about the goal `g` (`e = u - g`);
+    /// allocation-free, as it runs at every step of every start.
+    pub(super) fn holds(&self, u: &DVector<f64>, g: &DVector<f64>) -> bool {
+        let x = |i: usize| u[i] - g[i] - self.rest[i];
+        let d = self.rest.len();
+        let quad: f64 = (0..d)
+            .map(|i| x(i) * (0..d).map(|j| self.lyapunov[(i, j)] * x(j)).sum::<f64>())
+            .sum();
+        quad <= self.level
     }
 }
 
@@ -152,8 +157,10 @@ mod tests {
         )
         .unwrap();
         // |w| <= 1 while |e| <= 2: the ellipsoid is |e| <= 2.
-        assert!(s.holds(&DVector::from_element(1, 1.99)));
-        assert!(!s.holds(&DVector::from_element(1, 2.01)));
-        assert!(s.holds(&DVector::from_element(1, -1.99)));
+        let g = DVector::from_element(1, 0.5);
+        let at = |e: f64| DVector::from_element(1, 0.5 + e);
+        assert!(s.holds(&at(1.99), &g));
+        assert!(!s.holds(&at(2.01), &g));
+        assert!(s.holds(&at(-1.99), &g));
     }
 }
