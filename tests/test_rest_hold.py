@@ -92,7 +92,7 @@ def settled_by_numpy(planner) -> tuple[np.ndarray, np.ndarray, float]:
     d = lin["a"].shape[0]
     k_e, offset = k[:, :d], k[:, d]
     f = lin["a"] - lin["b"] @ k_e
-    drift = lin["a"] @ np.zeros(d) + lin["c"]  # the goal g = 0, v_bar = 0
+    drift = lin["c"]  # A g + B v_bar + c - g with the goal g = 0 and v_bar = 0
     lyapunov = np.linalg.solve(np.eye(d * d) - np.kron(f.T, f.T), np.eye(d).ravel())
     lyapunov = lyapunov.reshape(d, d)
     rest = np.linalg.solve(np.eye(d) - f, drift - lin["b"] @ offset)
