@@ -374,6 +374,12 @@ impl ContinuousPlanner {
     /// ([`sapsom_infer::local::continuous_lqr`]).
     fn lqr_action(&self, u: &DVector<f64>) -> DVector<f64> {
         let mut v = DVector::<f64>::zeros(self.centre.len());
+        self.lqr_action_into(u, &mut v);
+        v
+    }
+
+    /// [`Self::lqr_action`] into `v` (M entries), for loops that step often.
+    fn lqr_action_into(&self, u: &DVector<f64>, v: &mut DVector<f64>) {
         sapsom_infer::local::continuous_lqr(
             &self.gain,
             self.target.as_slice(),
@@ -382,7 +388,6 @@ impl ContinuousPlanner {
             |k| u[k],
             |j, x| v[j] = x,
         );
-        v
     }
 
     /// `V(u) = z^T P z`.
@@ -453,13 +458,24 @@ impl ContinuousPlanner {
         let mut runs: Vec<(f64, bool)> = rows
             .map(|x| {
                 let mut u = DVector::from_iterator(d, x.iter().map(|&v| f64::from(v)));
+                let (mut v, mut au, mut bv) = (
+                    DVector::zeros(self.centre.len()),
+                    DVector::zeros(d),
+                    DVector::zeros(d),
+                );
                 let first = self.excess_at(&u);
                 let mut settles = inside(&u);
                 for _ in 0..horizon {
                     if settles {
                         break;
                     }
-                    u = &a * &u + &b * self.lqr_action(&u) + &c;
+                    // u' = A u + B v + c, without an allocation per step.
+                    self.lqr_action_into(&u, &mut v);
+                    au.gemv(1.0, &a, &u, 0.0);
+                    bv.gemv(1.0, &b, &v, 0.0);
+                    for i in 0..d {
+                        u[i] = au[i] + bv[i] + c[i];
+                    }
                     settles = inside(&u);
                 }
                 (first, settles || self.excess_at(&u) < first * REGION_FALL)

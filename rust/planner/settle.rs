@@ -66,21 +66,19 @@ impl Settled {
             .solve(&(drift - b * &offset))?;
         let held = centre - &k_e * &rest - offset;
         let inverse = lyapunov.clone().cholesky()?.inverse();
-        let level = (0..m)
-            .map(|j| {
-                let margin = (high[j] - held[j]).min(held[j] - low[j]);
-                let row = k_e.row(j);
-                let reach = (row * &inverse * row.transpose())[(0, 0)];
-                if margin < 0.0 {
-                    -1.0
-                } else if reach > 0.0 {
-                    margin * margin / reach
-                } else {
-                    f64::INFINITY
-                }
-            })
-            .fold(f64::INFINITY, f64::min);
-        (level >= 0.0).then_some(Self {
+        let mut level = f64::INFINITY;
+        for j in 0..m {
+            let margin = (high[j] - held[j]).min(held[j] - low[j]);
+            if margin < 0.0 {
+                return None;
+            }
+            let row = k_e.row(j);
+            let reach = (row * &inverse * row.transpose())[(0, 0)];
+            if reach > 0.0 {
+                level = level.min(margin * margin / reach);
+            }
+        }
+        Some(Self {
             rest,
             lyapunov,
             level,
